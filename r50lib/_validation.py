@@ -1,0 +1,104 @@
+"""Argument checks shared by the public functions.
+
+Every public function of r50lib validates its arguments before doing any work and
+raises :class:`ValueError` with a message that names the argument and says what is
+allowed. These helpers keep those messages uniform.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["as_finite_float", "as_finite_array", "as_weight", "as_choice"]
+
+
+def as_finite_float(value, name: str, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """Return ``value`` as a finite float, or raise ValueError naming ``name``."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive and not out > 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if nonnegative and not out >= 0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+    return out
+
+
+def as_finite_array(value, name: str, *, ndim: int | None = None,
+                    shape: tuple[int | None, ...] | None = None) -> np.ndarray:
+    """Return ``value`` as a finite float array of the given ``ndim``/``shape``.
+
+    ``None`` entries of ``shape`` match any length.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of real numbers") from None
+    if ndim is not None and arr.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
+    if shape is not None:
+        if arr.ndim != len(shape) or any(
+            s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
+        ):
+            want = "x".join("n" if s is None else str(s) for s in shape)
+            raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must contain only finite values (no NaN or inf)")
+    return arr
+
+
+def as_weight(value, n: int, name: str, *, definite: bool) -> np.ndarray:
+    """Return an ``n x n`` symmetric weight matrix built from ``value``.
+
+    Parameters
+    ----------
+    value : float, 1-D array of length n, or n x n array
+        A scalar means ``value * I_n``; a 1-D array is the diagonal; a matrix is used
+        as is and must be symmetric.
+    n : int
+        Required size.
+    name : str
+        Argument name used in error messages.
+    definite : bool
+        If True the matrix must be positive definite (R), otherwise positive
+        semi-definite (Q).
+    """
+    arr = as_finite_array(value, name)
+    if arr.ndim == 0:
+        mat = float(arr) * np.eye(n)
+    elif arr.ndim == 1:
+        if arr.shape[0] != n:
+            raise ValueError(f"{name} as a 1-D diagonal must have length {n}, got {arr.shape[0]}")
+        mat = np.diag(arr)
+    elif arr.ndim == 2:
+        if arr.shape != (n, n):
+            raise ValueError(f"{name} must be a scalar, a length-{n} diagonal or {n}x{n}, "
+                             f"got shape {arr.shape}")
+        mat = arr.copy()
+    else:
+        raise ValueError(f"{name} must be a scalar, a length-{n} diagonal or {n}x{n}, "
+                         f"got shape {arr.shape}")
+    scale = max(1.0, float(np.max(np.abs(mat))))
+    if not np.allclose(mat, mat.T, rtol=0.0, atol=1e-12 * scale):
+        raise ValueError(f"{name} must be symmetric")
+    mat = 0.5 * (mat + mat.T)
+    eig_min = float(np.linalg.eigvalsh(mat).min())
+    tol = 1e-12 * scale * n
+    if definite and not eig_min > tol:
+        raise ValueError(f"{name} must be positive definite (smallest eigenvalue {eig_min:.3g})")
+    if not definite and eig_min < -tol:
+        raise ValueError(f"{name} must be positive semi-definite (smallest eigenvalue {eig_min:.3g})")
+    return mat
+
+
+def as_choice(value, name: str, choices: Sequence[str]) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise ValueError naming ``name``."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value

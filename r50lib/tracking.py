@@ -1,0 +1,226 @@
+"""The augmented LQR tracking design, paper eqs. (34)-(44).
+
+The position error obeys (eqs. 37-39) ``e_dot = -eta [u, v, w]'`` for a constant
+reference, since ``x_dot = u``, ``y_dot = v``, ``z_dot = w``. Augmenting the 14-state
+R-50 model with it (eqs. 40-43) gives the 17-state system
+
+    x_aug = [e_x, e_y, e_z, u, v, p, q, phi, theta, a, b, w, r, r_fb, c, d, psi]
+
+    A_aug = [[0_3x3, -eta S], [0_14x3, A]],   B_aug = [[0_3x4], [B]],
+
+where ``S`` (3x14) selects u, v and w, states 1, 2 and 9 of x. Eq. (42) as printed
+puts ``-eta I_3`` on u, v, p (NOTES erratum 1); :func:`design` uses the selection the
+text derives. The cost is eq. (44) without terminal weight (a single integral,
+erratum 4); its infinite-horizon minimizer is ``u = -K x_aug`` with
+``K = R^-1 B_aug' P`` (eq. 33) and ``P`` the ARE solution of eq. (32).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from . import riccati
+from ._validation import as_choice, as_finite_float, as_weight
+from .model import INPUT_NAMES, STATE_NAMES, uncontrollable_modes
+
+__all__ = [
+    "AUG_STATE_NAMES",
+    "ERROR_NAMES",
+    "VELOCITY_INDEX",
+    "TrackingDesign",
+    "design",
+    "augment",
+    "position_augmented",
+]
+
+#: The tracking error states of eq. (38).
+ERROR_NAMES = ("e_x", "e_y", "e_z")
+#: The 17 augmented states of eq. (41).
+AUG_STATE_NAMES = ERROR_NAMES + STATE_NAMES
+#: Indices of u, v, w in the 14-state x (erratum 1 of eq. 42).
+VELOCITY_INDEX = (STATE_NAMES.index("u"), STATE_NAMES.index("v"), STATE_NAMES.index("w"))
+
+
+def _plant_matrices(plant) -> tuple[np.ndarray, np.ndarray]:
+    if not isinstance(plant, control.StateSpace):
+        raise ValueError(f"plant must be a control.StateSpace (see r50lib.model.r50), "
+                         f"got {type(plant).__name__}")
+    if plant.nstates != len(STATE_NAMES) or plant.ninputs != len(INPUT_NAMES):
+        raise ValueError(f"plant must have {len(STATE_NAMES)} states and {len(INPUT_NAMES)} "
+                         f"inputs, got {plant.nstates} and {plant.ninputs}")
+    return np.asarray(plant.A, float), np.asarray(plant.B, float)
+
+
+def _selector() -> np.ndarray:
+    S = np.zeros((3, len(STATE_NAMES)))
+    S[range(3), VELOCITY_INDEX] = 1.0
+    return S
+
+
+def augment(plant, eta) -> tuple[np.ndarray, np.ndarray]:
+    """The augmented matrices ``(A_aug, B_aug)`` of eqs. (40)-(43), erratum 1 applied.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        The 14-state R-50 model of :func:`r50lib.model.r50`.
+    eta : float
+        Tracking weight of eq. (37), finite and > 0.
+    """
+    eta = as_finite_float(eta, "eta", positive=True)
+    A, B = _plant_matrices(plant)
+    n, m = A.shape[0], B.shape[1]
+    A_aug = np.zeros((n + 3, n + 3))
+    A_aug[range(3), [3 + k for k in VELOCITY_INDEX]] = -eta
+    A_aug[3:, 3:] = A
+    B_aug = np.vstack([np.zeros((3, m)), B])
+    return A_aug, B_aug
+
+
+def position_augmented(plant) -> tuple[np.ndarray, np.ndarray]:
+    """The plant with its position: ``z = [x_pos, y_pos, z_pos, x]``, eqs. (38)-(39).
+
+    ``d/dt [x_pos, y_pos, z_pos] = [u, v, w]``. This is what a simulation integrates
+    when the reference moves; the design's error state is then
+    ``e = eta (r - position)``, i.e. ``x_aug = M z + c`` with
+    ``M = blockdiag(-eta I_3, I_14)`` and ``c = [eta r, 0]``.
+    """
+    A, B = _plant_matrices(plant)
+    n, m = A.shape[0], B.shape[1]
+    A_p = np.zeros((n + 3, n + 3))
+    A_p[:3, 3:] = _selector()
+    A_p[3:, 3:] = A
+    return A_p, np.vstack([np.zeros((3, m)), B])
+
+
+@dataclass(frozen=True)
+class TrackingDesign:
+    """An infinite-horizon LQR tracking design (eqs. 40-44 with eq. 32-33).
+
+    Attributes
+    ----------
+    plant : control.StateSpace
+        The 14-state model the design is for.
+    eta : float
+        Tracking weight of eq. (37).
+    Q : (17, 17) numpy.ndarray
+        State weight of eq. (44).
+    R : (4, 4) numpy.ndarray
+        Input weight of eq. (44).
+    A, B : numpy.ndarray
+        ``A_aug`` (17x17) and ``B_aug`` (17x4) of eqs. (42)-(43).
+    K : (4, 17) numpy.ndarray
+        The gain ``R^-1 B_aug' P``; the control is ``u = -K x_aug`` (eq. 33).
+    P : (17, 17) numpy.ndarray
+        The stabilizing ARE solution (the paper's K of eq. 32).
+    closed_loop_poles : (17,) numpy.ndarray
+        Eigenvalues of ``A - B K``, sorted by real part (slowest first).
+    riccati_residual : float
+        :func:`r50lib.riccati.residual` of ``P``.
+    """
+
+    plant: control.StateSpace = field(repr=False)
+    eta: float
+    Q: np.ndarray = field(repr=False)
+    R: np.ndarray = field(repr=False)
+    A: np.ndarray = field(repr=False)
+    B: np.ndarray = field(repr=False)
+    K: np.ndarray = field(repr=False)
+    P: np.ndarray = field(repr=False)
+    closed_loop_poles: np.ndarray = field(repr=False)
+    riccati_residual: float
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the 17 augmented states."""
+        return AUG_STATE_NAMES
+
+    @property
+    def system(self) -> control.StateSpace:
+        """The open-loop augmented system of eqs. (40)-(43), with named signals."""
+        n = self.A.shape[0]
+        return control.ss(self.A, self.B, np.eye(n), np.zeros((n, self.B.shape[1])),
+                          states=list(AUG_STATE_NAMES), inputs=list(INPUT_NAMES),
+                          outputs=list(AUG_STATE_NAMES), name="R-50 tracking")
+
+    @property
+    def closed_loop(self) -> control.StateSpace:
+        """The closed loop ``x_aug_dot = (A - B K) x_aug`` with outputs x_aug and u."""
+        n = self.A.shape[0]
+        C = np.vstack([np.eye(n), -self.K])
+        return control.ss(self.A - self.B @ self.K, np.zeros((n, 1)), C,
+                          np.zeros((C.shape[0], 1)), states=list(AUG_STATE_NAMES),
+                          outputs=list(AUG_STATE_NAMES) + list(INPUT_NAMES),
+                          name="R-50 tracking closed loop")
+
+    @property
+    def is_stable(self) -> bool:
+        """True when every closed-loop pole has a negative real part."""
+        return bool(np.all(self.closed_loop_poles.real < 0))
+
+
+def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
+    """Design the augmented LQR tracking controller of eqs. (40)-(44).
+
+    Minimizes ``J = 1/2 int (x_aug' Q x_aug + u' R u) dt`` (eq. 44, infinite horizon)
+    for the augmented system of :func:`augment`.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        The 14-state R-50 model, :func:`r50lib.model.r50`.
+    eta : float
+        Tracking weight of eq. (37), > 0. The paper uses 0.01 (Cases 1-2) and 5
+        (Cases 3-4).
+    Q : scalar, (17,) or (17, 17) array_like
+        State weight, symmetric positive semi-definite; a scalar ``q`` means ``q I_17``.
+    R : scalar, (4,) or (4, 4) array_like
+        Input weight, symmetric positive definite; a scalar ``r`` means ``r I_4``.
+    method : {"scipy", "schur"}
+        ARE solver, see :func:`r50lib.riccati.care`.
+
+    Returns
+    -------
+    TrackingDesign
+
+    Raises
+    ------
+    ValueError
+        For invalid weights, or when the augmented system is not stabilizable or the
+        weighted system not detectable (no stabilizing solution exists).
+
+    Examples
+    --------
+    >>> from r50lib.model import r50
+    >>> d = design(r50("cruise"), eta=5, Q=1, R=1)
+    >>> d.K.shape, d.is_stable
+    ((4, 17), True)
+    """
+    eta = as_finite_float(eta, "eta", positive=True)
+    A, B = augment(plant, eta)
+    n, m = B.shape
+    Qm = as_weight(Q, n, "Q", definite=False)
+    Rm = as_weight(R, m, "R", definite=True)
+    as_choice(method, "method", riccati.METHODS)
+    bad = uncontrollable_modes(A, B)
+    if bad.size:
+        raise ValueError(f"the augmented system is not stabilizable: eigenvalue(s) "
+                         f"{np.round(bad, 6).tolist()} cannot be moved by the inputs")
+    # Detectability of (Q^1/2, A): the unstable/marginal modes must be seen by Q
+    # (PBH test on the dual pair).
+    w, V = np.linalg.eigh(Qm)
+    Qhalf = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+    bad = uncontrollable_modes(A.T, Qhalf.T)
+    if bad.size:
+        raise ValueError(f"Q must weight every unstable or marginal mode (detectability): "
+                         f"eigenvalue(s) {np.round(bad, 6).tolist()} are not seen by Q")
+    P = riccati.care(A, B, Qm, Rm, method=method)
+    K = np.linalg.solve(Rm, B.T @ P)
+    poles = np.linalg.eigvals(A - B @ K)
+    poles = poles[np.lexsort((poles.imag, -poles.real))]
+    return TrackingDesign(plant=plant, eta=eta, Q=Qm, R=Rm, A=A, B=B, K=K, P=P,
+                          closed_loop_poles=poles,
+                          riccati_residual=riccati.residual(A, B, Qm, Rm, P))
