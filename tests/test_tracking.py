@@ -1,0 +1,141 @@
+"""Tests of r50lib.tracking: the augmented design of eqs. (40)-(44)."""
+
+import control
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from r50lib import model, riccati, tracking
+
+PAPER_WEIGHTS = {  # Section 4: Cases 1-2 and Cases 3-4 (each set is used on two trajectories)
+    "case1": (0.01, 0.01, 0.01), "case2": (0.01, 0.01, 0.01),
+    "case3": (5.0, 1.0, 1.0), "case4": (5.0, 1.0, 1.0),
+}
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return model.r50("cruise")
+
+
+def test_augmented_matrices_select_u_v_w(plant):
+    A, B = tracking.augment(plant, 2.5)
+    expected = np.zeros((3, 17))
+    expected[0, 3 + model.STATE_NAMES.index("u")] = -2.5   # column 3
+    expected[1, 3 + model.STATE_NAMES.index("v")] = -2.5   # column 4
+    expected[2, 3 + model.STATE_NAMES.index("w")] = -2.5   # column 11 (erratum 1: not p)
+    np.testing.assert_array_equal(A[:3], expected)
+    assert A[2, 3 + model.STATE_NAMES.index("p")] == 0.0
+    np.testing.assert_array_equal(A[3:, 3:], plant.A)
+    np.testing.assert_array_equal(B[:3], 0.0)
+    np.testing.assert_array_equal(B[3:], plant.B)
+
+
+def test_position_augmented_is_augment_with_unit_rate(plant):
+    A_p, B_p = tracking.position_augmented(plant)
+    A_e, B_e = tracking.augment(plant, 1.0)
+    np.testing.assert_array_equal(A_p[:3], -A_e[:3])
+    np.testing.assert_array_equal(A_p[3:], A_e[3:])
+    np.testing.assert_array_equal(B_p, B_e)
+
+
+@pytest.mark.parametrize("case", PAPER_WEIGHTS)
+def test_paper_weights_give_stable_designs(plant, case):
+    eta, q, r = PAPER_WEIGHTS[case]
+    d = tracking.design(plant, eta, q, r)
+    assert d.K.shape == (4, 17) and d.P.shape == (17, 17)
+    assert d.A.shape == (17, 17) and d.B.shape == (17, 4)
+    assert d.is_stable and d.closed_loop_poles.real.max() < 0
+    assert d.riccati_residual <= 1e-10
+    np.testing.assert_allclose(d.K, np.linalg.solve(d.R, d.B.T @ d.P))
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(d.A - d.B @ d.K)),
+                               np.sort_complex(d.closed_loop_poles), rtol=1e-9)
+
+
+def test_gain_matches_python_control(plant):
+    d = tracking.design(plant, 5.0, 1.0, 1.0)
+    K, P, _ = control.lqr(d.A, d.B, d.Q, d.R)
+    np.testing.assert_allclose(d.K, K, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(d.P, P, rtol=1e-8, atol=1e-10)
+
+
+def test_schur_method_agrees(plant):
+    a = tracking.design(plant, 5.0, 1.0, 1.0, method="scipy")
+    b = tracking.design(plant, 5.0, 1.0, 1.0, method="schur")
+    assert np.linalg.norm(a.K - b.K) <= 1e-8 * np.linalg.norm(a.K)
+
+
+def test_weight_forms_are_equivalent(plant):
+    scalar = tracking.design(plant, 1.0, 0.5, 2.0)
+    diag = tracking.design(plant, 1.0, np.full(17, 0.5), np.full(4, 2.0))
+    full = tracking.design(plant, 1.0, 0.5 * np.eye(17), 2.0 * np.eye(4))
+    np.testing.assert_array_equal(scalar.Q, full.Q)
+    np.testing.assert_allclose(scalar.K, diag.K, rtol=1e-12)
+    np.testing.assert_allclose(scalar.K, full.K, rtol=1e-12)
+
+
+def test_named_augmented_system(plant):
+    d = tracking.design(plant, 5.0, 1.0, 1.0)
+    sys = d.system
+    assert list(sys.state_labels) == list(tracking.AUG_STATE_NAMES)
+    assert sys.state_labels[:3] == ["e_x", "e_y", "e_z"]
+    cl = d.closed_loop
+    assert cl.noutputs == 21
+
+
+@settings(max_examples=25, deadline=None)
+@given(eta=st.floats(1e-3, 1e2), q=st.lists(st.floats(1e-3, 1e2), min_size=17, max_size=17),
+       r=st.lists(st.floats(1e-3, 1e2), min_size=4, max_size=4))
+def test_random_diagonal_weights_are_stable(eta, q, r):
+    d = tracking.design(model.r50("cruise"), eta, np.array(q), np.array(r))
+    assert d.is_stable
+    assert d.riccati_residual <= 1e-9
+
+
+def test_error_states_need_weight(plant):
+    Q = np.ones(17)
+    Q[:3] = 0.0
+    with pytest.raises(ValueError, match="Q must weight"):
+        tracking.design(plant, 1.0, Q, 1.0)
+
+
+@pytest.mark.parametrize("eta", [0.0, -1.0, np.nan, np.inf, "big"])
+def test_bad_eta(plant, eta):
+    with pytest.raises(ValueError, match="eta"):
+        tracking.design(plant, eta, 1.0, 1.0)
+
+
+@pytest.mark.parametrize("Q,R,match", [
+    (np.eye(14), 1.0, "Q"),
+    (1.0, np.eye(3), "R"),
+    (-1.0, 1.0, "Q must be positive semi-definite"),
+    (1.0, np.diag([1.0, 1.0, 1.0, 0.0]), "R must be positive definite"),
+    (np.triu(np.ones((17, 17))), 1.0, "Q must be symmetric"),
+    (np.inf, 1.0, "Q must contain only finite"),
+])
+def test_bad_weights(plant, Q, R, match):
+    with pytest.raises(ValueError, match=match):
+        tracking.design(plant, 1.0, Q, R)
+
+
+def test_bad_plant():
+    with pytest.raises(ValueError, match="plant"):
+        tracking.design(np.eye(14), 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="plant"):
+        tracking.design(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), 1.0, 1.0, 1.0)
+
+
+def test_not_stabilizable_plant_is_rejected():
+    A, B = model.matrices("cruise")
+    B = B.copy()
+    B[:, :] = 0.0
+    B[model.STATE_NAMES.index("w"), 3] = 1.0    # only heave can be actuated
+    sys = control.ss(A, B, np.eye(14), np.zeros((14, 4)))
+    with pytest.raises(ValueError, match="not stabilizable"):
+        tracking.design(sys, 1.0, 1.0, 1.0)
+
+
+def test_riccati_residual_is_reported(plant):
+    d = tracking.design(plant, 5.0, 1.0, 1.0)
+    assert d.riccati_residual == riccati.residual(d.A, d.B, d.Q, d.R, d.P)
