@@ -1,0 +1,689 @@
+"""Weight sweeps: the eta / Q / R trade-off of the paper's Section 5, all at once.
+
+The paper compares two weightings (Cases 1 and 3: ``eta = 0.01, Q = 0.01 I_17,
+R = 0.01 I_4`` against ``eta = 5, Q = I_17, R = I_4``; Table 2) and concludes that
+"weight assignments play a significant role" but are chosen "on an ad-hoc and
+case-by-case basis" (Section 5). :func:`run` evaluates a whole grid of weights
+``(eta, q, r)`` -- the design ``Q = q I_17``, ``R = r I_4`` of eq. (44), the gain of
+eq. (33) -- on one reference trajectory and returns one table row per design: the
+Table 2 mean square errors in the local horizon frame (eqs. 57-58), the control
+energy, the peak inputs against the limits of eqs. (45)-(48), and stability.
+
+How it is computed
+------------------
+Every design of a sweep shares the plant and the sample period, so the plant
+``z = [position, x]`` (eqs. 38-39) is discretized once, ``z_{k+1} = Phi z_k +
+Gamma u_k``. With ``x_aug = M z + c``, ``M = blockdiag(-eta I_3, I_14)``,
+``c = [eta r_k, 0]`` (the error state of eq. 37 for a moving reference point), the
+control ``u_k = -K x_aug`` is ``u_k = -K M z_k - eta K_e r_k`` where ``K_e`` are the
+first three columns of K. The designs are integrated **together**: the state of D
+designs is a ``(D, 17)`` array and each step is one batched product, while the
+metrics are accumulated block by block, so memory is O(designs x states) and no
+trajectory is kept. The per-step semantics are those of
+:func:`r50lib.simulation.simulate`, so each row equals a single simulation.
+
+Designs are grouped in chunks that are independent of each other: a chunk can run
+in another process or on a cluster (``executor``), and a finished chunk can be
+written to disk at once (``out``), which makes a long sweep resumable.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import control
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from . import frames, tracking
+from ._validation import as_choice, as_finite_array, as_finite_float
+from .discretize import zoh
+from .limits import to_bounds, to_radians
+from .model import INPUT_NAMES, STATE_NAMES
+from .trajectories import Reference
+
+__all__ = [
+    "COLUMNS",
+    "MSE_COLUMNS",
+    "BOUNDS",
+    "DEFAULT_CHUNK_SIZE",
+    "DIVERGENCE_THRESHOLD",
+    "run",
+    "pareto_front",
+    "bryson",
+]
+
+#: Mean-square-error columns, Table 2 order: V_N, V_E, V_A (ft/s)^2 then N, E, A ft^2.
+MSE_COLUMNS = ("mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a")
+#: Columns of the table :func:`run` returns, in order.
+COLUMNS = (
+    ("eta", "q", "r") + MSE_COLUMNS
+    + ("energy", "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
+       "saturated_fraction", "stable", "error")
+)
+#: Accepted values of ``bounds``: None (the unbounded LQR input of eq. 33) or
+#: ``"saturate"`` (that input clamped to the limits, eq. 56 with p = K x).
+BOUNDS = (None, "saturate")
+#: Designs per chunk unless told otherwise.
+DEFAULT_CHUNK_SIZE = 250
+#: A design whose state exceeds this magnitude (ft, ft/s or rad) has diverged: its
+#: integration stops and its row is marked.
+DIVERGENCE_THRESHOLD = 1e9
+
+#: Time steps integrated between two metric updates (memory: block x designs x 17).
+_BLOCK = 128
+#: Version of the on-disk layout written with ``out``.
+_STORE_VERSION = 1
+
+_N_AUG = 3 + len(STATE_NAMES)
+# Positions of the needed quantities in z = [x_pos, y_pos, z_pos, x] (eqs. 38-39).
+_VEL = np.array([3 + i for i in tracking.VELOCITY_INDEX])
+_PHI, _THETA, _PSI = (3 + STATE_NAMES.index(s) for s in ("phi", "theta", "psi"))
+_FLOAT_COLUMNS = tuple(c for c in COLUMNS if c not in ("stable", "error"))
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What every chunk of one sweep shares: the discretized plant and the reference."""
+
+    plant: control.StateSpace
+    phi: np.ndarray
+    gamma: np.ndarray
+    t0: float
+    dt: float
+    xyz: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    saturate: bool
+
+
+# --------------------------------------------------------------------------- engine
+
+
+def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
+    """Integrate D closed loops together and return their metrics.
+
+    ``u_k = -Kz z_k - G r_k`` with ``Kz = K M`` (D, 4, 17) and ``G = eta K_e``
+    (D, 4, 3); ``z_{k+1} = Phi z_k + Gamma u_k`` from ``z_0 = 0``, k = 0..N-1, and
+    the state metrics over k = 0..N (the semantics of ``simulation.simulate``).
+    """
+    n_designs = Kz.shape[0]
+    n_steps = problem.xyz.shape[0] - 1
+    phi_t = np.ascontiguousarray(problem.phi.T)
+    gamma_t = np.ascontiguousarray(problem.gamma.T)
+    neg_kz = np.ascontiguousarray(-Kz)
+    neg_g = np.ascontiguousarray(-G)
+    z = np.zeros((_BLOCK + 1, n_designs, _N_AUG))
+    u_cmd = np.empty((_BLOCK, n_designs, len(INPUT_NAMES)))
+    u_app = np.empty_like(u_cmd) if problem.saturate else u_cmd
+    u_fb = np.empty((n_designs, len(INPUT_NAMES)))
+    step = np.empty((n_designs, _N_AUG))
+    acc = {
+        "sq": np.zeros((n_designs, len(MSE_COLUMNS))),
+        "energy": np.zeros(n_designs),
+        "peak": np.zeros((n_designs, len(INPUT_NAMES))),
+        "n_saturated": np.zeros(n_designs),
+        "diverged_at": np.full(n_designs, np.nan),
+    }
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k0 in range(0, n_steps, _BLOCK):
+            nb = min(_BLOCK, n_steps - k0)
+            # feedforward of the reference, -eta K_e r_k, for the whole block
+            np.einsum("dij,bj->bdi", neg_g, problem.xyz[k0:k0 + nb], out=u_cmd[:nb])
+            for b in range(nb):
+                np.einsum("dij,dj->di", neg_kz, z[b], out=u_fb)
+                u_cmd[b] += u_fb
+                if problem.saturate:
+                    np.clip(u_cmd[b], problem.lower, problem.upper, out=u_app[b])
+                np.matmul(z[b], phi_t, out=z[b + 1])
+                np.matmul(u_app[b], gamma_t, out=step)
+                z[b + 1] += step
+            _stop_diverged(z, u_cmd, u_app, nb, k0, neg_kz, neg_g, problem, acc)
+            _accumulate_states(z[:nb], problem, k0, acc)
+            _accumulate_inputs(u_cmd[:nb], u_app[:nb], problem, acc)
+            z[0] = z[nb]
+        _accumulate_states(z[:1], problem, n_steps, acc)
+    return acc
+
+
+def _stop_diverged(z, u_cmd, u_app, nb, k0, neg_kz, neg_g, problem, acc) -> None:
+    """Mark designs whose state left ``DIVERGENCE_THRESHOLD`` in this block; freeze them."""
+    inside = np.abs(z[1:nb + 1]) < DIVERGENCE_THRESHOLD  # False for inf and NaN too
+    bad = ~inside.all(axis=(0, 2))
+    if not bad.any():
+        return
+    first = np.argmax(~inside[:, bad].all(axis=2), axis=0)
+    acc["diverged_at"][bad] = problem.t0 + (k0 + 1 + first) * problem.dt
+    neg_kz[bad] = 0.0
+    neg_g[bad] = 0.0
+    z[:, bad] = 0.0
+    u_cmd[:, bad] = 0.0
+    u_app[:, bad] = 0.0
+
+
+def _accumulate_states(zs, problem, k0, acc) -> None:
+    """Add the squared local-frame errors (eqs. 57-58, erratum 8) of states k0.. ."""
+    m = zs.shape[0]
+    rot = frames.body_to_local(zs[..., _PHI], zs[..., _THETA], zs[..., _PSI])
+    vel = np.einsum("mdij,mdj->mdi", rot, zs[..., _VEL])
+    pos = np.einsum("mdij,mdj->mdi", rot, zs[..., :3])
+    vel[..., 2] *= -1.0  # V_A = -V_D
+    pos[..., 2] *= -1.0  # A = -D
+    acc["sq"][:, :3] += ((vel - problem.velocity[k0:k0 + m, None, :]) ** 2).sum(axis=0)
+    acc["sq"][:, 3:] += ((pos - problem.position[k0:k0 + m, None, :]) ** 2).sum(axis=0)
+
+
+def _accumulate_inputs(u_cmd, u_app, problem, acc) -> None:
+    """Add the control energy, peak inputs and saturated samples of one block."""
+    acc["energy"] += np.einsum("bdi,bdi->d", u_app, u_app) * problem.dt
+    np.maximum(acc["peak"], np.abs(u_app).max(axis=0), out=acc["peak"])
+    outside = (u_cmd < problem.lower) | (u_cmd > problem.upper)
+    acc["n_saturated"] += outside.any(axis=2).sum(axis=0)
+
+
+def _identity_scale(matrix: np.ndarray) -> float:
+    """``s`` when ``matrix == s I``, NaN otherwise (the q, r columns of a design)."""
+    s = float(matrix[0, 0])
+    return s if np.array_equal(matrix, s * np.eye(matrix.shape[0])) else float("nan")
+
+
+def _run_chunk(problem: _Problem, items: Sequence) -> pd.DataFrame:
+    """Design (if needed), simulate and tabulate one chunk of designs.
+
+    ``items`` are ``(eta, q, r)`` triples or :class:`~r50lib.tracking.TrackingDesign`
+    objects. A failing Riccati design is recorded in its row, never raised.
+    """
+    n = len(items)
+    table = {c: np.full(n, np.nan) for c in _FLOAT_COLUMNS}
+    errors = [""] * n
+    gains = np.zeros((n, len(INPUT_NAMES), _N_AUG))
+    max_real = np.full(n, np.nan)
+    designed = np.zeros(n, dtype=bool)
+    for i, item in enumerate(items):
+        if isinstance(item, tracking.TrackingDesign):
+            found = item
+            table["eta"][i] = item.eta
+            table["q"][i], table["r"][i] = _identity_scale(item.Q), _identity_scale(item.R)
+        else:
+            table["eta"][i], table["q"][i], table["r"][i] = item
+            try:
+                found = tracking.design(problem.plant, *item)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                errors[i] = f"design failed: {exc}"
+                continue
+        gains[i] = found.K
+        max_real[i] = found.closed_loop_poles.real.max()
+        designed[i] = True
+
+    eta = table["eta"][designed]
+    K = gains[designed]
+    Kz = K.copy()
+    Kz[:, :, :3] *= -eta[:, None, None]  # K M
+    G = eta[:, None, None] * K[:, :, :3]  # eta K_e
+    rho = np.abs(np.linalg.eigvals(problem.phi - problem.gamma @ Kz)).max(axis=1)
+    acc = _simulate_batch(problem, Kz, G)
+
+    n_steps = problem.xyz.shape[0] - 1
+    diverged = ~np.isnan(acc["diverged_at"])
+    good = ~diverged
+    metrics = {
+        **dict(zip(MSE_COLUMNS, (acc["sq"] / (n_steps + 1)).T, strict=True)),
+        "energy": acc["energy"],
+        **{f"max_abs_{name[len('delta_'):]}_deg": col
+           for name, col in zip(INPUT_NAMES, np.rad2deg(acc["peak"]).T, strict=True)},
+        "saturated_fraction": acc["n_saturated"] / n_steps,
+    }
+    rows = np.flatnonzero(designed)
+    for name, values in metrics.items():
+        table[name][rows[good]] = values[good]
+    stable = np.zeros(n, dtype=bool)
+    stable[rows] = (max_real[rows] < 0) & (rho < 1) & good
+    for j, i in enumerate(rows):
+        why = []
+        if max_real[i] >= 0:
+            why.append(f"continuous closed loop unstable (max Re pole {max_real[i]:.4g} 1/s)")
+        if rho[j] >= 1:
+            why.append(f"sampled-data loop unstable at dt = {problem.dt:g} s "
+                       f"(spectral radius {rho[j]:.6g})")
+        if diverged[j]:
+            why.append(f"diverged: a state exceeded {DIVERGENCE_THRESHOLD:g} at "
+                       f"t = {acc['diverged_at'][j]:.2f} s; integration stopped")
+        errors[i] = "; ".join(why)
+    frame = pd.DataFrame(table, columns=list(COLUMNS[:-2]))
+    frame["stable"] = stable
+    frame["error"] = pd.Series(errors, dtype=str)
+    return frame
+
+
+# ----------------------------------------------------------------------- arguments
+
+
+def _positive_values(value, name: str) -> np.ndarray:
+    """A scalar or 1-D sequence of finite values > 0 (the grid axes)."""
+    if value is None:
+        raise ValueError(f"{name} is required when designs is not given: a value > 0 "
+                         f"or a non-empty 1-D sequence of them")
+    arr = np.atleast_1d(as_finite_array(value, name))
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D sequence of scale factors > 0 "
+                         f"(for full matrices pass explicit designs), got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    if np.any(arr <= 0):
+        raise ValueError(f"{name} must be > 0, got {arr[arr <= 0].tolist()}")
+    return arr
+
+
+def _items(plant, eta, Q, R, designs) -> list:
+    """The designs of the sweep, as (eta, q, r) triples or TrackingDesign objects."""
+    if designs is None:
+        grid = [_positive_values(v, n) for v, n in ((eta, "eta"), (Q, "Q"), (R, "R"))]
+        return [tuple(float(v) for v in t) for t in itertools.product(*grid)]
+    if any(v is not None for v in (eta, Q, R)):
+        raise ValueError("designs: give either the grid (eta, Q, R) or designs, not both")
+    if isinstance(designs, tracking.TrackingDesign) or not isinstance(designs, Sequence):
+        raise ValueError("designs must be a sequence of r50lib.tracking.TrackingDesign")
+    if len(designs) == 0:
+        raise ValueError("designs must not be empty")
+    A, B = np.asarray(plant.A, float), np.asarray(plant.B, float)
+    for i, d in enumerate(designs):
+        if not isinstance(d, tracking.TrackingDesign):
+            raise ValueError(f"designs[{i}] must be a r50lib.tracking.TrackingDesign, "
+                             f"got {type(d).__name__}")
+        if not (np.array_equal(np.asarray(d.plant.A, float), A)
+                and np.array_equal(np.asarray(d.plant.B, float), B)):
+            raise ValueError(f"designs[{i}] was designed for another plant than plant "
+                             f"(its A or B matrix differs)")
+    return list(designs)
+
+
+def _chunk_size(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _fingerprint(problem: _Problem, items: list, chunk_size: int) -> str:
+    """A hash of everything that decides the rows: plant, reference, dt, bounds, grid."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"version": _STORE_VERSION, "t0": problem.t0, "dt": problem.dt,
+                         "saturate": problem.saturate, "chunk_size": chunk_size,
+                         "n": len(items)}).encode())
+    arrays = [problem.plant.A, problem.plant.B, problem.xyz, problem.position,
+              problem.velocity, problem.lower, problem.upper]
+    for item in items:
+        if isinstance(item, tracking.TrackingDesign):
+            arrays += [np.array([item.eta]), item.Q, item.R, item.K]
+        else:
+            arrays.append(np.array(item))
+    for a in arrays:
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------- store
+
+
+class _NoStore:
+    """Stands in for :class:`_Store` when ``out`` is None."""
+
+    def done(self) -> set[int]:
+        return set()
+
+    def open(self) -> None:
+        pass
+
+    def write(self, index: int, frame: pd.DataFrame) -> None:
+        pass
+
+    def finish(self, frame: pd.DataFrame) -> None:
+        pass
+
+
+class _Store:
+    """Chunk files beside ``out``: ``<out>.parts/manifest.json`` and one file a chunk.
+
+    Every file is written to a temporary name and renamed into place, so a chunk
+    file exists only once complete. The manifest holds the sweep's fingerprint;
+    ``out`` and its parts directory are only ever replaced when they carry the
+    same fingerprint.
+    """
+
+    def __init__(self, out, fingerprint: str, n_chunks: int):
+        self.out = Path(out)
+        self.format = self.out.suffix.lower().lstrip(".")
+        self.parts = self.out.with_name(self.out.name + ".parts")
+        self.fingerprint = fingerprint
+        self.n_chunks = n_chunks
+
+    def _chunk_path(self, index: int) -> Path:
+        return self.parts / f"chunk-{index:06d}-of-{self.n_chunks:06d}.{self.format}"
+
+    def _manifest(self):
+        path = self.parts / "manifest.json"
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def done(self) -> set[int]:
+        """Indices of finished chunks; raise ValueError if ``out`` is not ours."""
+        if self.out.exists() and not self.out.is_file():
+            raise ValueError(f"out must be a file path, {self.out} is a directory")
+        manifest = self._manifest()
+        if manifest is None:
+            if self.out.exists():
+                raise ValueError(f"out: {self.out} exists and is not a sweep written by "
+                                 f"r50lib.sweep.run; remove it or choose another path")
+            if self.parts.exists():
+                raise ValueError(f"out: {self.parts} exists but holds no sweep manifest; "
+                                 f"remove it or choose another path")
+            return set()
+        if manifest.get("fingerprint") != self.fingerprint:
+            raise ValueError(f"out: {self.out} belongs to a different sweep (plant, reference, "
+                             f"weights, dt, bounds or chunk_size differ); remove it and "
+                             f"{self.parts} or choose another path")
+        return {i for i in range(self.n_chunks) if self._chunk_path(i).is_file()}
+
+    def open(self) -> None:
+        self.parts.mkdir(exist_ok=True)
+        if self._manifest() is None:
+            manifest = {"fingerprint": self.fingerprint, "n_chunks": self.n_chunks,
+                        "format": self.format, "version": _STORE_VERSION}
+            _atomic(self.parts / "manifest.json",
+                    lambda p: p.write_text(json.dumps(manifest, indent=1)))
+
+    def write(self, index: int, frame: pd.DataFrame) -> None:
+        _atomic(self._chunk_path(index), lambda p: _write_frame(frame, p, self.format))
+
+    def read(self, index: int) -> pd.DataFrame:
+        return _read_frame(self._chunk_path(index), self.format)
+
+    def finish(self, frame: pd.DataFrame) -> None:
+        _atomic(self.out, lambda p: _write_frame(frame, p, self.format))
+
+
+def _atomic(path: Path, write) -> None:
+    """Write ``path`` through a temporary file in the same directory and rename it."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def _write_frame(frame: pd.DataFrame, path: Path, fmt: str) -> None:
+    if fmt == "parquet":
+        frame.to_parquet(path, index=False)
+    else:
+        frame.to_csv(path, index=False)
+
+
+def _read_frame(path: Path, fmt: str) -> pd.DataFrame:
+    if fmt == "parquet":
+        frame = pd.read_parquet(path)
+    else:
+        frame = pd.read_csv(path, keep_default_na=False, dtype={"error": str},
+                            na_values={c: ["", "nan", "NaN"] for c in _FLOAT_COLUMNS})
+    return frame.astype({c: float for c in _FLOAT_COLUMNS} | {"stable": bool})
+
+
+# ------------------------------------------------------------------------- public
+
+
+def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, executor=None,
+        out=None, progress=True, chunk_size=DEFAULT_CHUNK_SIZE, *, designs=None,
+        limits=None) -> pd.DataFrame:
+    """Evaluate a grid of tracking designs on one reference, one row per design.
+
+    Every combination of ``eta``, ``q`` and ``r`` gives the design of eqs. (40)-(44)
+    with ``Q = q I_17`` and ``R = r I_4`` (:func:`r50lib.tracking.design`), flown
+    along ``reference`` from rest with the control of eq. (33) (or, with
+    ``bounds="saturate"``, that control clamped to the limits as in eq. 56). The
+    designs of a chunk are integrated together (see the module docstring); every
+    row equals ``simulation.simulate(design, reference, dt, bounds, limits)``.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        The 14-state R-50 model, :func:`r50lib.model.r50`.
+    reference : r50lib.trajectories.Reference
+        The trajectory to track, resampled onto steps of ``dt``.
+    eta, Q, R : float or 1-D sequence of floats, each > 0
+        Grid axes: the tracking weight of eq. (37) and the scale factors q, r of
+        ``Q = q I_17`` and ``R = r I_4``. Rows follow ``itertools.product(eta, Q, R)``.
+        Leave all three None when giving ``designs``.
+    dt : float
+        Sample period in s, ``0 < dt <= reference.duration``.
+    bounds : {None, "saturate"}
+        None: the unbounded input; "saturate": clamped to ``limits``.
+    executor : concurrent.futures.Executor, optional
+        Runs the chunks, e.g. a ``ProcessPoolExecutor`` or the executor of a
+        ``dask.distributed.Client`` (``client.get_executor()``). None: in this process.
+    out : str or path-like, optional
+        ``*.parquet`` or ``*.csv`` file for the table. Finished chunks are written to
+        ``<out>.parts/`` as they complete; running again with the same ``out`` and
+        arguments computes only the missing chunks (an interruption loses at most
+        the chunks in flight: one without an executor). An existing ``out`` that is
+        not this sweep is never overwritten.
+    progress : bool
+        Show a progress bar over chunks.
+    chunk_size : int
+        Designs per chunk (>= 1): the unit of batching, of parallelism and of resume.
+    designs : sequence of r50lib.tracking.TrackingDesign, optional
+        Explicit designs (e.g. Bryson weights, :func:`bryson`) instead of the grid;
+        all must be for ``plant``. Their ``q``/``r`` columns are the scale of Q, R when
+        these are multiples of the identity, NaN otherwise.
+    limits : None, mapping or sequence
+        Input limits in degrees as accepted by :func:`r50lib.limits.to_bounds`
+        (default: eqs. 45-48). Used to clamp (``bounds="saturate"``) and, in every
+        case, to count ``saturated_fraction``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``design`` (0..n-1) and the :data:`COLUMNS`: ``eta, q, r``; the mean
+        square errors of Table 2 in the local frame over samples k = 0..N
+        (``mse_vx, mse_vy, mse_vz`` in (ft/s)^2 for V_N, V_E, V_A; ``mse_n, mse_e,
+        mse_a`` in ft^2); ``energy`` = sum_k u_k' u_k dt (rad^2 s) of the applied input;
+        ``max_abs_*_deg`` the peak applied inputs; ``saturated_fraction`` the share of
+        steps at which the commanded input left the limits; ``stable`` (continuous and
+        sampled-data closed loops stable and no divergence); ``error`` saying why a
+        design failed or is unstable ("" otherwise). Failed or diverged designs have
+        NaN metrics.
+
+    Raises
+    ------
+    ValueError
+        For any invalid argument, before any work is done or any file written;
+        also when ``out`` exists and is not this sweep.
+
+    Examples
+    --------
+    >>> from r50lib import model, sweep, trajectories          # doctest: +SKIP
+    >>> table = sweep.run(model.r50(), trajectories.rectangle(),
+    ...                   eta=[0.01, 0.1, 1, 5], Q=[0.01, 1], R=[0.01, 1])
+    >>> sweep.pareto_front(table)                              # doctest: +SKIP
+    """
+    A_p, B_p = tracking.position_augmented(plant)
+    if not isinstance(reference, Reference):
+        raise ValueError(f"reference must be a r50lib.trajectories.Reference, "
+                         f"got {type(reference).__name__}")
+    items = _items(plant, eta, Q, R, designs)
+    dt = as_finite_float(dt, "dt", positive=True)
+    as_choice(bounds, "bounds", BOUNDS)
+    lower, upper = to_bounds(limits)
+    chunk_size = _chunk_size(chunk_size)
+    if executor is not None and not isinstance(executor, Executor):
+        raise ValueError(f"executor must be a concurrent.futures.Executor or None, "
+                         f"got {type(executor).__name__}")
+    if not isinstance(progress, bool):
+        raise ValueError(f"progress must be True or False, got {progress!r}")
+    if out is not None:
+        suffix = Path(out).suffix.lower()
+        if suffix not in (".parquet", ".csv"):
+            raise ValueError(f"out must end in .parquet or .csv, got {str(out)!r}")
+        if not Path(out).parent.is_dir():
+            raise ValueError(f"out: directory {Path(out).parent} does not exist")
+    ref = reference.resample(dt)
+    phi, gamma = zoh(A_p, B_p, dt)
+    problem = _Problem(plant=plant, phi=phi, gamma=gamma, t0=float(ref.t[0]), dt=dt,
+                       xyz=ref.xyz, position=ref.position, velocity=ref.velocity,
+                       lower=lower, upper=upper, saturate=bounds == "saturate")
+    chunks = [items[i:i + chunk_size] for i in range(0, len(items), chunk_size)]
+    store = (_NoStore() if out is None
+             else _Store(out, _fingerprint(problem, items, chunk_size), len(chunks)))
+    done = store.done()
+
+    store.open()
+    results = {i: store.read(i) for i in sorted(done)}
+    pending = [i for i in range(len(chunks)) if i not in done]
+    with tqdm(total=len(chunks), initial=len(done), disable=not progress, desc="sweep",
+              unit="chunk") as bar:
+        if executor is None:
+            for i in pending:
+                results[i] = _run_chunk(problem, chunks[i])
+                store.write(i, results[i])
+                bar.update()
+        else:
+            futures = {executor.submit(_run_chunk, problem, chunks[i]): i for i in pending}
+            try:
+                for future in as_completed(futures):
+                    i = futures[future]
+                    results[i] = future.result()
+                    store.write(i, results[i])
+                    bar.update()
+            finally:
+                for future in futures:
+                    future.cancel()
+    table = pd.concat([results[i] for i in range(len(chunks))], ignore_index=True)
+    table.index.name = "design"
+    store.finish(table)
+    return table
+
+
+def _cost(df: pd.DataFrame, columns, name: str) -> np.ndarray:
+    cols = [columns] if isinstance(columns, str) else list(columns)
+    if not cols or any(c not in df.columns for c in cols):
+        raise ValueError(f"{name} must name one or more columns of df, got {columns!r}")
+    return df[cols].to_numpy(dtype=float).sum(axis=1)
+
+
+def pareto_front(df: pd.DataFrame, x="energy", y=("mse_n", "mse_e", "mse_a")) -> pd.DataFrame:
+    """The designs that no other design beats on both ``x`` and ``y`` (both minimized).
+
+    The paper's trade-off "between tracking performance and control expenditure"
+    (Section 4): by default control energy against the position MSE ``N + E + A``
+    of Table 2.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table from :func:`run`. Rows with ``stable`` False or a non-finite cost are
+        left out.
+    x, y : str or sequence of str
+        Column(s) to minimize; several columns are summed.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The non-dominated rows of ``df``, sorted by increasing ``x`` (so decreasing
+        ``y``).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame({"energy": [1, 2, 3, 2], "mse_n": [5, 1, 0.5, 4],
+    ...                   "mse_e": 0, "mse_a": 0, "stable": True})
+    >>> pareto_front(t).index.tolist()
+    [0, 1, 2]
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"df must be a pandas.DataFrame, got {type(df).__name__}")
+    cx, cy = _cost(df, x, "x"), _cost(df, y, "y")
+    keep = np.isfinite(cx) & np.isfinite(cy)
+    if "stable" in df.columns:
+        keep &= df["stable"].to_numpy(dtype=bool)
+    rows = np.flatnonzero(keep)
+    rows = rows[np.lexsort((cy[rows], cx[rows]))]
+    best = np.minimum.accumulate(np.concatenate([[np.inf], cy[rows]]))[:-1]
+    return df.iloc[rows[cy[rows] < best]]
+
+
+def _maxima(value, names: tuple[str, ...], name: str) -> np.ndarray:
+    """Positive maxima for ``names`` from a mapping (missing: inf) or a sequence."""
+    if isinstance(value, Mapping):
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            raise ValueError(f"{name} has unknown names {unknown}; valid names are {list(names)}")
+        value = [value.get(k, np.inf) for k in names]
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a mapping or a sequence of numbers") from None
+    arr = np.broadcast_to(arr, (len(names),)) if arr.ndim == 0 else arr
+    if arr.shape != (len(names),):
+        raise ValueError(f"{name} must have {len(names)} values, got shape {arr.shape}")
+    if np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be > 0 (inf for no weight), got {arr.tolist()}")
+    return arr
+
+
+def bryson(eta, max_position_error, max_state, max_input=None) -> tuple[np.ndarray, np.ndarray]:
+    """Bryson's-rule weights for eq. (44): one over the square of the largest acceptable value.
+
+    The paper sets every weight equal (``Q = q I_17``, ``R = r I_4``) and notes that the
+    states are then "not treated evenly" (Section 5). Bryson's rule scales each
+    weight by what is acceptable: ``Q_ii = 1 / x_i,max^2``, ``R_jj = 1 / u_j,max^2``,
+    so each term of the cost is 1 when its signal is at its limit.
+
+    Parameters
+    ----------
+    eta : float
+        Tracking weight of eq. (37), > 0. The error state is ``e = eta (r - position)``,
+        so an acceptable position error ``d`` ft is an error state of ``eta d``.
+    max_position_error : float or sequence of 3 floats
+        Acceptable position error along x, y, z in ft, > 0.
+    max_state : mapping or sequence of 14 floats
+        Acceptable magnitude of each plant state in its unit (ft/s, rad/s, rad; order
+        and names :data:`r50lib.model.STATE_NAMES`). A state missing from a mapping,
+        or given as inf, gets no weight. Weight ``psi`` (a marginal mode) or the
+        design has no stabilizing solution.
+    max_input : None, mapping or sequence of 4 floats
+        Acceptable inputs in **degrees**, as accepted by :func:`r50lib.limits.to_radians`;
+        default the limits of eqs. (45)-(48).
+
+    Returns
+    -------
+    Q : (17, 17) numpy.ndarray
+        Diagonal state weight for ``x_aug = [e, x]``.
+    R : (4, 4) numpy.ndarray
+        Diagonal input weight, 1/rad^2.
+
+    Examples
+    --------
+    >>> Q, R = bryson(1.0, 10.0, {"u": 5, "v": 5, "w": 2, "psi": 0.5})
+    >>> float(Q[0, 0]), float(Q[3, 3]), float(Q[4, 4])
+    (0.01, 0.04, 0.04)
+    """
+    eta = as_finite_float(eta, "eta", positive=True)
+    error = _maxima(max_position_error, ("x", "y", "z"), "max_position_error")
+    if np.any(np.isinf(error)):
+        raise ValueError("max_position_error must be finite: the error states carry the "
+                         "tracking")
+    states = _maxima(max_state, STATE_NAMES, "max_state")
+    try:
+        inputs = to_radians(max_input)
+    except ValueError as exc:
+        raise ValueError(f"max_input: {exc}") from None
+    Q = np.diag(1.0 / np.concatenate([eta * error, states]) ** 2)
+    R = np.diag(1.0 / inputs**2)
+    return Q, R
