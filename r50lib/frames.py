@@ -1,0 +1,131 @@
+"""Body axes and the local horizon frame, paper eqs. (57)-(58).
+
+The paper presents its results in the local horizon frame (North, East, Altitude).
+Eq. (57) prints the direction cosine matrix
+
+.. math::
+
+    T_l^b = \\begin{bmatrix}
+        c\\theta c\\psi & c\\theta s\\psi & -s\\theta \\\\
+        s\\phi s\\theta c\\psi - c\\phi s\\psi & s\\phi s\\theta s\\psi + c\\phi c\\psi
+            & s\\phi c\\theta \\\\
+        c\\phi s\\theta c\\psi + s\\phi s\\psi & c\\phi s\\theta s\\psi - s\\phi c\\psi
+            & c\\phi c\\theta
+    \\end{bmatrix},
+
+which maps a vector's local (N, E, Down) components to its body (x, y, z) components.
+Eq. (58) applies it to body vectors to get local ones, which needs the inverse map:
+**erratum 8** of ``NOTES.md``. Because :math:`T_l^b` is a rotation its inverse is its
+transpose, so here
+
+.. math::
+
+    [N, E, D]^T = (T_l^b)^T [x, y, z]^T, \\qquad
+    [V_N, V_E, V_D]^T = (T_l^b)^T [u, v, w]^T,
+
+and the altitude and climb rate are :math:`A = -D`, :math:`V_A = -V_D` (z points down).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import as_finite_array
+
+__all__ = ["local_to_body", "body_to_local", "to_local"]
+
+
+def _angles(phi, theta, psi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    arrays = [as_finite_array(v, n) for v, n in ((phi, "phi"), (theta, "theta"), (psi, "psi"))]
+    try:
+        return tuple(np.broadcast_arrays(*arrays))
+    except ValueError:
+        shapes = ", ".join(str(a.shape) for a in arrays)
+        raise ValueError(f"phi, theta and psi must have broadcastable shapes, got {shapes}") from None
+
+
+def _as_array(value, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """A float array of the given shape; NaN and inf pass (a diverged run stays readable)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of real numbers") from None
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
+        want = "x".join("n" if s is None else str(s) for s in shape)
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    return arr
+
+
+def local_to_body(phi, theta, psi) -> np.ndarray:
+    """Direction cosine matrix :math:`T_l^b` of eq. (57), as printed.
+
+    Parameters
+    ----------
+    phi, theta, psi : float or array_like
+        Roll, pitch and yaw Euler angles in rad (3-2-1 sequence). Arrays broadcast
+        against each other.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3, 3)
+        ``T[..., i, j]``: body component i of the local unit vector j, so that
+        ``[x, y, z] = T @ [N, E, D]``.
+
+    See Also
+    --------
+    body_to_local : the transpose, used by eq. (58) (erratum 8).
+    """
+    return _dcm(*_angles(phi, theta, psi))
+
+
+def _dcm(phi, theta, psi) -> np.ndarray:
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    rows = [
+        [ct * cp, ct * sp, -st],
+        [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
+        [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def body_to_local(phi, theta, psi) -> np.ndarray:
+    """Rotation from body to local horizon axes: the transpose of eq. (57) (erratum 8).
+
+    Parameters
+    ----------
+    phi, theta, psi : float or array_like
+        Roll, pitch and yaw in rad; arrays broadcast against each other.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3, 3)
+        ``[N, E, D] = T @ [x, y, z]``.
+    """
+    return np.swapaxes(local_to_body(phi, theta, psi), -1, -2)
+
+
+def to_local(vectors, phi, theta, psi) -> np.ndarray:
+    """Body-axis vectors in the local horizon frame as (N, E, A), eq. (58).
+
+    Parameters
+    ----------
+    vectors : array_like, shape (n, 3)
+        Body components (x, y, z) of a vector at each of n samples: the
+        body-integrated position in ft or the velocity (u, v, w) in ft/s.
+    phi, theta, psi : array_like, shape (n,)
+        Euler angles in rad at the same samples.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        North, East and **up** components: the third column is altitude
+        :math:`A = -D` for a position, climb rate :math:`V_A = -V_D` for a velocity.
+    """
+    vec = _as_array(vectors, "vectors", (None, 3))
+    n = vec.shape[0]
+    angles = [_as_array(v, name, (n,)) for v, name in ((phi, "phi"), (theta, "theta"), (psi, "psi"))]
+    ned = np.einsum("kij,kj->ki", _dcm(*angles).swapaxes(-1, -2), vec)
+    ned[:, 2] *= -1.0
+    return ned
