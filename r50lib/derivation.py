@@ -1,0 +1,312 @@
+"""Symbolic checks of the paper's derivation, eqs. (15)-(33), and of its misprints.
+
+Chapter 02 of the notebook series walks through the Hamilton-Jacobi-Bellman (HJB)
+derivation of the Riccati equations step by step; this module holds the sympy
+building blocks so that the notebook only calls them. Two kinds of objects are used:
+
+* **general symbolic matrices** (:class:`sympy.MatrixSymbol` of symbolic size
+  ``n x n``, ``n x m``), where sympy's matrix calculus can do the step: the
+  Hamiltonian (eq. 19), its gradient (eq. 20) and the stationary control (eq. 21);
+* a **small concrete system** (explicit matrices whose entries are symbols, e.g.
+  ``n = 2, m = 1``), where a step needs entry-wise algebra that sympy cannot do on
+  matrix symbols: the HJB equation with the quadratic ansatz (eqs. 25-31), the
+  symmetrization of eq. (29) and the algebraic Riccati equation (eq. 32).
+
+The paper's misprints (NOTES section 3, items 2-4) are reproduced in their printed
+form so that the notebook can show why they are wrong:
+
+* eq. (25) prints the ansatz with the terminal weight ``H`` instead of ``K(t)``
+  (:func:`hjb_residual` with ``ansatz="printed"``);
+* eq. (28) misplaces an ``x`` in the last term (:func:`printed_eq28_last_term`);
+* eqs. (16) and (44) print a double integral (:func:`scalar_regulator_costs`).
+
+It also holds eq. (42) as printed (:func:`augment_as_printed`), whose error rows
+select ``u, v, p`` instead of ``u, v, w`` (NOTES erratum 1), so that chapter 04 can show
+that the correction matters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from ._validation import as_finite_float
+from .tracking import augment
+
+__all__ = [
+    "MatrixSymbols",
+    "ConcreteSystem",
+    "matrix_symbols",
+    "hamiltonian",
+    "control_gradient",
+    "stationary_control",
+    "concrete_system",
+    "riccati_rhs",
+    "hjb_residual",
+    "symmetrization_gap",
+    "riccati_symmetry_gap",
+    "printed_eq28_last_term",
+    "scalar_regulator_costs",
+    "double_integrator_are",
+    "augment_as_printed",
+]
+
+HALF = sp.Rational(1, 2)
+
+
+@dataclass(frozen=True)
+class MatrixSymbols:
+    """General symbolic matrices of the regulator problem (eqs. 15-16).
+
+    ``x`` (n x 1), ``u`` (m x 1), costate ``lam`` (n x 1, the paper's ``J_x*^T``),
+    ``A`` (n x n), ``B`` (n x m), ``Q`` (n x n), ``R`` (m x m), ``K`` (n x n).
+    """
+
+    x: sp.MatrixSymbol
+    u: sp.MatrixSymbol
+    lam: sp.MatrixSymbol
+    A: sp.MatrixSymbol
+    B: sp.MatrixSymbol
+    Q: sp.MatrixSymbol
+    R: sp.MatrixSymbol
+    K: sp.MatrixSymbol
+
+
+def matrix_symbols(n=None, m=None) -> MatrixSymbols:
+    """Matrix symbols of size ``n`` (states) and ``m`` (inputs).
+
+    Parameters
+    ----------
+    n, m : int or None
+        Concrete sizes, or None for the symbolic sizes ``n`` and ``m``.
+    """
+    n = sp.Symbol("n", integer=True, positive=True) if n is None else int(n)
+    m = sp.Symbol("m", integer=True, positive=True) if m is None else int(m)
+    return MatrixSymbols(
+        x=sp.MatrixSymbol("x", n, 1), u=sp.MatrixSymbol("u", m, 1),
+        lam=sp.MatrixSymbol("lambda", n, 1), A=sp.MatrixSymbol("A", n, n),
+        B=sp.MatrixSymbol("B", n, m), Q=sp.MatrixSymbol("Q", n, n),
+        R=sp.MatrixSymbol("R", m, m), K=sp.MatrixSymbol("K", n, n),
+    )
+
+
+def hamiltonian(s: MatrixSymbols):
+    """Eq. (19): ``H = 1/2 x'Qx + 1/2 u'Ru + lambda' (A x + B u)``, with ``lambda = J_x*'``."""
+    return HALF * s.x.T * s.Q * s.x + HALF * s.u.T * s.R * s.u + s.lam.T * (s.A * s.x + s.B * s.u)
+
+
+def control_gradient(s: MatrixSymbols):
+    """``dH/du`` of eq. (20) as a column, with ``R = R'`` imposed (eq. 18).
+
+    sympy differentiates ``1/2 u'Ru`` to ``1/2 (R + R') u``; the symmetry of ``R`` turns
+    this into ``R u``, so the gradient is ``R u + B' lambda`` (the transpose of the
+    row vector ``u'R + J_x* B`` that eq. 20 intends).
+    """
+    return (hamiltonian(s).diff(s.u)).subs(s.R.T, s.R)
+
+
+def stationary_control(s: MatrixSymbols):
+    """Eq. (21): ``u* = -R^-1 B' lambda``."""
+    return -s.R.inv() * s.B.T * s.lam
+
+
+@dataclass(frozen=True)
+class ConcreteSystem:
+    """A small regulator problem with explicit symbolic entries.
+
+    ``A`` (n x n), ``B`` (n x m) with free entries; ``Q`` (n x n) and ``R`` (m x m)
+    symmetric; ``K`` (n x n) symmetric with entries that are functions of ``t``;
+    ``H`` a constant symmetric matrix (the terminal weight); ``x`` the state.
+    """
+
+    t: sp.Symbol
+    x: sp.Matrix
+    A: sp.Matrix
+    B: sp.Matrix
+    Q: sp.Matrix
+    R: sp.Matrix
+    K: sp.Matrix
+    H: sp.Matrix
+
+
+def _symmetric(name: str, n: int, factory=sp.Symbol) -> sp.Matrix:
+    return sp.Matrix(n, n, lambda i, j: factory(f"{name}{min(i, j) + 1}{max(i, j) + 1}"))
+
+
+def concrete_system(n: int = 2, m: int = 1) -> ConcreteSystem:
+    """An ``n``-state, ``m``-input system whose matrices have symbolic entries.
+
+    Parameters
+    ----------
+    n, m : int
+        Sizes, ``1 <= n <= 4`` and ``1 <= m <= n`` (the expressions grow fast).
+    """
+    if not isinstance(n, int | np.integer) or not 1 <= n <= 4:
+        raise ValueError(f"n must be an integer in [1, 4], got {n!r}")
+    if not isinstance(m, int | np.integer) or not 1 <= m <= n:
+        raise ValueError(f"m must be an integer in [1, n={n}], got {m!r}")
+    t = sp.Symbol("t", real=True)
+    x = sp.Matrix(n, 1, lambda i, _j: sp.Symbol(f"x{i + 1}", real=True))
+    A = sp.Matrix(n, n, lambda i, j: sp.Symbol(f"a{i + 1}{j + 1}", real=True))
+    B = sp.Matrix(n, m, lambda i, j: sp.Symbol(f"b{i + 1}{j + 1}", real=True))
+    Q = _symmetric("q", n)
+    R = _symmetric("r", m)
+    K = _symmetric("k", n, lambda name: sp.Function(name, real=True)(t))
+    H = _symmetric("h", n)
+    return ConcreteSystem(t=t, x=x, A=A, B=B, Q=Q, R=R, K=K, H=H)
+
+
+def riccati_rhs(A, B, Q, R, K) -> sp.Matrix:
+    """Right-hand side of eq. (31): ``-K_dot = Q + K A + A' K - K B R^-1 B' K``."""
+    return Q + K * A + A.T * K - K * B * R.inv() * B.T * K
+
+
+def hjb_residual(sys: ConcreteSystem, ansatz: str = "corrected",
+                 substitute_riccati: bool = True) -> sp.Expr:
+    """The HJB equation (23) evaluated with a quadratic value function.
+
+    Returns ``J_t* + min_u H(x, u, J_x*, t)``, which is zero for the optimal value
+    function. ``min_u H`` uses the stationary control ``u* = -R^-1 B' J_x*'``
+    (eq. 21).
+
+    Parameters
+    ----------
+    sys : ConcreteSystem
+        From :func:`concrete_system`.
+    ansatz : {"corrected", "printed"}
+        ``"corrected"``: ``J* = 1/2 x' K(t) x`` (erratum 2); ``"printed"``: eq. (25)
+        as printed, ``J* = 1/2 x' H x`` with the constant terminal weight ``H``.
+    substitute_riccati : bool
+        With the corrected ansatz, replace ``K_dot`` by eq. (31). The result is then
+        identically zero; without the substitution it is ``1/2 x' (K_dot + Q + KA + A'K
+        - K B R^-1 B' K) x``, eq. (30).
+
+    Returns
+    -------
+    sympy.Expr
+        The expanded and simplified residual.
+    """
+    if ansatz not in ("corrected", "printed"):
+        raise ValueError(f"ansatz must be 'corrected' or 'printed', got {ansatz!r}")
+    x, t = sys.x, sys.t
+    V = sys.K if ansatz == "corrected" else sys.H
+    J = (HALF * x.T * V * x)[0, 0]
+    J_t = sp.diff(J, t)
+    J_x = sp.Matrix([[sp.diff(J, xi) for xi in x]])  # row vector, eq. (26)
+    u = -sys.R.inv() * sys.B.T * J_x.T  # eq. (21)
+    H = (HALF * x.T * sys.Q * x + HALF * u.T * sys.R * u + J_x * (sys.A * x + sys.B * u))[0, 0]
+    residual = J_t + H
+    if ansatz == "corrected" and substitute_riccati:
+        K_dot = -riccati_rhs(sys.A, sys.B, sys.Q, sys.R, sys.K)
+        residual = residual.subs({sp.Derivative(sys.K[i, j], t): K_dot[i, j]
+                                  for i in range(x.rows) for j in range(i, x.rows)})
+    return sp.simplify(sp.expand(residual))
+
+
+def symmetrization_gap(sys: ConcreteSystem) -> sp.Expr:
+    """Eq. (29): ``x'KAx - 1/2 x'(KA + A'K')x``, expanded (zero: a scalar is its transpose)."""
+    x, K, A = sys.x, sys.K, sys.A
+    lhs = (x.T * K * A * x)[0, 0]
+    rhs = (HALF * x.T * (K * A + A.T * K.T) * x)[0, 0]
+    return sp.expand(lhs - rhs)
+
+
+def riccati_symmetry_gap(sys: ConcreteSystem) -> sp.Matrix:
+    """``F - F'`` for the right-hand side ``F`` of eq. (31) with symmetric ``K``.
+
+    Zero, so a symmetric ``K(t_f) = H`` stays symmetric for all t (the argument after
+    eq. 30).
+    """
+    F = riccati_rhs(sys.A, sys.B, sys.Q, sys.R, sys.K)
+    return sp.simplify(F - F.T)
+
+
+def printed_eq28_last_term(n: int = 17, m: int = 4) -> str:
+    """Try to form the last term of eq. (28) as printed, ``x'K B x R^-1 B' K' x``.
+
+    With ``x`` n x 1 and ``B`` n x m, the product ``(K B) x`` is (n x m)(n x 1),
+    undefined unless ``m = n``; and even then the 1 x 1 product ``x'KBx`` cannot
+    multiply the m x m matrix ``R^-1``. The term exists only for ``n = m = 1``.
+    Returns sympy's error message (the paper's sizes n = 17, m = 4 by default), or
+    the expression's shape if it exists.
+    """
+    s = matrix_symbols(n, m)
+    try:
+        term = s.x.T * s.K * s.B * s.x * s.R.inv() * s.B.T * s.K.T * s.x
+    except sp.ShapeError as exc:
+        return f"ShapeError: {exc}"
+    return f"defined, shape {term.shape}"
+
+
+def scalar_regulator_costs(a, b, q, r, x0=1.0):
+    """Single and double integrals of the optimal cost for ``x_dot = a x + b u``.
+
+    Uses the stabilizing ARE root ``p`` (eq. 32 for n = m = 1), ``u = -(b p / r) x``
+    and ``x(t) = x0 exp((a - b^2 p / r) t)``, all in exact sympy arithmetic with the
+    horizon ``T`` symbolic.
+
+    Returns
+    -------
+    dict
+        ``p``: the ARE root; ``value``: ``1/2 p x0^2`` (eq. 25 at t = 0);
+        ``single``: ``1/2 int_0^T (q x^2 + r u^2) dt`` and its limit ``single_inf``
+        (T -> infinity); ``double``: ``1/2 int_0^T int_0^T (...) dt dt'`` as eqs. (16)
+        and (44) print it, and its limit ``double_inf``. ``T`` is the horizon symbol.
+    """
+    a, b, q, r, x0 = (sp.nsimplify(v) for v in (a, b, q, r, x0))
+    if not (q > 0 and r > 0 and b != 0):
+        raise ValueError("need q > 0, r > 0 and b != 0")
+    T, t, s = sp.symbols("T t s", positive=True)
+    p = r * (a + sp.sqrt(a**2 + b**2 * q / r)) / b**2
+    k = b * p / r
+    x = x0 * sp.exp((a - b * k) * t)
+    L = HALF * (q * x**2 + r * (k * x) ** 2)
+    single = sp.simplify(sp.integrate(L, (t, 0, T)))
+    double = sp.simplify(sp.integrate(L, (t, 0, T), (s, 0, T)))
+    return {"T": T, "p": sp.simplify(p), "value": sp.simplify(HALF * p * x0**2),
+            "single": single, "single_inf": sp.limit(single, T, sp.oo),
+            "double": double, "double_inf": sp.limit(double, T, sp.oo)}
+
+
+def double_integrator_are():
+    """Every symmetric solution of the ARE (32) for the double integrator.
+
+    ``x1' = x2, x2' = u``, ``Q = diag(q1, q2)``, ``R = r`` with positive symbols.
+
+    Returns
+    -------
+    (symbols, solutions) : tuple
+        ``symbols = (q1, q2, r)``; ``solutions``: list of 2 x 2 sympy matrices
+        solving eq. (32) exactly. Only one of them is positive definite (the
+        stabilizing solution a numerical solver returns).
+    """
+    q1, q2, r = sp.symbols("q1 q2 r", positive=True)
+    p11, p12, p22 = sp.symbols("p11 p12 p22", real=True)
+    A = sp.Matrix([[0, 1], [0, 0]])
+    B = sp.Matrix([0, 1])
+    P = sp.Matrix([[p11, p12], [p12, p22]])
+    E = riccati_rhs(A, B, sp.diag(q1, q2), sp.Matrix([[r]]), P)
+    sols = sp.solve([E[0, 0], E[0, 1], E[1, 1]], [p11, p12, p22], dict=True)
+    return (q1, q2, r), [sp.simplify(P.subs(sol)) for sol in sols]
+
+
+def augment_as_printed(plant, eta) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (42) exactly as printed: ``-eta I_3`` on the first three states u, v, p.
+
+    The text (eqs. 38-39) derives ``e_dot = -eta [u, v, w]``; the printed matrix puts
+    ``-eta I_3`` in columns 4-6 of ``A_aug``, i.e. on u, v and the roll rate p (NOTES
+    erratum 1). :func:`r50lib.tracking.augment` is the corrected version; this
+    function exists only to show that the correction matters.
+
+    Returns
+    -------
+    (A_aug, B_aug) : numpy.ndarray, 17 x 17 and 17 x 4
+    """
+    eta = as_finite_float(eta, "eta", positive=True)
+    A_aug, B_aug = augment(plant, eta)
+    A_aug = A_aug.copy()
+    A_aug[:3, 3:] = 0.0
+    A_aug[range(3), range(3, 6)] = -eta
+    return A_aug, B_aug
