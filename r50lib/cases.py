@@ -1,0 +1,312 @@
+"""The paper's four simulation cases (Section 4) and the methods that fly them.
+
+``data/cases.csv`` holds the cases: the reference trajectory, the weights
+``eta``, ``Q = q I_17``, ``R = r I_4`` of eq. (44) and whether the inputs are bounded
+by eqs. (45)-(48). Cases 1-2: ``eta = 0.01, q = r = 0.01``, unbounded; Cases 3-4:
+``eta = 5, q = r = 1``, bounded.
+
+:data:`METHODS` is the registry of the ways to fly a case. A bounded case runs every
+method, bounded ones first, and the first bounded method stands for the paper's
+bounded optimum (Section 3.3); an unbounded case runs the unbounded methods, the
+first being the paper's LQR law (eq. 33). Adding a method is one entry::
+
+    "optimal": Method("bounded optimum (eqs. 49-56)", bounded.fly, bounded=True),
+
+placed before ``"saturated"`` to make it the paper's method of Cases 3-4, or at the
+end for a further row. ``fly(design, reference, dt, limits)`` must return a
+:class:`r50lib.simulation.Simulation` on the grid ``reference.resample(dt)``
+(:meth:`Simulation.from_states` builds one from states and inputs).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import metrics
+from ._paths import DATA_DIR
+from ._validation import as_choice, as_finite_float
+from .model import r50
+from .simulation import DIVERGENCE_THRESHOLD, Simulation, simulate
+from .tracking import TrackingDesign, design
+from .trajectories import PAPER_TRAJECTORIES, Reference, paper_trajectory
+
+__all__ = [
+    "Case",
+    "Method",
+    "METHODS",
+    "ROW_COLUMNS",
+    "TABLE2_PAPER_COLUMNS",
+    "load_cases",
+    "case_methods",
+    "run_case",
+    "case_rows",
+    "paper_table2",
+    "table2",
+    "verdict",
+]
+
+#: Columns of ``cases.csv`` written by ``python -m r50lib reproduce``.
+ROW_COLUMNS = (
+    "case", "method", "mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a",
+    "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
+    "saturated_fraction", "cost", "stable",
+)
+#: The MSE columns of Table 2, in the paper's order (Vx, Vy, Vz, N, E, A).
+TABLE2_PAPER_COLUMNS = ("mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a")
+
+_CASE_COLUMNS = ("case", "trajectory", "eta", "q", "r", "bounded", "fig_trajectory",
+                 "fig_velocity", "fig_control", "caption_trajectory", "caption_velocity",
+                 "caption_control")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One of the paper's simulation cases (Section 4).
+
+    Attributes
+    ----------
+    number : int
+        1-4.
+    trajectory : str
+        Name in :data:`r50lib.trajectories.PAPER_TRAJECTORIES`.
+    eta, q, r : float
+        Weights: ``eta`` of eq. (37), ``Q = q I_17``, ``R = r I_4`` (eq. 44).
+    bounded : bool
+        Whether the inputs are limited by eqs. (45)-(48).
+    figures : tuple of int
+        The paper's figure numbers: trajectory, velocity, control.
+    captions : tuple of str
+        Their captions, without the weights.
+    """
+
+    number: int
+    trajectory: str
+    eta: float
+    q: float
+    r: float
+    bounded: bool
+    figures: tuple[int, int, int]
+    captions: tuple[str, str, str]
+
+    @property
+    def weights(self) -> str:
+        """The weights as the paper's captions write them."""
+        return f"eta = {self.eta:g}, Q = {self.q:g} I17, R = {self.r:g} I4"
+
+    def reference(self) -> Reference:
+        """The case's reference trajectory (``data/trajectories/``)."""
+        return paper_trajectory(self.trajectory)
+
+    def design(self, condition: str = "cruise") -> TrackingDesign:
+        """The LQR tracking design of eqs. (40)-(44) for the case's weights."""
+        return design(r50(condition), self.eta, self.q, self.r)
+
+
+@dataclass(frozen=True)
+class Method:
+    """A way to fly a case.
+
+    Attributes
+    ----------
+    label : str
+        Name in tables and figures.
+    fly : callable
+        ``fly(design, reference, dt, limits) -> Simulation``.
+    bounded : bool
+        True if the method keeps the inputs within the limits.
+    """
+
+    label: str
+    fly: Callable[[TrackingDesign, Reference, float, object], Simulation]
+    bounded: bool
+
+
+def _lqr(design, reference, dt, limits) -> Simulation:
+    return simulate(design, reference, dt, limits=limits)
+
+
+def _saturated(design, reference, dt, limits) -> Simulation:
+    return simulate(design, reference, dt, bounds="saturate", limits=limits)
+
+
+#: Registry of methods, in row order (see the module docstring).
+METHODS: dict[str, Method] = {
+    "saturated": Method("saturated LQR (eq. 56 with p = Kx)", _saturated, bounded=True),
+    "lqr": Method("unbounded LQR (eq. 33)", _lqr, bounded=False),
+}
+
+
+def load_cases(path=None) -> dict[int, Case]:
+    """Read the cases from ``data/cases.csv`` (or ``path``).
+
+    Parameters
+    ----------
+    path : str or path-like, optional
+        A CSV with the columns of ``data/cases.csv``.
+
+    Returns
+    -------
+    dict of int to Case
+        Keyed by case number.
+
+    Raises
+    ------
+    ValueError
+        For a missing file or column, an unknown trajectory, a non-positive weight
+        or a ``bounded`` value other than True/False.
+    """
+    path = DATA_DIR / "cases.csv" if path is None else Path(path)
+    if not path.is_file():
+        raise ValueError(f"path: no such file {str(path)!r}")
+    frame = pd.read_csv(path, dtype={"bounded": str})
+    missing = [c for c in _CASE_COLUMNS if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}")
+    out: dict[int, Case] = {}
+    for row in frame.itertuples(index=False):
+        where = f"{path}, case {row.case}"
+        as_choice(row.trajectory, f"{where}: trajectory", PAPER_TRAJECTORIES)
+        as_choice(row.bounded, f"{where}: bounded", ("True", "False"))
+        weights = {k: as_finite_float(getattr(row, k), f"{where}: {k}", positive=True)
+                   for k in ("eta", "q", "r")}
+        number = int(row.case)
+        if number in out:
+            raise ValueError(f"{path}: case {number} appears twice")
+        out[number] = Case(
+            number=number, trajectory=row.trajectory, bounded=row.bounded == "True",
+            figures=(int(row.fig_trajectory), int(row.fig_velocity), int(row.fig_control)),
+            captions=(row.caption_trajectory, row.caption_velocity, row.caption_control),
+            **weights,
+        )
+    return out
+
+
+def case_methods(case: Case) -> tuple[str, ...]:
+    """Keys of :data:`METHODS` run for ``case``, the paper's method first.
+
+    A bounded case runs the bounded methods and then the unbounded ones (to show
+    what the limits cost); an unbounded case runs the unbounded methods.
+    """
+    bounded = tuple(k for k, m in METHODS.items() if m.bounded)
+    unbounded = tuple(k for k, m in METHODS.items() if not m.bounded)
+    return bounded + unbounded if case.bounded else unbounded
+
+
+def run_case(case: Case, dt=0.01, *, limits=None, methods=None) -> dict[str, Simulation]:
+    """Fly one case with each of its methods.
+
+    Parameters
+    ----------
+    case : Case
+    dt : float, optional
+        Controller sample period in s, > 0 (default 0.01, 100 Hz).
+    limits : optional
+        Input limits in degrees (:func:`r50lib.limits.to_bounds`); default eqs. (45)-(48).
+    methods : sequence of str, optional
+        Keys of :data:`METHODS`; default :func:`case_methods`.
+
+    Returns
+    -------
+    dict of str to Simulation
+        In the order of ``methods``.
+    """
+    if not isinstance(case, Case):
+        raise ValueError(f"case must be a Case (see load_cases), got {type(case).__name__}")
+    dt = as_finite_float(dt, "dt", positive=True)
+    keys = case_methods(case) if methods is None else tuple(methods)
+    for key in keys:
+        as_choice(key, "methods", tuple(METHODS))
+    des, ref = case.design(), case.reference()
+    return {key: METHODS[key].fly(des, ref, dt, limits) for key in keys}
+
+
+def case_rows(case: Case, runs: dict[str, Simulation]) -> pd.DataFrame:
+    """The ``cases.csv`` rows of one case: one per method, columns :data:`ROW_COLUMNS`."""
+    rows = [{"case": case.number, "method": METHODS[key].label, **metrics.summary(sim)}
+            for key, sim in runs.items()]
+    return pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+
+
+def paper_table2(path=None) -> pd.DataFrame:
+    """The paper's Table 2 from ``data/table2_paper.csv`` (or ``path``), indexed by case."""
+    path = DATA_DIR / "table2_paper.csv" if path is None else Path(path)
+    if not path.is_file():
+        raise ValueError(f"path: no such file {str(path)!r}")
+    frame = pd.read_csv(path)
+    missing = [c for c in ("case", *TABLE2_PAPER_COLUMNS, "source") if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{path}: missing column(s) {missing}")
+    return frame.set_index("case")
+
+
+def table2(rows: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Table 2, the paper's and ours side by side.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        ``cases.csv`` rows (:func:`case_rows`) of any cases; the first row of each
+        case is its paper's method.
+    paper : pandas.DataFrame, optional
+        :func:`paper_table2` (the default).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``case, source, method`` and :data:`TABLE2_PAPER_COLUMNS`; for each
+        case the paper's row (source ``"paper"``, where Table 2 has one) then ours
+        (source ``"r50lib"``).
+    """
+    paper = paper_table2() if paper is None else paper
+    out = []
+    for number, group in rows.groupby("case", sort=True):
+        if number in paper.index:
+            out.append({"case": number, "source": "paper", "method": "as published",
+                        **paper.loc[number, list(TABLE2_PAPER_COLUMNS)].to_dict()})
+        first = group.iloc[0]
+        out.append({"case": number, "source": "r50lib", "method": first["method"],
+                    **first[list(TABLE2_PAPER_COLUMNS)].to_dict()})
+    return pd.DataFrame(out, columns=["case", "source", "method", *TABLE2_PAPER_COLUMNS])
+
+
+def _divergence_time(sim: Simulation) -> float:
+    z = np.abs(np.hstack([sim.position, sim.x]))
+    beyond = ~np.all(z <= DIVERGENCE_THRESHOLD, axis=1)
+    return float(sim.t[int(np.argmax(beyond))])
+
+
+def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None = None) -> str:
+    """One line on how the case's paper method did, and against the paper where possible.
+
+    Reports stability (divergence, sampled-data spectral radius), the RMS position
+    error per axis, whether the inputs stayed within the limits and, for cases in
+    Table 2, our MSE over the paper's per axis.
+    """
+    paper = paper_table2() if paper is None else paper
+    key, sim = next(iter(runs.items()))
+    head = f"Case {case.number} [{METHODS[key].label}]:"
+    if sim.diverged:
+        return (f"{head} DIVERGES (|state| > {DIVERGENCE_THRESHOLD:.0e} from "
+                f"t = {_divergence_time(sim):.1f} s) "
+                f"although its linear sampled-data loop has spectral radius "
+                f"{sim.spectral_radius:.4f}; the paper reports good bounded tracking.")
+    summary = metrics.summary(sim)
+    rms = np.sqrt([summary[c] for c in ("mse_n", "mse_e", "mse_a")])
+    peak = metrics.peak_input_deg(sim).to_numpy()
+    worst = float(np.max(peak / np.rad2deg(sim.upper)))
+    inputs = ("inputs within the limits" if worst <= 1.0 + 1e-9
+              else f"inputs up to {worst:.1f}x their limits")
+    line = (f"{head} {'stable' if sim.stable else 'UNSTABLE'} (spectral radius "
+            f"{sim.spectral_radius:.4f}), RMS position error N/E/A = "
+            f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft, {inputs}")
+    if case.number in paper.index:
+        ratio = [summary[c] / float(paper.loc[case.number, c]) for c in TABLE2_PAPER_COLUMNS]
+        line += "; MSE ours/paper " + " ".join(
+            f"{c.removeprefix('mse_')}={v:.3g}" for c, v in zip(TABLE2_PAPER_COLUMNS, ratio,
+                                                               strict=True))
+    return line + "."

@@ -1,0 +1,348 @@
+"""Sampled-data simulation of the tracking loop, paper Section 4.
+
+The paper simulates its controller in Matlab without saying how. Here the loop is
+what an onboard computer does: every ``dt`` seconds it reads the state, computes the
+control of eq. (33) (optionally clamped to eqs. 45-48 by the logic of eq. 56) and holds
+it until the next sample. The plant between samples is integrated exactly (zero-order
+hold via the matrix exponential, :func:`r50lib.discretize.zoh`).
+
+A moving reference breaks the paper's assumption ``x_ref_dot = 0`` of eq. (36), so
+the error state is not integrated as ``-eta [u, v, w]``: the simulation integrates the
+position (eqs. 38-39) and feeds ``e = eta (r(t) - position)`` to the gain (NOTES
+section 4). With ``z = [position; x]`` (17 states, :func:`r50lib.tracking.
+position_augmented`):
+
+.. math::
+
+    x_{aug,k} = M z_k + c_k, \\quad M = \\mathrm{blockdiag}(-\\eta I_3, I_{14}), \\quad
+    c_k = [\\eta\\, r_k; 0],
+
+    u_k = -K x_{aug,k} \\;(\\text{clamped when } \\texttt{bounds="saturate"}), \\qquad
+    z_{k+1} = \\Phi z_k + \\Gamma u_k,
+
+from ``z_0 = 0`` (hover at the origin). Results are reported in the local horizon
+frame by eqs. (57)-(58) with erratum 8 (:mod:`r50lib.frames`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from . import frames, metrics
+from ._validation import as_choice, as_finite_array, as_finite_float
+from .discretize import zoh
+from .limits import to_bounds
+from .model import INPUT_NAMES, STATE_NAMES
+from .tracking import ERROR_NAMES, TrackingDesign, position_augmented
+from .trajectories import Reference
+
+__all__ = ["BOUNDS", "DIVERGENCE_THRESHOLD", "Simulation", "closed_loop", "loop_matrices",
+           "simulate"]
+
+#: Accepted values of ``bounds`` in :func:`simulate`: no limit, or eq. (56) with p = K x.
+BOUNDS = (None, "saturate")
+#: A run whose states exceed this magnitude (ft, ft/s or rad) has diverged.
+DIVERGENCE_THRESHOLD = 1e9
+
+_POSITION_NAMES = ("x_pos", "y_pos", "z_pos")
+_LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
+
+
+def closed_loop(Phi, Gamma, K, M, offsets, *, z0=None, lower=None, upper=None):
+    """Run the discrete loop ``u_k = -K (M z_k + c_k)``, ``z_{k+1} = Phi z_k + Gamma u_k``.
+
+    This is the core of :func:`simulate`, written for any plant so that it can be
+    checked on a system whose response is known in closed form.
+
+    Parameters
+    ----------
+    Phi : (n, n) array_like
+        Discrete state matrix.
+    Gamma : (n, m) array_like
+        Discrete input matrix.
+    K : (m, p) array_like
+        Feedback gain on the controller state ``M z + c``.
+    M : (p, n) array_like
+        Map from plant state to controller state.
+    offsets : (N, p) array_like
+        ``c_k`` for k = 0..N-1; N >= 1 is the number of steps.
+    z0 : (n,) array_like, optional
+        Initial state; zero by default.
+    lower, upper : (m,) array_like, optional
+        Clamp each input to ``[lower, upper]`` (eq. 56). Give both or neither.
+
+    Returns
+    -------
+    z : (N + 1, n) numpy.ndarray
+        States at k = 0..N.
+    u : (N, m) numpy.ndarray
+        Inputs held over ``[k dt, (k+1) dt)``, k = 0..N-1.
+    """
+    Phi = as_finite_array(Phi, "Phi", ndim=2)
+    n = Phi.shape[0]
+    if Phi.shape != (n, n):
+        raise ValueError(f"Phi must be square, got shape {Phi.shape}")
+    Gamma = as_finite_array(Gamma, "Gamma", ndim=2, shape=(n, None))
+    m = Gamma.shape[1]
+    K = as_finite_array(K, "K", ndim=2, shape=(m, None))
+    p = K.shape[1]
+    M = as_finite_array(M, "M", shape=(p, n))
+    offsets = as_finite_array(offsets, "offsets", shape=(None, p))
+    steps = offsets.shape[0]
+    if steps < 1:
+        raise ValueError("offsets must have at least one row (one step)")
+    z0 = np.zeros(n) if z0 is None else as_finite_array(z0, "z0", shape=(n,))
+    if (lower is None) != (upper is None):
+        raise ValueError("lower and upper must be given together")
+    clamp = lower is not None
+    if clamp:
+        lower = as_finite_array(lower, "lower", shape=(m,))
+        upper = as_finite_array(upper, "upper", shape=(m,))
+        if np.any(lower > upper):
+            raise ValueError("lower must be <= upper for every input")
+    gain = K @ M
+    feedforward = -(offsets @ K.T)
+    z = np.empty((steps + 1, n))
+    u = np.empty((steps, m))
+    z[0] = z0
+    for k in range(steps):
+        uk = feedforward[k] - gain @ z[k]
+        if clamp:
+            np.clip(uk, lower, upper, out=uk)
+        u[k] = uk
+        z[k + 1] = Phi @ z[k] + Gamma @ uk
+    return z, u
+
+
+def loop_matrices(design: TrackingDesign, dt) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, Gamma, M)`` of the sampled-data tracking loop of :func:`simulate`.
+
+    Parameters
+    ----------
+    design : TrackingDesign
+    dt : float
+        Sample period in s, > 0.
+
+    Returns
+    -------
+    Phi : (17, 17) numpy.ndarray
+        ZOH state matrix of ``z = [position; x]`` (eqs. 38-39 with eq. 14).
+    Gamma : (17, 4) numpy.ndarray
+        ZOH input matrix.
+    M : (17, 17) numpy.ndarray
+        ``blockdiag(-eta I_3, I_14)``: ``x_aug = M z + [eta r; 0]``.
+    """
+    if not isinstance(design, TrackingDesign):
+        raise ValueError(f"design must be a TrackingDesign (r50lib.tracking.design), "
+                         f"got {type(design).__name__}")
+    dt = as_finite_float(dt, "dt", positive=True)
+    A_p, B_p = position_augmented(design.plant)
+    Phi, Gamma = zoh(A_p, B_p, dt)
+    M = np.eye(A_p.shape[0])
+    M[:3, :3] *= -design.eta
+    return Phi, Gamma, M
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """One simulated flight along a reference (Section 4).
+
+    Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from ``t[k]`` to
+    ``t[k+1]``.
+
+    Attributes
+    ----------
+    t : (N + 1,) numpy.ndarray
+        Times in s.
+    x : (N + 1, 14) numpy.ndarray
+        Model states (:data:`r50lib.model.STATE_NAMES`), ft/s, rad/s, rad.
+    u : (N, 4) numpy.ndarray
+        Inputs (:data:`r50lib.model.INPUT_NAMES`) in rad.
+    position : (N + 1, 3) numpy.ndarray
+        Integral of (u, v, w), eqs. (38)-(39), in ft (z down).
+    error : (N + 1, 3) numpy.ndarray
+        The error states of eq. (41): ``eta (r - position)``, with r the reference
+        as (N, E, -A).
+    local_position : (N + 1, 3) numpy.ndarray
+        N, E, A in ft by eq. (58) (erratum 8).
+    local_velocity : (N + 1, 3) numpy.ndarray
+        V_N, V_E, V_A (climb rate) in ft/s by eq. (58).
+    reference : Reference
+        The reference on the grid ``t``.
+    design : TrackingDesign
+        The design whose weights define the cost (eq. 44).
+    bounds : {None, "saturate"} or str
+        How the inputs were bounded; other methods (e.g. a bounded optimum) name
+        themselves.
+    lower, upper : (4,) numpy.ndarray
+        Input limits of eqs. (45)-(48) in rad, used by the metrics even when the run
+        did not enforce them.
+    spectral_radius : float
+        Spectral radius of the discrete closed loop ``Phi - Gamma K M`` (< 1: the
+        sampled-data linear loop is stable); NaN when the run is not a fixed
+        linear feedback.
+    """
+
+    t: np.ndarray
+    x: np.ndarray = field(repr=False)
+    u: np.ndarray = field(repr=False)
+    position: np.ndarray = field(repr=False)
+    error: np.ndarray = field(repr=False)
+    local_position: np.ndarray = field(repr=False)
+    local_velocity: np.ndarray = field(repr=False)
+    reference: Reference = field(repr=False)
+    design: TrackingDesign = field(repr=False)
+    bounds: str | None
+    lower: np.ndarray = field(repr=False)
+    upper: np.ndarray = field(repr=False)
+    spectral_radius: float
+
+    @classmethod
+    def from_states(cls, design: TrackingDesign, reference: Reference, z, u, *,
+                    bounds: str | None = None, limits=None,
+                    spectral_radius: float = float("nan")) -> Simulation:
+        """Assemble a result from the position-augmented states and inputs.
+
+        For any method that produces ``z = [position; x]`` and ``u`` on the grid of
+        ``reference`` (the bounded optimum, MPC, ...), so that metrics and plots
+        treat every method alike.
+
+        Parameters
+        ----------
+        design : TrackingDesign
+        reference : Reference
+            On the simulation grid: N + 1 samples.
+        z : (N + 1, 17) array_like
+            ``[position (ft, z down); x]`` at each sample.
+        u : (N, 4) array_like
+            Inputs in rad.
+        bounds : str or None
+            Label of how the inputs were bounded.
+        limits : optional
+            Input limits in degrees, as accepted by :func:`r50lib.limits.to_bounds`.
+        spectral_radius : float, optional
+            See the class attributes.
+
+        Non-finite values are kept: a diverged run is a result, not an error.
+        """
+        if not isinstance(design, TrackingDesign):
+            raise ValueError(f"design must be a TrackingDesign, got {type(design).__name__}")
+        if not isinstance(reference, Reference):
+            raise ValueError(f"reference must be a Reference, got {type(reference).__name__}")
+        n = reference.t.size
+        nx, nu = len(STATE_NAMES), len(INPUT_NAMES)
+        z = np.asarray(z, dtype=float)
+        u = np.asarray(u, dtype=float)
+        for name, arr, shape in (("z", z, (n, 3 + nx)), ("u", u, (n - 1, nu))):
+            if arr.shape != shape:
+                raise ValueError(f"{name} must have shape {shape} (the reference has {n} "
+                                 f"samples), got {arr.shape}")
+        lower, upper = to_bounds(limits)
+        x = z[:, 3:]
+        phi, theta, psi = (x[:, STATE_NAMES.index(s)] for s in ("phi", "theta", "psi"))
+        velocity = x[:, [STATE_NAMES.index(s) for s in ("u", "v", "w")]]
+        return cls(
+            t=reference.t, x=x, u=u, position=z[:, :3],
+            error=design.eta * (reference.xyz - z[:, :3]),
+            local_position=frames.to_local(z[:, :3], phi, theta, psi),
+            local_velocity=frames.to_local(velocity, phi, theta, psi),
+            reference=reference, design=design, bounds=bounds, lower=lower, upper=upper,
+            spectral_radius=float(spectral_radius),
+        )
+
+    @property
+    def dt(self) -> float:
+        """Sample period in s."""
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def diverged(self) -> bool:
+        """True when a state is non-finite or exceeds :data:`DIVERGENCE_THRESHOLD`."""
+        z = np.hstack([self.position, self.x])
+        return bool(not np.all(np.abs(z) <= DIVERGENCE_THRESHOLD))
+
+    @property
+    def stable(self) -> bool:
+        """True when the run did not diverge and, for a fixed linear feedback, the
+        sampled-data loop is stable (spectral radius < 1).
+
+        A clamped law (``bounds="saturate"``) can diverge although its linear loop is
+        stable: saturation opens the loop.
+        """
+        linear_ok = np.isnan(self.spectral_radius) or self.spectral_radius < 1.0
+        return bool(linear_ok and not self.diverged)
+
+    @property
+    def x_aug(self) -> np.ndarray:
+        """The augmented state of eq. (41), ``[error; x]``, shape (N + 1, 17)."""
+        return np.hstack([self.error, self.x])
+
+    def mse(self, frame: str = "local") -> pd.Series:
+        """Mean square tracking errors as in Table 2, see :func:`r50lib.metrics.tracking_mse`."""
+        return metrics.tracking_mse(self, frame=frame)
+
+    def to_frame(self) -> pd.DataFrame:
+        """Every signal as columns of a DataFrame indexed by ``t`` (s).
+
+        Columns: the error states, the 14 states, the body-integrated position,
+        the inputs in rad (NaN in the last row: no input is applied after the last
+        sample), N, E, A, V_N, V_E, V_A and the reference as ``<name>_ref``.
+        """
+        u = np.vstack([self.u, np.full((1, self.u.shape[1]), np.nan)])
+        ref = np.hstack([self.reference.position, self.reference.velocity])
+        data = np.hstack([self.error, self.x, self.position, u, self.local_position,
+                          self.local_velocity, ref])
+        columns = (list(ERROR_NAMES) + list(STATE_NAMES) + list(_POSITION_NAMES)
+                   + list(INPUT_NAMES) + list(_LOCAL_NAMES) + [f"{c}_ref" for c in _LOCAL_NAMES])
+        return pd.DataFrame(data, columns=columns, index=pd.Index(self.t, name="t"))
+
+
+def simulate(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None,
+             limits=None) -> Simulation:
+    """Fly the LQR tracking law of eq. (33) along a reference.
+
+    Parameters
+    ----------
+    design : TrackingDesign
+        From :func:`r50lib.tracking.design`.
+    reference : Reference
+        Resampled to ``t_0 + k dt``, k = 0..N (linear interpolation).
+    dt : float, optional
+        Controller sample period in s, ``0 < dt <= reference.duration``; default
+        0.01 (100 Hz).
+    bounds : {None, "saturate"}, optional
+        ``None``: the unbounded law. ``"saturate"``: each input clamped to its limit,
+        i.e. eq. (56) with the costate replaced by ``p = P x_aug`` (the unbounded
+        solution clamped, which the paper warns is not the bounded optimum; NOTES
+        erratum 10).
+    limits : optional
+        Limits in degrees for :func:`r50lib.limits.to_bounds`; default eqs. (45)-(48).
+        Used to clamp when ``bounds="saturate"`` and by the metrics in any case.
+
+    Returns
+    -------
+    Simulation
+        With the spectral radius of ``Phi - Gamma K M``: an aggressive continuous
+        design can be unstable once sampled.
+
+    Raises
+    ------
+    ValueError
+        For an argument of the wrong type or out of range.
+    """
+    if not isinstance(reference, Reference):
+        raise ValueError(f"reference must be a Reference, got {type(reference).__name__}")
+    as_choice(bounds, "bounds", BOUNDS)
+    lower, upper = to_bounds(limits)
+    Phi, Gamma, M = loop_matrices(design, dt)
+    ref = reference.resample(dt)
+    offsets = np.zeros((ref.t.size - 1, M.shape[0]))
+    offsets[:, :3] = design.eta * ref.xyz[:-1]
+    clamp = {"lower": lower, "upper": upper} if bounds == "saturate" else {}
+    z, u = closed_loop(Phi, Gamma, design.K, M, offsets, **clamp)
+    radius = float(np.max(np.abs(np.linalg.eigvals(Phi - Gamma @ design.K @ M))))
+    return Simulation.from_states(design, ref, z, u, bounds=bounds, limits=limits,
+                                  spectral_radius=radius)
