@@ -43,19 +43,23 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+try:  # optional: limits BLAS to one thread per chunk (see _run_chunk)
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - exercised only without threadpoolctl
+    threadpool_limits = None
+
 from . import frames, tracking
 from ._validation import as_choice, as_finite_array, as_finite_float
 from .discretize import zoh
 from .limits import to_bounds, to_radians
 from .model import INPUT_NAMES, STATE_NAMES
+from .simulation import BOUNDS, DIVERGENCE_THRESHOLD
 from .trajectories import Reference
 
 __all__ = [
     "COLUMNS",
     "MSE_COLUMNS",
-    "BOUNDS",
     "DEFAULT_CHUNK_SIZE",
-    "DIVERGENCE_THRESHOLD",
     "run",
     "pareto_front",
     "bryson",
@@ -69,17 +73,14 @@ COLUMNS = (
     + ("energy", "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
        "saturated_fraction", "stable", "error")
 )
-#: Accepted values of ``bounds``: None (the unbounded LQR input of eq. 33) or
-#: ``"saturate"`` (that input clamped to the limits, eq. 56 with p = K x).
-BOUNDS = (None, "saturate")
 #: Designs per chunk unless told otherwise.
 DEFAULT_CHUNK_SIZE = 250
-#: A design whose state exceeds this magnitude (ft, ft/s or rad) has diverged: its
-#: integration stops and its row is marked.
-DIVERGENCE_THRESHOLD = 1e9
 
 #: Time steps integrated between two metric updates (memory: block x designs x 17).
 _BLOCK = 128
+#: An input within this fraction of its range from a bound counts as saturated, as in
+#: :func:`r50lib.metrics.saturated_fraction`.
+_SATURATION_RTOL = 1e-9
 #: Version of the on-disk layout written with ``out``.
 _STORE_VERSION = 1
 
@@ -92,9 +93,12 @@ _FLOAT_COLUMNS = tuple(c for c in COLUMNS if c not in ("stable", "error"))
 
 @dataclass(frozen=True)
 class _Problem:
-    """What every chunk of one sweep shares: the discretized plant and the reference."""
+    """What every chunk of one sweep shares: the plant matrices, their discretization
+    and the resampled reference (plain arrays: a chunk may be pickled to another
+    process, and control.StateSpace objects do not pickle)."""
 
-    plant: control.StateSpace
+    A: np.ndarray
+    B: np.ndarray
     phi: np.ndarray
     gamma: np.ndarray
     t0: float
@@ -111,11 +115,13 @@ class _Problem:
 
 
 def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
-    """Integrate D closed loops together and return their metrics.
+    """Integrate D closed loops together and return their accumulated metrics.
 
     ``u_k = -Kz z_k - G r_k`` with ``Kz = K M`` (D, 4, 17) and ``G = eta K_e``
-    (D, 4, 3); ``z_{k+1} = Phi z_k + Gamma u_k`` from ``z_0 = 0``, k = 0..N-1, and
-    the state metrics over k = 0..N (the semantics of ``simulation.simulate``).
+    (D, 4, 3), clamped to the bounds when ``problem.saturate``;
+    ``z_{k+1} = Phi z_k + Gamma u_k`` from ``z_0 = 0`` for k = 0..N-1; the state
+    metrics over k = 0..N. These are the semantics of
+    :func:`r50lib.simulation.simulate`.
     """
     n_designs = Kz.shape[0]
     n_steps = problem.xyz.shape[0] - 1
@@ -124,8 +130,7 @@ def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
     neg_kz = np.ascontiguousarray(-Kz)
     neg_g = np.ascontiguousarray(-G)
     z = np.zeros((_BLOCK + 1, n_designs, _N_AUG))
-    u_cmd = np.empty((_BLOCK, n_designs, len(INPUT_NAMES)))
-    u_app = np.empty_like(u_cmd) if problem.saturate else u_cmd
+    u = np.empty((_BLOCK, n_designs, len(INPUT_NAMES)))
     u_fb = np.empty((n_designs, len(INPUT_NAMES)))
     step = np.empty((n_designs, _N_AUG))
     acc = {
@@ -138,37 +143,37 @@ def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
     with np.errstate(over="ignore", invalid="ignore"):
         for k0 in range(0, n_steps, _BLOCK):
             nb = min(_BLOCK, n_steps - k0)
-            # feedforward of the reference, -eta K_e r_k, for the whole block
-            np.einsum("dij,bj->bdi", neg_g, problem.xyz[k0:k0 + nb], out=u_cmd[:nb])
+            # the reference term -eta K_e r_k of the whole block at once
+            np.einsum("dij,bj->bdi", neg_g, problem.xyz[k0:k0 + nb], out=u[:nb])
             for b in range(nb):
                 np.einsum("dij,dj->di", neg_kz, z[b], out=u_fb)
-                u_cmd[b] += u_fb
+                u[b] += u_fb
                 if problem.saturate:
-                    np.clip(u_cmd[b], problem.lower, problem.upper, out=u_app[b])
+                    np.clip(u[b], problem.lower, problem.upper, out=u[b])
                 np.matmul(z[b], phi_t, out=z[b + 1])
-                np.matmul(u_app[b], gamma_t, out=step)
+                np.matmul(u[b], gamma_t, out=step)
                 z[b + 1] += step
-            _stop_diverged(z, u_cmd, u_app, nb, k0, neg_kz, neg_g, problem, acc)
+            _stop_diverged(z, u, nb, k0, neg_kz, neg_g, problem, acc)
             _accumulate_states(z[:nb], problem, k0, acc)
-            _accumulate_inputs(u_cmd[:nb], u_app[:nb], problem, acc)
+            _accumulate_inputs(u[:nb], problem, acc)
             z[0] = z[nb]
         _accumulate_states(z[:1], problem, n_steps, acc)
     return acc
 
 
-def _stop_diverged(z, u_cmd, u_app, nb, k0, neg_kz, neg_g, problem, acc) -> None:
-    """Mark designs whose state left ``DIVERGENCE_THRESHOLD`` in this block; freeze them."""
-    inside = np.abs(z[1:nb + 1]) < DIVERGENCE_THRESHOLD  # False for inf and NaN too
-    bad = ~inside.all(axis=(0, 2))
+def _stop_diverged(z, u, nb, k0, neg_kz, neg_g, problem, acc) -> None:
+    """Mark the designs whose state left ``DIVERGENCE_THRESHOLD`` in this block and
+    freeze them at zero (their metrics are discarded)."""
+    inside = np.abs(z[1:nb + 1]).max(axis=2) <= DIVERGENCE_THRESHOLD  # False for NaN
+    bad = ~inside.all(axis=0)
     if not bad.any():
         return
-    first = np.argmax(~inside[:, bad].all(axis=2), axis=0)
+    first = np.argmin(inside[:, bad], axis=0)
     acc["diverged_at"][bad] = problem.t0 + (k0 + 1 + first) * problem.dt
     neg_kz[bad] = 0.0
     neg_g[bad] = 0.0
     z[:, bad] = 0.0
-    u_cmd[:, bad] = 0.0
-    u_app[:, bad] = 0.0
+    u[:, bad] = 0.0
 
 
 def _accumulate_states(zs, problem, k0, acc) -> None:
@@ -183,12 +188,30 @@ def _accumulate_states(zs, problem, k0, acc) -> None:
     acc["sq"][:, 3:] += ((pos - problem.position[k0:k0 + m, None, :]) ** 2).sum(axis=0)
 
 
-def _accumulate_inputs(u_cmd, u_app, problem, acc) -> None:
-    """Add the control energy, peak inputs and saturated samples of one block."""
-    acc["energy"] += np.einsum("bdi,bdi->d", u_app, u_app) * problem.dt
-    np.maximum(acc["peak"], np.abs(u_app).max(axis=0), out=acc["peak"])
-    outside = (u_cmd < problem.lower) | (u_cmd > problem.upper)
-    acc["n_saturated"] += outside.any(axis=2).sum(axis=0)
+def _accumulate_inputs(u, problem, acc) -> None:
+    """Add the control energy, peak inputs and saturated steps of one block
+    (:func:`r50lib.metrics.control_energy`, ``peak_input_deg``, ``saturated_fraction``)."""
+    acc["energy"] += np.einsum("bdi,bdi->d", u, u) * problem.dt
+    np.maximum(acc["peak"], np.abs(u).max(axis=0), out=acc["peak"])
+    margin = _SATURATION_RTOL * (problem.upper - problem.lower)
+    hit = (u <= problem.lower + margin) | (u >= problem.upper - margin)
+    acc["n_saturated"] += hit.any(axis=2).sum(axis=0)
+
+
+@dataclass(frozen=True)
+class _Gain:
+    """What the sweep needs of an explicit design, in picklable form."""
+
+    eta: float
+    q: float
+    r: float
+    K: np.ndarray
+    max_real_pole: float
+
+    @classmethod
+    def of(cls, design: tracking.TrackingDesign) -> _Gain:
+        return cls(eta=design.eta, q=_identity_scale(design.Q), r=_identity_scale(design.R),
+                   K=design.K, max_real_pole=float(design.closed_loop_poles.real.max()))
 
 
 def _identity_scale(matrix: np.ndarray) -> float:
@@ -200,29 +223,39 @@ def _identity_scale(matrix: np.ndarray) -> float:
 def _run_chunk(problem: _Problem, items: Sequence) -> pd.DataFrame:
     """Design (if needed), simulate and tabulate one chunk of designs.
 
-    ``items`` are ``(eta, q, r)`` triples or :class:`~r50lib.tracking.TrackingDesign`
-    objects. A failing Riccati design is recorded in its row, never raised.
+    ``items`` are ``(eta, q, r)`` triples, designed here by
+    :func:`r50lib.tracking.design`, or :class:`_Gain` objects. A failing Riccati design
+    is recorded in its row, never raised. BLAS runs single-threaded when threadpoolctl
+    is installed: for 17 x 17 matrices its threads cost more than they give (a Riccati
+    solve takes ~16 ms with two OpenBLAS threads, ~3 ms with one), and parallelism
+    comes from running chunks side by side.
     """
+    if threadpool_limits is None:
+        return _tabulate(problem, items)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _tabulate(problem, items)
+
+
+def _tabulate(problem: _Problem, items: Sequence) -> pd.DataFrame:
     n = len(items)
     table = {c: np.full(n, np.nan) for c in _FLOAT_COLUMNS}
     errors = [""] * n
     gains = np.zeros((n, len(INPUT_NAMES), _N_AUG))
     max_real = np.full(n, np.nan)
     designed = np.zeros(n, dtype=bool)
+    nx, nu = problem.B.shape
+    plant = control.ss(problem.A, problem.B, np.eye(nx), np.zeros((nx, nu)))
     for i, item in enumerate(items):
-        if isinstance(item, tracking.TrackingDesign):
-            found = item
-            table["eta"][i] = item.eta
-            table["q"][i], table["r"][i] = _identity_scale(item.Q), _identity_scale(item.R)
-        else:
-            table["eta"][i], table["q"][i], table["r"][i] = item
+        if not isinstance(item, _Gain):
             try:
-                found = tracking.design(problem.plant, *item)
+                item = _Gain.of(tracking.design(plant, *item))
             except (ValueError, np.linalg.LinAlgError) as exc:
+                table["eta"][i], table["q"][i], table["r"][i] = item
                 errors[i] = f"design failed: {exc}"
                 continue
-        gains[i] = found.K
-        max_real[i] = found.closed_loop_poles.real.max()
+        table["eta"][i], table["q"][i], table["r"][i] = item.eta, item.q, item.r
+        gains[i] = item.K
+        max_real[i] = item.max_real_pole
         designed[i] = True
 
     eta = table["eta"][designed]
@@ -285,7 +318,7 @@ def _positive_values(value, name: str) -> np.ndarray:
 
 
 def _items(plant, eta, Q, R, designs) -> list:
-    """The designs of the sweep, as (eta, q, r) triples or TrackingDesign objects."""
+    """The designs of the sweep, as (eta, q, r) triples or :class:`_Gain` objects."""
     if designs is None:
         grid = [_positive_values(v, n) for v, n in ((eta, "eta"), (Q, "Q"), (R, "R"))]
         return [tuple(float(v) for v in t) for t in itertools.product(*grid)]
@@ -304,7 +337,7 @@ def _items(plant, eta, Q, R, designs) -> list:
                 and np.array_equal(np.asarray(d.plant.B, float), B)):
             raise ValueError(f"designs[{i}] was designed for another plant than plant "
                              f"(its A or B matrix differs)")
-    return list(designs)
+    return [_Gain.of(d) for d in designs]
 
 
 def _chunk_size(value) -> int:
@@ -319,11 +352,11 @@ def _fingerprint(problem: _Problem, items: list, chunk_size: int) -> str:
     h.update(json.dumps({"version": _STORE_VERSION, "t0": problem.t0, "dt": problem.dt,
                          "saturate": problem.saturate, "chunk_size": chunk_size,
                          "n": len(items)}).encode())
-    arrays = [problem.plant.A, problem.plant.B, problem.xyz, problem.position,
+    arrays = [problem.A, problem.B, problem.xyz, problem.position,
               problem.velocity, problem.lower, problem.upper]
     for item in items:
-        if isinstance(item, tracking.TrackingDesign):
-            arrays += [np.array([item.eta]), item.Q, item.R, item.K]
+        if isinstance(item, _Gain):
+            arrays += [np.array([item.eta, item.q, item.r, item.max_real_pole]), item.K]
         else:
             arrays.append(np.array(item))
     for a in arrays:
@@ -535,8 +568,9 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
             raise ValueError(f"out: directory {Path(out).parent} does not exist")
     ref = reference.resample(dt)
     phi, gamma = zoh(A_p, B_p, dt)
-    problem = _Problem(plant=plant, phi=phi, gamma=gamma, t0=float(ref.t[0]), dt=dt,
-                       xyz=ref.xyz, position=ref.position, velocity=ref.velocity,
+    problem = _Problem(A=np.asarray(plant.A, float), B=np.asarray(plant.B, float),
+                       phi=phi, gamma=gamma, t0=float(ref.t[0]), dt=dt, xyz=ref.xyz,
+                       position=ref.position, velocity=ref.velocity,
                        lower=lower, upper=upper, saturate=bounds == "saturate")
     chunks = [items[i:i + chunk_size] for i in range(0, len(items), chunk_size)]
     store = (_NoStore() if out is None
