@@ -28,20 +28,22 @@ __all__ = ["trajectory", "velocity", "controls"]
 
 _FLOWN = {"color": "C0", "lw": 1.4, "label": "flown"}
 _REFERENCE = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
-#: The flown signal is drawn while it stays within the reference's range widened by
-#: this many reference spans (a diverging run would otherwise flatten the reference).
-_VIEW_SPANS = 2.0
+#: The flown signal is drawn while it stays within the reference's range widened on
+#: every side by this many times the reference's largest span (a diverging run would
+#: otherwise flatten the reference to a line).
+_VIEW_SPANS = 5.0
 
 
-def _in_view(t: np.ndarray, flown: np.ndarray, ref: np.ndarray) -> tuple[int, str]:
+def _in_view(sim: Simulation, flown: np.ndarray, ref: np.ndarray) -> tuple[int, str]:
     """Samples of ``flown`` (n x d) to draw, and a note when the rest leaves the view."""
     lo, hi = ref.min(axis=0), ref.max(axis=0)
-    pad = _VIEW_SPANS * np.maximum(hi - lo, 1.0)
+    pad = _VIEW_SPANS * max(float(np.max(hi - lo)), 1.0)
     inside = np.all((flown >= lo - pad) & (flown <= hi + pad), axis=1)
     if inside.all():
         return flown.shape[0], ""
     cut = int(np.argmin(inside))
-    return cut, f"flown signal leaves the plot at t = {t[cut]:.1f} s (diverges)"
+    note = f"flown signal leaves the plot at t = {sim.t[cut]:.1f} s"
+    return cut, note + (" (the run diverges)" if sim.diverged else "")
 
 
 def trajectory(sim: Simulation, *, title: str | None = None) -> Figure:
@@ -60,7 +62,7 @@ def trajectory(sim: Simulation, *, title: str | None = None) -> Figure:
     """
     fig = Figure(figsize=(11, 4.8), layout="constrained")
     ref = sim.reference.position
-    cut, note = _in_view(sim.t, sim.local_position, ref)
+    cut, note = _in_view(sim, sim.local_position, ref)
     flown = sim.local_position[:cut]
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax3.plot(ref[:, 1], ref[:, 0], ref[:, 2], **_REFERENCE)
@@ -100,7 +102,7 @@ def velocity(sim: Simulation, *, title: str | None = None) -> Figure:
     """
     fig = Figure(figsize=(9, 6.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
-    cut, note = _in_view(sim.t, sim.local_velocity, sim.reference.velocity)
+    cut, note = _in_view(sim, sim.local_velocity, sim.reference.velocity)
     for k, (ax, name) in enumerate(zip(axes, ("V_N", "V_E", "V_A"), strict=True)):
         ax.plot(sim.t, sim.reference.velocity[:, k], **_REFERENCE)
         ax.plot(sim.t[:cut], sim.local_velocity[:cut, k], **_FLOWN)

@@ -1,0 +1,91 @@
+"""Tests of r50lib.cases: the paper's four cases and the method registry."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from r50lib import cases
+from r50lib.cases import Method, case_methods, load_cases, run_case
+from r50lib.simulation import simulate
+from r50lib.trajectories import Reference
+
+
+def test_the_four_cases_of_section_4():
+    got = load_cases()
+    assert sorted(got) == [1, 2, 3, 4]
+    for n in (1, 2):
+        assert (got[n].eta, got[n].q, got[n].r, got[n].bounded) == (0.01, 0.01, 0.01, False)
+    for n in (3, 4):
+        assert (got[n].eta, got[n].q, got[n].r, got[n].bounded) == (5.0, 1.0, 1.0, True)
+    assert [got[n].trajectory for n in (1, 2, 3, 4)] == ["rectangle", "rectangle_circle"] * 2
+    assert [got[n].figures for n in (1, 2, 3, 4)] == [(2, 3, 4), (5, 6, 7), (8, 9, 10),
+                                                      (11, 12, 13)]
+    assert got[3].weights == "eta = 5, Q = 1 I17, R = 1 I4"
+    assert isinstance(got[2].reference(), Reference)
+
+
+def test_registry_order_puts_the_paper_method_first(monkeypatch):
+    got = load_cases()
+    assert case_methods(got[1]) == ("lqr",)
+    assert case_methods(got[3]) == ("saturated", "lqr")
+    # adding the bounded optimum is one entry placed first
+    extra = Method("bounded optimum", lambda d, r, dt, lim: simulate(d, r, dt), bounded=True)
+    monkeypatch.setattr(cases, "METHODS", {"optimal": extra, **cases.METHODS})
+    assert case_methods(got[3]) == ("optimal", "saturated", "lqr")
+    assert case_methods(got[1]) == ("lqr",)
+
+
+def _write(tmp_path, frame):
+    path = tmp_path / "cases.csv"
+    frame.to_csv(path, index=False)
+    return path
+
+
+@pytest.mark.parametrize("column, value, match", [
+    ("trajectory", "spiral", "trajectory"), ("bounded", "yes", "bounded"),
+    ("eta", -1.0, "eta"), ("q", np.nan, "q"),
+])
+def test_load_cases_rejects_bad_rows(tmp_path, column, value, match):
+    frame = pd.read_csv(cases.DATA_DIR / "cases.csv", dtype=str)
+    frame.loc[0, column] = str(value)
+    with pytest.raises(ValueError, match=match):
+        load_cases(_write(tmp_path, frame))
+
+
+def test_load_cases_rejects_missing_columns_and_duplicates(tmp_path):
+    frame = pd.read_csv(cases.DATA_DIR / "cases.csv")
+    with pytest.raises(ValueError, match=r"missing column\(s\) \['eta'\]"):
+        load_cases(_write(tmp_path, frame.drop(columns="eta")))
+    with pytest.raises(ValueError, match="appears twice"):
+        load_cases(_write(tmp_path, pd.concat([frame, frame.iloc[:1]])))
+    with pytest.raises(ValueError, match="no such file"):
+        load_cases(tmp_path / "none.csv")
+
+
+def test_run_case_rejects():
+    case = load_cases()[1]
+    with pytest.raises(ValueError, match="methods"):
+        run_case(case, 0.01, methods=("mpc",))
+    with pytest.raises(ValueError, match="dt"):
+        run_case(case, 0.0)
+    with pytest.raises(ValueError, match="case"):
+        run_case(1, 0.01)
+
+
+def test_table2_and_verdicts_from_rows():
+    got = load_cases()
+    runs = {n: run_case(got[n], 0.025) for n in (1, 3)}
+    rows = pd.concat([cases.case_rows(got[n], r) for n, r in runs.items()], ignore_index=True)
+    assert list(rows.columns) == list(cases.ROW_COLUMNS)
+    t2 = cases.table2(rows)
+    assert t2["source"].tolist() == ["paper", "r50lib", "paper", "r50lib"]
+    ours = t2[t2["source"] == "r50lib"].iloc[0]
+    np.testing.assert_allclose(ours[list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float),
+                               runs[1]["lqr"].mse().to_numpy())
+    line = cases.verdict(got[1], runs[1])
+    assert line.startswith("Case 1 [unbounded LQR (eq. 33)]:") and "MSE ours/paper" in line
+    ratio = runs[1]["lqr"].mse()["E"] / 2043
+    assert f"e={ratio:.3g}" in line
+    line3 = cases.verdict(got[3], runs[3])
+    sat = runs[3]["saturated"]
+    assert ("DIVERGES" in line3) == sat.diverged

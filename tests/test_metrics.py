@@ -1,0 +1,91 @@
+"""Tests of r50lib.metrics on hand-built runs with known answers."""
+
+import numpy as np
+import pytest
+
+from r50lib import metrics, model, tracking, trajectories
+from r50lib.simulation import Simulation
+
+
+@pytest.fixture(scope="module")
+def design():
+    return tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
+
+
+def _run(design, z, u, limits=None, reference=None):
+    n = z.shape[0]
+    if reference is None:
+        reference = trajectories.Reference(t=0.5 * np.arange(n), position=np.zeros((n, 3)),
+                                           velocity=np.zeros((n, 3)))
+    return Simulation.from_states(design, reference, z, u, limits=limits)
+
+
+def test_mse_by_hand(design):
+    z = np.zeros((5, 17))
+    z[:, 0] = 2.0                    # 2 ft north of the (zero) reference all along
+    z[:, 2] = [0, 0, 0, 0, -4.0]     # climbs 4 ft at the last sample (z down)
+    z[1:3, 3] = 3.0                  # u = 3 ft/s at two of five samples
+    sim = _run(design, z, np.zeros((4, 4)))
+    mse = metrics.tracking_mse(sim)
+    assert list(mse.index) == ["Vx", "Vy", "Vz", "N", "E", "A"]
+    np.testing.assert_allclose(mse.to_numpy(), [2 * 9 / 5, 0, 0, 4, 0, 16 / 5])
+    np.testing.assert_allclose(sim.mse(frame="body").to_numpy(), mse.to_numpy())
+
+
+def test_mse_against_a_moving_reference(design):
+    t = np.arange(4.0)
+    ref = trajectories.Reference(t=t, position=np.column_stack([10 * t, 0 * t, 0 * t]),
+                                 velocity=np.tile([10.0, 0, 0], (4, 1)))
+    z = np.zeros((4, 17))            # the helicopter stays at the origin
+    sim = _run(design, z, np.zeros((3, 4)), reference=ref)
+    np.testing.assert_allclose(sim.mse().to_numpy(), [100, 0, 0, (0 + 100 + 400 + 900) / 4, 0, 0])
+
+
+def test_local_and_body_frames_differ_when_yawed(design):
+    z = np.zeros((3, 17))
+    z[:, 0] = 1.0                    # 1 ft along body x ...
+    z[:, 3 + model.STATE_NAMES.index("psi")] = np.pi / 2   # ... with the nose east
+    sim = _run(design, z, np.zeros((2, 4)))
+    np.testing.assert_allclose(sim.mse("local")[["N", "E"]], [0, 1], atol=1e-15)  # eq. 58
+    np.testing.assert_allclose(sim.mse("body")[["N", "E"]], [1, 0])
+    with pytest.raises(ValueError, match="frame"):
+        sim.mse("wind")
+
+
+def test_inputs_energy_peak_and_saturation_by_hand(design):
+    z = np.zeros((5, 17))
+    deg = np.deg2rad
+    u = np.array([[deg(1), 0, 0, 0],
+                  [deg(5), 0, 0, 0],          # on the +5 deg lateral limit
+                  [0, deg(-6), 0, 0],         # beyond the -5 deg longitudinal limit
+                  [0, 0, deg(21.9), deg(2)]])
+    sim = _run(design, z, u)
+    np.testing.assert_allclose(metrics.peak_input_deg(sim).to_numpy(), [5, 6, 21.9, 2])
+    energy = metrics.control_energy(sim)
+    np.testing.assert_allclose(energy["delta_lat"], (deg(1) ** 2 + deg(5) ** 2) * 0.5)
+    assert energy.sum() == pytest.approx(np.sum(u ** 2) * 0.5)
+    assert metrics.saturated_fraction(sim) == pytest.approx(0.5)
+    # with wider limits only the 21.9 deg pedal (limit 20 deg) is at or beyond a bound
+    wide = _run(design, z, u, limits=[10, 10, 20, 10])
+    assert metrics.saturated_fraction(wide) == pytest.approx(0.25)
+    with pytest.raises(ValueError, match="rtol"):
+        metrics.saturated_fraction(sim, rtol=-1)
+
+
+def test_cost_by_hand(design):
+    z = np.zeros((3, 17))
+    z[:, 1] = -1.0                   # 1 ft west of the reference: e_y = eta * 1 = 5
+    z[:, 3 + model.STATE_NAMES.index("w")] = 2.0
+    u = np.full((2, 4), 0.1)
+    sim = _run(design, z, u)
+    # Q = I17, R = I4: per step x'Qx = 5^2 + 2^2, u'Ru = 4 * 0.01; two steps of 0.5 s
+    assert metrics.cost(sim) == pytest.approx(0.5 * 2 * (25 + 4 + 0.04) * 0.5)
+
+
+def test_summary_keys(design):
+    sim = _run(design, np.zeros((3, 17)), np.zeros((2, 4)))
+    out = metrics.summary(sim)
+    assert list(out) == ["mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a",
+                         "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg",
+                         "max_abs_col_deg", "saturated_fraction", "cost", "stable"]
+    assert out["stable"] is True      # not a linear feedback (NaN radius) and no divergence

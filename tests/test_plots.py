@@ -1,0 +1,53 @@
+"""Tests of r50lib.plots: each figure kind draws what it says."""
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from r50lib import model, plots, tracking, trajectories
+from r50lib.simulation import simulate
+
+
+@pytest.fixture(scope="module")
+def sim():
+    d = tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
+    ref = trajectories.from_waypoints([(30, 10, 5)], 10, 0.1, hold=1)
+    return simulate(d, ref, 0.01)
+
+
+def test_trajectory_has_3d_and_plan_view(sim):
+    fig = plots.trajectory(sim, title="Fig. 2")
+    assert isinstance(fig, Figure)
+    assert [ax.name for ax in fig.axes] == ["3d", "rectilinear"]
+    plan = fig.axes[1]
+    ref_line, flown_line = plan.get_lines()[:2]
+    np.testing.assert_array_equal(ref_line.get_xdata(), sim.reference.position[:, 1])
+    np.testing.assert_array_equal(flown_line.get_ydata(), sim.local_position[:, 0])
+    assert fig.get_suptitle() == "Fig. 2"
+
+
+def test_velocity_panels(sim):
+    fig = plots.velocity(sim)
+    assert [ax.get_ylabel() for ax in fig.axes] == ["V_N (ft/s)", "V_E (ft/s)", "V_A (ft/s)"]
+    np.testing.assert_array_equal(fig.axes[2].get_lines()[1].get_ydata(), sim.local_velocity[:, 2])
+
+
+def test_controls_in_degrees_with_limits(sim):
+    fig = plots.controls(sim)
+    assert len(fig.axes) == 4
+    for ax, limit, k in zip(fig.axes, (5, 5, 22, 10), range(4), strict=True):
+        assert ax.get_ylabel().endswith("(deg)")
+        levels = sorted(line.get_ydata()[0] for line in ax.get_lines()[1:3])
+        np.testing.assert_allclose(levels, [-limit, limit])
+        np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), np.rad2deg(sim.u[:, k]))
+
+
+def test_diverging_run_is_cut_where_it_leaves_the_view():
+    d = tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
+    ref = trajectories.from_waypoints([(30, 10, 5)], 10, 0.1, hold=1)
+    bad = simulate(d, ref, 0.05)            # sampled-data unstable at 20 Hz
+    assert not bad.stable
+    fig = plots.velocity(bad)
+    flown = fig.axes[0].get_lines()[1]
+    assert len(flown.get_xdata()) < bad.t.size
+    assert "diverges" in fig.axes[0].get_title()

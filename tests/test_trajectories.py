@@ -1,0 +1,167 @@
+"""Tests of r50lib.trajectories: polylines, circles, chains, CSV files, paper data."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from r50lib import trajectories as tr
+
+RECTANGLE = [(400, 0, 20), (400, 200, 20), (0, 200, 20), (0, 0, 20)]  # data/trajectories/README
+
+
+def test_single_leg_then_hold():
+    ref = tr.from_waypoints([(100, 0, 0)], speed=10, dt=0.5, hold=2)
+    np.testing.assert_allclose(ref.t, 0.5 * np.arange(25))          # 10 s flying + 2 s hold
+    np.testing.assert_allclose(ref.position[ref.t == 5.0], [[50, 0, 0]])
+    moving = ref.t < 10
+    np.testing.assert_array_equal(ref.velocity[moving], np.tile([10.0, 0, 0], (moving.sum(), 1)))
+    np.testing.assert_array_equal(ref.velocity[~moving], 0.0)       # the hold starts at t = 10
+    np.testing.assert_allclose(ref.position[-1], [100, 0, 0])
+
+
+def test_climbing_leg_is_flown_at_ground_speed():
+    ref = tr.from_waypoints([(400, 0, 20)], speed=10, dt=1, hold=0)
+    assert ref.t[-1] == pytest.approx(40.0)                        # 400 ft at 10 ft/s
+    np.testing.assert_allclose(ref.velocity[0], [10, 0, 0.5])     # climb 20 ft in 40 s
+    np.testing.assert_allclose(ref.position[20], [200, 0, 10])
+
+
+def test_vertical_leg_uses_speed_as_climb_rate():
+    ref = tr.from_waypoints([(0, 0, 30)], speed=5, dt=1, hold=0)
+    assert ref.t[-1] == pytest.approx(6.0)
+    np.testing.assert_allclose(ref.velocity[0], [0, 0, 5])
+
+
+def test_leg_end_is_a_sample_off_the_grid():
+    ref = tr.from_waypoints([(10, 0, 0)], speed=3, dt=1, hold=0, start=(0, 0, 0))
+    np.testing.assert_allclose(ref.t, [0, 1, 2, 3, 10 / 3])
+    np.testing.assert_allclose(ref.position[-1], [10, 0, 0])
+
+
+def test_start_point_and_corner_velocity():
+    ref = tr.from_waypoints([(0, 10, 0), (10, 10, 0)], speed=1, dt=1, hold=0, start=(0, 0, 5))
+    np.testing.assert_allclose(ref.position[0], [0, 0, 5])
+    np.testing.assert_allclose(ref.position[5], [0, 5, 2.5])       # descending 5 ft in 10 s
+    np.testing.assert_allclose(ref.velocity[0], [0, 1, -0.5])
+    np.testing.assert_allclose(ref.velocity[10], [1, 0, 0])        # the leg that starts there
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"speed": 0}, "speed"), ({"speed": -1}, "speed"), ({"dt": 0}, "dt"),
+    ({"hold": -1}, "hold"), ({"waypoints": [(0, 0, 0)]}, "zero length"),
+    ({"waypoints": [(1, 2)]}, "waypoints"), ({"waypoints": [(1, 2, np.nan)]}, "waypoints"),
+    ({"start": (0, 0)}, "start"),
+])
+def test_from_waypoints_rejects(kwargs, match):
+    args = {"waypoints": [(10, 0, 0)], "speed": 1.0, "dt": 0.1, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        tr.from_waypoints(**args)
+
+
+@pytest.mark.parametrize("clockwise, center", [(True, (0, 50)), (False, (0, -50))])
+def test_circle_geometry(clockwise, center):
+    ref = tr.circle(50, 5, 0.1, hold=0, start=(0, 0, 7), heading=0.0, clockwise=clockwise)
+    assert ref.t[-1] == pytest.approx(2 * np.pi * 50 / 5)
+    np.testing.assert_allclose(np.hypot(*(ref.position[:, :2] - center).T), 50, atol=1e-9)
+    np.testing.assert_allclose(np.hypot(ref.velocity[:, 0], ref.velocity[:, 1]), 5)
+    np.testing.assert_allclose(ref.position[:, 2], 7)
+    np.testing.assert_allclose(ref.velocity[0], [5, 0, 0], atol=1e-12)   # heading north
+    radial = ref.position[:, :2] - center
+    np.testing.assert_allclose(np.sum(radial * ref.velocity[:, :2], axis=1), 0, atol=1e-9)
+    np.testing.assert_allclose(ref.position[-1], ref.position[0], atol=1e-9)
+    # heading north, a quarter turn later the point is due north of the centre
+    quarter = tr.circle(50, 5, 0.1, hold=0, start=(0, 0, 7), clockwise=clockwise, turns=0.25)
+    np.testing.assert_allclose(quarter.position[-1], [50, center[1], 7], atol=1e-9)
+
+
+def test_circle_hold_and_errors():
+    ref = tr.circle(10, 1, 0.5, hold=2, turns=0.5)
+    flying = 10 * np.pi
+    np.testing.assert_array_equal(ref.velocity[ref.t >= flying], 0.0)
+    np.testing.assert_allclose(ref.position[-1], [0, 20, 0], atol=1e-9)   # half a right turn
+    for kwargs, match in (({"radius": 0}, "radius"), ({"turns": 0}, "turns"),
+                          ({"heading": np.inf}, "heading")):
+        with pytest.raises(ValueError, match=match):
+            tr.circle(**{"radius": 10, "speed": 1, "dt": 0.5, **kwargs})
+
+
+def test_chain_shifts_time_and_keeps_the_later_velocity():
+    a = tr.from_waypoints([(10, 0, 0)], 1, 1, hold=0)
+    b = tr.from_waypoints([(10, 5, 0)], 1, 1, hold=0, start=(10, 0, 0))
+    c = tr.chain(a, b)
+    np.testing.assert_allclose(c.t, np.arange(16))
+    np.testing.assert_allclose(c.velocity[10], [0, 1, 0])
+    np.testing.assert_allclose(c.position[-1], [10, 5, 0])
+    np.testing.assert_array_equal(tr.chain(a).position, a.position)
+
+
+def test_chain_rejects_a_gap_and_non_references():
+    a = tr.from_waypoints([(10, 0, 0)], 1, 1, hold=0)
+    with pytest.raises(ValueError, match=r"pieces\[1\] starts 10 ft away"):
+        tr.chain(a, a)
+    with pytest.raises(ValueError, match="at least one"):
+        tr.chain()
+    with pytest.raises(ValueError, match=r"pieces\[1\] must be a Reference"):
+        tr.chain(a, "b")
+
+
+def test_csv_round_trip(tmp_path):
+    ref = tr.chain(tr.from_waypoints([(30, 0, 5)], 3, 0.25, hold=0),
+                   tr.circle(20, 3, 0.25, start=(30, 0, 5), heading=0.0))
+    path = tr.to_csv(ref, tmp_path / "r.csv")
+    back = tr.from_csv(path)
+    for name in ("t", "position", "velocity"):
+        np.testing.assert_allclose(getattr(back, name), getattr(ref, name), rtol=1e-11, atol=1e-9)
+    assert list(pd.read_csv(path).columns) == ["t", "N", "E", "A", "V_N", "V_E", "V_A"]
+
+
+def test_csv_without_velocity_differentiates_position(tmp_path):
+    t = np.linspace(0, 4, 9)
+    pd.DataFrame({"t": t, "N": 2 * t, "E": -t, "A": 0.5 * t + 3}).to_csv(tmp_path / "p.csv",
+                                                                          index=False)
+    ref = tr.from_csv(tmp_path / "p.csv")
+    np.testing.assert_allclose(ref.velocity, np.tile([2, -1, 0.5], (9, 1)))
+
+
+@pytest.mark.parametrize("text, match", [
+    ("t,N,E\n0,0,0\n1,1,1\n", r"missing column\(s\) \['A'\]"),
+    ("t,N,E,A,V_N\n0,0,0,0,0\n1,1,1,1,1\n", "all of"),
+    ("t,N,E,A\n0,0,0,0\n", "at least two rows"),
+    ("t,N,E,A\n0,0,0,0\n1,,1,1\n", "column 'N', data row 2"),
+    ("t,N,E,A\n0,0,0,0\n1,x,1,1\n", "not a finite number"),
+    ("t,N,E,A\n0,0,0,0\n1,1,1,1\n1,2,2,2\n", "strictly increasing; data row 3"),
+])
+def test_from_csv_errors(tmp_path, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        tr.from_csv(path)
+
+
+def test_from_csv_missing_file(tmp_path):
+    with pytest.raises(ValueError, match="no such file"):
+        tr.from_csv(tmp_path / "nope.csv")
+
+
+def test_paper_files_are_the_documented_construction():
+    rect = tr.from_waypoints(RECTANGLE, 10.0, 0.1, hold=5.0)
+    rect_circle = tr.chain(tr.from_waypoints(RECTANGLE, 10.0, 0.1, hold=0.0),
+                           tr.circle(100.0, 10.0, 0.1, hold=5.0, start=(0, 0, 20),
+                                     heading=1.5 * np.pi))
+    for name, built in (("rectangle", rect), ("rectangle_circle", rect_circle)):
+        stored = tr.paper_trajectory(name)
+        for attr in ("t", "position", "velocity"):
+            np.testing.assert_allclose(getattr(stored, attr), getattr(built, attr),
+                                       rtol=1e-10, atol=1e-9)
+
+
+def test_paper_rectangle_shape():
+    ref = tr.paper_trajectory("rectangle")
+    np.testing.assert_allclose(ref.position[0], 0)
+    assert ref.duration == pytest.approx(125.0)
+    np.testing.assert_allclose(ref.position.max(axis=0), [400, 200, 20])
+    moving = ref.t < 120
+    np.testing.assert_allclose(np.hypot(*ref.velocity[moving, :2].T), 10.0)
+    np.testing.assert_allclose(ref.position[ref.t >= 120], np.tile([0, 0, 20], (51, 1)), atol=1e-9)
+    with pytest.raises(ValueError, match="name"):
+        tr.paper_trajectory("figure eight")
