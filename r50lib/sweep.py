@@ -164,11 +164,13 @@ def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
 def _stop_diverged(z, u, nb, k0, neg_kz, neg_g, problem, acc) -> None:
     """Mark the designs whose state left ``DIVERGENCE_THRESHOLD`` in this block and
     freeze them at zero (their metrics are discarded)."""
-    inside = np.abs(z[1:nb + 1]).max(axis=2) <= DIVERGENCE_THRESHOLD  # False for NaN
-    bad = ~inside.all(axis=0)
+    states = z[1:nb + 1]
+    low, high = states.min(axis=0), states.max(axis=0)  # NaN propagates, and is bad
+    bad = ~((high <= DIVERGENCE_THRESHOLD) & (low >= -DIVERGENCE_THRESHOLD)).all(axis=1)
     if not bad.any():
         return
-    first = np.argmin(inside[:, bad], axis=0)
+    inside = np.abs(states[:, bad]).max(axis=2) <= DIVERGENCE_THRESHOLD
+    first = np.argmin(inside, axis=0)
     acc["diverged_at"][bad] = problem.t0 + (k0 + 1 + first) * problem.dt
     neg_kz[bad] = 0.0
     neg_g[bad] = 0.0
@@ -180,12 +182,13 @@ def _accumulate_states(zs, problem, k0, acc) -> None:
     """Add the squared local-frame errors (eqs. 57-58, erratum 8) of states k0.. ."""
     m = zs.shape[0]
     rot = frames.body_to_local(zs[..., _PHI], zs[..., _THETA], zs[..., _PSI])
-    vel = np.einsum("mdij,mdj->mdi", rot, zs[..., _VEL])
-    pos = np.einsum("mdij,mdj->mdi", rot, zs[..., :3])
-    vel[..., 2] *= -1.0  # V_A = -V_D
-    pos[..., 2] *= -1.0  # A = -D
-    acc["sq"][:, :3] += ((vel - problem.velocity[k0:k0 + m, None, :]) ** 2).sum(axis=0)
-    acc["sq"][:, 3:] += ((pos - problem.position[k0:k0 + m, None, :]) ** 2).sum(axis=0)
+    # columns: body velocity (u, v, w) and body-integrated position (x, y, z)
+    local = rot @ np.stack([zs[..., _VEL], zs[..., :3]], axis=-1)
+    local[..., 2, :] *= -1.0  # V_A = -V_D, A = -D
+    ref = np.stack([problem.velocity[k0:k0 + m], problem.position[k0:k0 + m]], axis=-1)
+    sq = ((local - ref[:, None]) ** 2).sum(axis=0)  # (D, 3, 2)
+    acc["sq"][:, :3] += sq[..., 0]
+    acc["sq"][:, 3:] += sq[..., 1]
 
 
 def _accumulate_inputs(u, problem, acc) -> None:
@@ -195,7 +198,10 @@ def _accumulate_inputs(u, problem, acc) -> None:
     np.maximum(acc["peak"], np.abs(u).max(axis=0), out=acc["peak"])
     margin = _SATURATION_RTOL * (problem.upper - problem.lower)
     hit = (u <= problem.lower + margin) | (u >= problem.upper - margin)
-    acc["n_saturated"] += hit.any(axis=2).sum(axis=0)
+    any_hit = hit[..., 0].copy()
+    for i in range(1, hit.shape[2]):
+        any_hit |= hit[..., i]
+    acc["n_saturated"] += any_hit.sum(axis=0)
 
 
 @dataclass(frozen=True)
