@@ -30,7 +30,7 @@ import pandas as pd
 from . import metrics
 from ._paths import DATA_DIR
 from ._validation import as_choice, as_finite_float
-from .model import r50
+from .model import STATE_NAMES, r50
 from .simulation import DIVERGENCE_THRESHOLD, Simulation, simulate
 from .tracking import TrackingDesign, design
 from .trajectories import PAPER_TRAJECTORIES, Reference, paper_trajectory
@@ -284,8 +284,9 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
     """One line on how the case's paper method did, and against the paper where possible.
 
     Reports stability (divergence, sampled-data spectral radius), the RMS position
-    error per axis, whether the inputs stayed within the limits and, for cases in
-    Table 2, our MSE over the paper's per axis.
+    error per axis, whether the inputs stayed within the limits, the peak attitude
+    (the linear model and the frame change of eq. 58 assume it small) and, for cases
+    in Table 2, our MSE over the paper's per axis.
     """
     paper = paper_table2() if paper is None else paper
     key, sim = next(iter(runs.items()))
@@ -301,9 +302,12 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
     worst = float(np.max(peak / np.rad2deg(sim.upper)))
     inputs = ("inputs within the limits" if worst <= 1.0 + 1e-9
               else f"inputs up to {worst:.1f}x their limits")
+    attitude = np.rad2deg(np.max(np.abs(sim.x[:, [STATE_NAMES.index(s)
+                                                   for s in ("phi", "theta", "psi")]]), axis=0))
     line = (f"{head} {'stable' if sim.stable else 'UNSTABLE'} (spectral radius "
             f"{sim.spectral_radius:.4f}), RMS position error N/E/A = "
-            f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft, {inputs}")
+            f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft, {inputs}, peak |phi|/|theta|/|psi| = "
+            f"{attitude[0]:.0f}/{attitude[1]:.0f}/{attitude[2]:.0f} deg")
     if case.number in paper.index:
         ratio = [summary[c] / float(paper.loc[case.number, c]) for c in TABLE2_PAPER_COLUMNS]
         line += "; MSE ours/paper " + " ".join(

@@ -266,13 +266,14 @@ class Simulation:
 
     @property
     def stable(self) -> bool:
-        """True when the run did not diverge and, for a fixed linear feedback, the
-        sampled-data loop is stable (spectral radius < 1).
+        """True when the run did not diverge and, for a fixed linear feedback, both the
+        continuous design and the sampled-data loop are stable (spectral radius < 1).
 
         A clamped law (``bounds="saturate"``) can diverge although its linear loop is
         stable: saturation opens the loop.
         """
-        linear_ok = np.isnan(self.spectral_radius) or self.spectral_radius < 1.0
+        linear_ok = np.isnan(self.spectral_radius) or (self.spectral_radius < 1.0
+                                                       and self.design.is_stable)
         return bool(linear_ok and not self.diverged)
 
     @property
