@@ -1,0 +1,146 @@
+"""Benchmark: a 1,000-design weight sweep against python-control, in one run.
+
+Run from the repository root::
+
+    python benchmarks/bench_sweep.py [--per-axis 10] [--workers 2] [--chunk-size 500]
+
+1. :func:`r50lib.sweep.run` over a ``per-axis``-cubed grid of log-spaced weights
+   (eta, q, r each ``logspace(-2, 1)``: 0.01 ... 10, containing the paper's Case 1
+   weights) on our rectangle (``paper_trajectory("rectangle")``) at dt = 0.01 s, in a
+   ``ProcessPoolExecutor`` with ``workers`` processes. Wall time includes the
+   Riccati designs and the process start-up. Peak memory is the peak resident set of
+   this process plus ``workers`` times that of the largest worker (an upper bound:
+   forked workers share pages with their parent). Goals: <= 10 s, <= 1 GB.
+2. ``control.input_output_response`` on the same sampled-data closed loop of one
+   design (the paper's Case 3 weights) over the same reference, built two ways a
+   python-control user would: the closed loop as one discrete ``control.StateSpace``,
+   and the plant (discrete ``control.StateSpace``) interconnected with the
+   state-feedback law (a static ``control.nlsys``) by ``control.interconnect``. Both
+   are checked against :func:`r50lib.simulation.simulate` (same states to 1e-6 ft).
+   Throughput is compared per design per simulated second. Goal: >= 2,000x.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import control
+import numpy as np
+
+from r50lib import model, simulation, sweep, tracking, trajectories
+
+DT = 0.01
+GOAL_WALL_S = 10.0
+GOAL_MEMORY_MB = 1024.0
+GOAL_RATIO = 2000.0
+
+
+def _peak_rss_mb(who) -> float:
+    return resource.getrusage(who).ru_maxrss / 1024.0  # Linux reports KiB
+
+
+def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int) -> dict:
+    """Wall time, memory and stability count of the sweep over the log-spaced grid."""
+    grid = np.logspace(-2, 1, per_axis)
+    start = time.perf_counter()
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            table = sweep.run(plant, reference, grid, grid, grid, dt=DT, executor=pool,
+                              progress=False, chunk_size=chunk_size)
+    else:
+        table = sweep.run(plant, reference, grid, grid, grid, dt=DT, progress=False,
+                          chunk_size=chunk_size)
+    wall = time.perf_counter() - start
+    parent = _peak_rss_mb(resource.RUSAGE_SELF)
+    child = _peak_rss_mb(resource.RUSAGE_CHILDREN) if workers > 1 else 0.0
+    return {"designs": len(table), "wall_s": wall, "stable": int(table["stable"].sum()),
+            "parent_mb": parent, "worker_mb": child, "memory_mb": parent + workers * child}
+
+
+def _closed_loop_ss(design, Phi, Gamma, M) -> control.StateSpace:
+    """``z+ = (Phi - Gamma K M) z - Gamma eta K_e r``, output z."""
+    n = Phi.shape[0]
+    Ke = design.eta * design.K[:, :3]
+    return control.ss(Phi - Gamma @ design.K @ M, -Gamma @ Ke, np.eye(n), np.zeros((n, 3)),
+                      DT)
+
+
+def _closed_loop_interconnect(design, Phi, Gamma, M) -> control.InterconnectedSystem:
+    """The discrete plant and the static law ``u = -K (M z + [eta r; 0])``, connected."""
+    n, m = Gamma.shape
+    z_names = [f"z{i}" for i in range(n)]
+    u_names = [f"u{i}" for i in range(m)]
+    r_names = ["r_x", "r_y", "r_z"]
+    KM, Ke = design.K @ M, design.eta * design.K[:, :3]
+    plant = control.ss(Phi, Gamma, np.eye(n), np.zeros((n, m)), DT, inputs=u_names,
+                       outputs=z_names, name="plant")
+    law = control.nlsys(None, lambda t, x, v, params: -KM @ v[:n] - Ke @ v[n:],
+                        inputs=z_names + r_names, outputs=u_names, dt=DT, name="law")
+    return control.interconnect([plant, law], inplist=r_names, outlist=z_names, dt=DT)
+
+
+def time_python_control(plant, reference) -> list[dict]:
+    """Seconds per simulated second of ``input_output_response`` on the Case 3 loop."""
+    design = tracking.design(plant, 5.0, 1.0, 1.0)
+    sim = simulation.simulate(design, reference, DT)
+    Phi, Gamma, M = simulation.loop_matrices(design, DT)
+    ref = sim.reference
+    simulated = ref.t[-1] - ref.t[0]
+    expected = np.hstack([sim.position, sim.x])
+    rows = []
+    for label, system in (("closed loop as one control.ss",
+                           _closed_loop_ss(design, Phi, Gamma, M)),
+                          ("plant + law via control.interconnect",
+                           _closed_loop_interconnect(design, Phi, Gamma, M))):
+        start = time.perf_counter()
+        resp = control.input_output_response(system, ref.t - ref.t[0], ref.xyz.T)
+        seconds = time.perf_counter() - start
+        z = np.asarray(resp.outputs).T
+        diff = float(np.max(np.abs(z - expected)))
+        if diff > 1e-6:
+            raise RuntimeError(f"{label}: not the same loop as simulate (max diff {diff:.3g})")
+        rows.append({"label": label, "seconds": seconds,
+                     "per_simulated_s": seconds / simulated, "max_diff": diff})
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--per-axis", type=int, default=10, help="grid values per weight")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (1: serial)")
+    parser.add_argument("--chunk-size", type=int, default=sweep.DEFAULT_CHUNK_SIZE)
+    args = parser.parse_args(argv)
+
+    plant = model.r50("cruise")
+    reference = trajectories.paper_trajectory("rectangle")
+    simulated = reference.resample(DT).duration
+    result = time_sweep(plant, reference, args.per_axis, args.workers, args.chunk_size)
+    ours = result["wall_s"] / (result["designs"] * simulated)
+    theirs = time_python_control(plant, reference)
+
+    print(f"sweep: {result['designs']} designs x {simulated:g} s of the rectangle at dt = {DT} s, "
+          f"{args.workers} worker(s), chunk_size {args.chunk_size}")
+    ok_wall = result["wall_s"] <= GOAL_WALL_S
+    ok_mem = result["memory_mb"] <= GOAL_MEMORY_MB
+    print(f"  wall {result['wall_s']:.2f} s (goal <= {GOAL_WALL_S:g} s) -> "
+          f"{'ok' if ok_wall else 'MISSED'}; {result['stable']} designs stable")
+    print(f"  peak RSS: parent {result['parent_mb']:.0f} MB, largest worker "
+          f"{result['worker_mb']:.0f} MB, bound {result['memory_mb']:.0f} MB "
+          f"(goal <= {GOAL_MEMORY_MB:g} MB) -> {'ok' if ok_mem else 'MISSED'}")
+    print(f"  per design per simulated second: {ours * 1e6:.1f} us (Riccati designs included)")
+    ok_ratio = True
+    for row in theirs:
+        ratio = row["per_simulated_s"] / ours
+        ok_ratio &= ratio >= GOAL_RATIO
+        print(f"python-control input_output_response, {row['label']}: {row['seconds']:.2f} s, "
+              f"{row['per_simulated_s'] * 1e3:.2f} ms per simulated second "
+              f"(states match simulate to {row['max_diff']:.1e}); sweep is {ratio:.0f}x faster "
+              f"(goal >= {GOAL_RATIO:g}x) -> {'ok' if ratio >= GOAL_RATIO else 'MISSED'}")
+    return 0 if ok_wall and ok_mem and ok_ratio else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
