@@ -1,0 +1,384 @@
+"""Bounded control, paper Section 3.3, eqs. (45)-(56): clamped LQR, the bounded optimum, MPC.
+
+The paper derives the bounded control from Pontryagin's minimum principle: with the
+Hamiltonian of eq. (49) and a diagonal R, the minimizer over the box of eqs. (45)-(48)
+is the unbounded control ``u~ = -R^-1 B' p`` (eqs. 51, 55) clamped to the limits
+(eq. 56). It then warns that clamping the *unbounded solution* is not the bounded
+optimum. Both statements hold (NOTES erratum 10): eq. (56) is exact when ``p`` is the
+costate of the **bounded** two-point boundary-value problem, not ``p = P x``. This
+module computes three things so the difference can be measured:
+
+* :func:`saturated` -- eq. (56) with ``p = P x_aug``: the LQR law clamped, in closed loop
+  (:func:`r50lib.simulation.simulate` with ``bounds="saturate"``);
+* :func:`optimal` -- the true finite-horizon bounded optimum on the zero-order-hold
+  grid, with its discrete costate, for which eq. (56) holds to the solver tolerance;
+* :func:`mpc` -- receding horizon: the bounded optimum over a sliding preview window,
+  re-solved at every sample from the current state, first input applied.
+
+The discrete problem (the issue's form of eq. 44 under eqs. 45-48)
+--------------------------------------------------------------------
+With ``z = [position; x]`` (:func:`r50lib.tracking.position_augmented`), ZOH matrices
+``Phi, Gamma`` (:func:`r50lib.discretize.zoh`) and ``x_aug = M z + c_k``,
+``M = blockdiag(-eta I_3, I_14)``, ``c_k = [eta r_k; 0]`` (so the error is
+``e = eta (r - position)``):
+
+.. math::
+
+    J = \\sum_{k=0}^{N-1} dt \\left(e_{k+1}^T Q_e e_{k+1} + x_{k+1}^T Q_x x_{k+1}
+        + u_k^T R u_k\\right) = \\sum_{k=0}^{N-1} dt \\left(x_{aug,k+1}^T Q\\, x_{aug,k+1}
+        + u_k^T R u_k\\right),
+
+    z_{k+1} = \\Phi z_k + \\Gamma u_k, \\quad z_0 = 0, \\qquad
+    -M_i^- \\le u_{i,k} \\le M_i^+ .
+
+``Q = blockdiag(Q_e, Q_x)`` is the design's 17x17 weight (any cross terms included).
+Note ``J`` has no factor 1/2 and weights the state *after* each input (right end of
+each hold interval), so it is about twice :func:`r50lib.metrics.cost` (eq. 44 with its
+1/2, left end); :func:`discrete_cost` evaluates ``J`` for any run.
+
+Costate convention
+------------------
+``costate[k]`` (k = 0..N) is the discrete costate in the paper's augmented coordinates,
+scaled to the paper's eq. (49): ``p_k = 1/2 M^-T dJ*/dz_k``, where ``dJ*/dz_k`` is the
+multiplier of the dynamics ``z_{k+1} = Phi z_k + Gamma u_k`` (the gradient of the
+optimal cost-to-go). The factor 1/2 undoes ``J``'s missing 1/2, so ``p_k`` tends to the
+continuous costate ``p(t_k)`` of eqs. (49)-(51) as ``dt -> 0``. With it, eq. (56) reads
+
+.. math::
+
+    u_k = \\mathrm{clamp}\\left(-R^{-1} (\\Gamma_{aug} / dt)^T p_{k+1}\\right), \\qquad
+    \\Gamma_{aug} = M \\Gamma = [0; \\Gamma_x],
+
+(``Gamma_aug / dt -> B_aug`` of eq. 43), and ``pmp_residual`` is the largest violation
+of it over the run. For a non-diagonal R the projected form
+``u - clamp(u - R^-1 (R u + (Gamma_aug / dt)' p))`` is used; it equals the above for a
+diagonal R (eq. 53) and is zero exactly at the optimum in both cases.
+
+Method
+------
+A primal-dual interior point method (Mehrotra predictor-corrector) on the box, whose
+Newton steps are time-varying LQ problems solved by a backward Riccati recursion over
+partially condensed blocks of stages (:mod:`r50lib._qp`): O(N) per iteration, about
+20-25 iterations, and numerically stable although the plant is open-loop unstable over
+the whole flight. A generic sparse QP (OSQP) is the reference in the tests.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import pandas as pd
+
+from . import _qp
+from ._validation import as_finite_array, as_finite_float
+from .limits import to_bounds
+from .simulation import Simulation, loop_matrices, simulate
+from .tracking import AUG_STATE_NAMES, TrackingDesign
+from .trajectories import Reference
+
+__all__ = ["BoundedSolution", "saturated", "optimal", "mpc", "discrete_cost"]
+
+#: Smallest and largest accepted solver tolerance.
+_TOL_RANGE = (1e-12, 1e-2)
+
+
+@dataclass(frozen=True)
+class BoundedSolution(Simulation):
+    """A bounded run (:func:`optimal` or :func:`mpc`) with its optimality certificate.
+
+    It is a :class:`r50lib.simulation.Simulation` (same attributes: ``t``, ``x``, ``u``,
+    ``position``, ``error``, ``local_position``, ``local_velocity``, ``reference``,
+    ``design``, ``bounds`` = the method name, ``lower``, ``upper``), so every function of
+    :mod:`r50lib.metrics` and :mod:`r50lib.plots` accepts it. ``spectral_radius`` is NaN
+    (no fixed linear feedback): ``stable`` means the run did not diverge.
+
+    Attributes
+    ----------
+    costate : (N + 1, 17) numpy.ndarray
+        Discrete costate ``p_k`` in the augmented coordinates of eq. (41), scaled to
+        eq. (49) (see the module docstring). For :func:`mpc`, ``p_{k+1}`` is the costate
+        of the window solved at step k (the one whose first input was applied).
+    cost : float
+        The discrete cost ``J`` (module docstring) of the run.
+    pmp_residual : float
+        ``max_k |u_k - clamp(-R^-1 (Gamma_aug/dt)' p_{k+1})|`` in rad: eq. (56) with the
+        bounded problem's costate (projected form for non-diagonal R).
+    iterations : int
+        Interior-point iterations (summed over the windows for :func:`mpc`).
+    solve_time : float
+        Wall time of the solver(s) in s.
+    solve_times : numpy.ndarray
+        Per-solve wall times in s: one entry for :func:`optimal`, N for :func:`mpc`.
+    converged : bool
+        Every solve reached ``tol``.
+    """
+
+    costate: np.ndarray = field(repr=False)
+    cost: float
+    pmp_residual: float
+    iterations: int
+    solve_time: float
+    solve_times: np.ndarray = field(repr=False)
+    converged: bool
+
+    def to_frame(self) -> pd.DataFrame:
+        """The columns of :meth:`Simulation.to_frame` plus the costate ``p_<state>``."""
+        frame = super().to_frame()
+        costate = pd.DataFrame(self.costate, columns=[f"p_{s}" for s in AUG_STATE_NAMES],
+                               index=frame.index)
+        return pd.concat([frame, costate], axis=1)
+
+
+def discrete_cost(run) -> float:
+    """The discrete cost ``J`` of the bounded problem for any run on a ZOH grid.
+
+    .. math::
+
+        J = \\sum_{k=0}^{N-1} dt \\left(x_{aug,k+1}^T Q\\, x_{aug,k+1} + u_k^T R u_k\\right)
+
+    Parameters
+    ----------
+    run : Simulation or BoundedSolution
+        Anything with ``x_aug`` (N + 1, 17), ``u`` (N, 4), ``dt`` and ``design``.
+
+    Returns
+    -------
+    float
+        ``inf`` when the run diverged to non-finite states.
+    """
+    x = run.x_aug[1:]
+    Q, R = run.design.Q, run.design.R
+    total = np.einsum("ki,ij,kj->", x, Q, x) + np.einsum("ki,ij,kj->", run.u, R, run.u)
+    total = float(total * run.dt)
+    return total if np.isfinite(total) else float("inf")
+
+
+def saturated(design: TrackingDesign, reference: Reference, dt=0.01, limits=None) -> Simulation:
+    """Eq. (56) with ``p = P x_aug``: the LQR law of eq. (33), clamped, in closed loop.
+
+    This is what the paper warns is *not* the bounded optimum. Each input is clamped to
+    eqs. (45)-(48) at every sample; saturation opens the loop, so an aggressive design
+    can diverge although its linear loop is stable: check ``.stable`` / ``.diverged``.
+
+    Parameters
+    ----------
+    design : TrackingDesign
+    reference : Reference
+        Resampled onto ``t_0 + k dt`` (linear interpolation).
+    dt : float, optional
+        Sample period in s, ``0 < dt <= reference.duration``.
+    limits : optional
+        Limits in degrees for :func:`r50lib.limits.to_bounds`; default eqs. (45)-(48).
+
+    Returns
+    -------
+    Simulation
+        ``bounds == "saturate"``.
+    """
+    return simulate(design, reference, dt=dt, bounds="saturate", limits=limits)
+
+
+def _check(design, reference, dt, limits, tol, initial):
+    """Validate the common arguments before any work; return the resampled grid data."""
+    if not isinstance(design, TrackingDesign):
+        raise ValueError(f"design must be a TrackingDesign (r50lib.tracking.design), "
+                         f"got {type(design).__name__}")
+    if not isinstance(reference, Reference):
+        raise ValueError(f"reference must be a Reference with at least two samples, "
+                         f"got {type(reference).__name__}")
+    dt = as_finite_float(dt, "dt", positive=True)
+    if dt > reference.duration:
+        raise ValueError(f"dt must be in (0, {reference.duration:g}] s (the reference "
+                         f"duration), got {dt:g}")
+    lower, upper = to_bounds(limits)
+    tol = as_finite_float(tol, "tol", positive=True)
+    if not _TOL_RANGE[0] <= tol <= _TOL_RANGE[1]:
+        raise ValueError(f"tol must be in [{_TOL_RANGE[0]:g}, {_TOL_RANGE[1]:g}], got {tol:g}")
+    n = len(AUG_STATE_NAMES)
+    z0 = np.zeros(n) if initial is None else as_finite_array(initial, "initial", shape=(n,))
+    return dt, lower, upper, tol, z0
+
+
+class _Setup:
+    """The discrete problem data of the module docstring for one design, grid and bounds."""
+
+    def __init__(self, design: TrackingDesign, ref: Reference, dt: float, lower, upper):
+        self.design, self.ref, self.dt = design, ref, dt
+        self.Phi, self.Gamma, self.M = loop_matrices(design, dt)
+        Q, R = design.Q, design.R
+        self.Hz = 2.0 * dt * self.M.T @ Q @ self.M
+        self.Hu = 2.0 * dt * R
+        n = self.M.shape[0]
+        offsets = np.zeros((ref.t.size, n))
+        offsets[:, :3] = design.eta * ref.xyz
+        self.offsets = offsets                               # c_k, k = 0..N
+        self.hz_all = 2.0 * dt * (offsets @ Q) @ self.M       # linear cost of z_k
+        self.lower, self.upper = lower, upper
+        self.condenser = _qp.Condenser(self.Phi, self.Gamma, self.Hz, self.Hu, block=13)
+
+    def problem(self, z0, first: int, last: int) -> _qp.BoxLQ:
+        """The window of inputs ``u_first..u_{last-1}`` starting from ``z_first = z0``."""
+        return _qp.BoxLQ(Phi=self.Phi, Gamma=self.Gamma, z0=z0, Hz=self.Hz,
+                         hz=self.hz_all[first + 1:last + 1], Hu=self.Hu,
+                         lower=self.lower, upper=self.upper)
+
+    def costate(self, lam: np.ndarray) -> np.ndarray:
+        """Solver multipliers (d J / d z) to the paper-scaled augmented costate."""
+        return 0.5 * np.linalg.solve(self.M.T, lam.T).T
+
+    def pmp_residual(self, u: np.ndarray, costate_next: np.ndarray) -> float:
+        """Eq. (56) violation for inputs ``u_k`` and costates ``p_{k+1}`` (projected form)."""
+        R = self.design.R
+        B = self.M @ self.Gamma / self.dt                     # Gamma_aug / dt
+        grad = u @ R + costate_next @ B
+        step = np.linalg.solve(R, grad.T).T
+        return float(np.max(np.abs(u - np.clip(u - step, self.lower, self.upper)), initial=0.0))
+
+    def result(self, method, z, u, costate, iterations, times, converged, limits):
+        sim = Simulation.from_states(self.design, self.ref, z, u, bounds=method, limits=limits)
+        base = {f.name: getattr(sim, f.name) for f in fields(Simulation)}
+        return BoundedSolution(**base, costate=costate, cost=discrete_cost(sim),
+                               pmp_residual=self.pmp_residual(u, costate[1:]),
+                               iterations=int(iterations), solve_time=float(np.sum(times)),
+                               solve_times=np.asarray(times, dtype=float),
+                               converged=bool(converged))
+
+
+def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, tol=1e-6,
+            *, initial=None) -> BoundedSolution:
+    """The finite-horizon bounded optimum of eq. (44) under eqs. (45)-(48), on the ZOH grid.
+
+    Minimizes the discrete cost ``J`` of the module docstring over the whole reference
+    (N = floor(duration / dt) held inputs), subject to the dynamics and the box. At the
+    solution eq. (56) holds with the bounded problem's own costate
+    (``pmp_residual`` <= ``tol``), which is what distinguishes it from :func:`saturated`.
+
+    Parameters
+    ----------
+    design : TrackingDesign
+        Supplies the plant, eta, Q and R (the LQR gain is not used).
+    reference : Reference
+        Resampled onto ``t_0 + k dt`` by linear interpolation (``Reference.resample``).
+    dt : float, optional
+        Hold period in s, ``0 < dt <= reference.duration``. Default 0.05 (20 Hz).
+    limits : optional
+        Limits in degrees for :func:`r50lib.limits.to_bounds` (symmetric half-widths or
+        a ``(lower, upper)`` pair); default the paper's eqs. (45)-(48).
+    tol : float, optional
+        In ``[1e-12, 1e-2]``: the largest allowed ``pmp_residual`` (rad) and scaled
+        residual of the dynamics and of the costate equation.
+    initial : (17,) array_like, optional
+        ``z_0 = [position (ft, z down); x]``; zero (hover at the origin) by default.
+
+    Returns
+    -------
+    BoundedSolution
+        ``bounds == "optimal"``.
+
+    Raises
+    ------
+    ValueError
+        For an argument of the wrong type or out of range (before any work).
+
+    Examples
+    --------
+    >>> from r50lib.model import r50
+    >>> from r50lib.tracking import design
+    >>> from r50lib.trajectories import from_waypoints
+    >>> ref = from_waypoints([(0, 0, 0), (40, 0, 5)], speed=10, dt=0.05, hold=1)
+    >>> sol = optimal(design(r50("cruise"), eta=5, Q=1, R=1), ref)
+    >>> bool(sol.pmp_residual <= 1e-6 and sol.converged)
+    True
+    """
+    dt, lower, upper, tol, z0 = _check(design, reference, dt, limits, tol, initial)
+    ref = reference.resample(dt)
+    setup = _Setup(design, ref, dt, lower, upper)
+    steps = ref.t.size - 1
+    sol = _qp.solve(setup.problem(z0, 0, steps), tol=tol, condenser=setup.condenser)
+    return setup.result("optimal", sol.z, sol.u, setup.costate(sol.lam), sol.iterations,
+                        [sol.solve_time], sol.converged, limits)
+
+
+def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limits=None,
+        tol=1e-6, *, initial=None) -> BoundedSolution:
+    """Receding-horizon bounded control: eq. (56) re-solved from every sampled state.
+
+    At each sample k the bounded problem of :func:`optimal` is solved over the window
+    of the next ``H = round(horizon / dt)`` inputs (fewer near the end of the
+    reference: the window never runs past it), starting from the current state and
+    with the reference previewed over the window; its first input is applied for one
+    hold period and the plant advances exactly (ZOH). Each solve is warm-started from
+    the previous window's solution shifted by one step. With a horizon covering the
+    whole reference every window is the tail of the first, so by the principle of
+    optimality the run equals :func:`optimal` (to the tolerance).
+
+    Parameters
+    ----------
+    design, reference, dt, limits, tol, initial
+        As in :func:`optimal`.
+    horizon : float, optional
+        Preview window in s, at least two steps (``horizon >= 2 dt``). Default 2 s.
+
+    Returns
+    -------
+    BoundedSolution
+        ``bounds == "mpc"``; ``solve_times`` has one entry per sample,
+        ``costate[k + 1]`` is the costate of the window solved at step k.
+
+    Raises
+    ------
+    ValueError
+        For an argument of the wrong type or out of range (before any work).
+    """
+    dt, lower, upper, tol, z0 = _check(design, reference, dt, limits, tol, initial)
+    horizon = as_finite_float(horizon, "horizon", positive=True)
+    window = int(round(horizon / dt))
+    if window < 2:
+        raise ValueError(f"horizon must be at least two steps (>= {2 * dt:g} s at dt = {dt:g}), "
+                         f"got {horizon:g} s")
+    ref = reference.resample(dt)
+    setup = _Setup(design, ref, dt, lower, upper)
+    steps = ref.t.size - 1
+    n, m = setup.Gamma.shape
+    z = np.empty((steps + 1, n))
+    u = np.empty((steps, m))
+    costate = np.empty((steps + 1, n))
+    times = np.empty(steps)
+    z[0] = z0
+    warm, iterations, converged = None, 0, True
+    for k in range(steps):
+        last = min(k + window, steps)
+        start = time.perf_counter()
+        sol = _qp.solve(setup.problem(z[k], k, last), tol=tol, warm=warm,
+                        condenser=setup.condenser)
+        times[k] = time.perf_counter() - start
+        iterations += sol.iterations
+        converged &= sol.converged
+        u[k] = sol.u[0]
+        z[k + 1] = setup.Phi @ z[k] + setup.Gamma @ u[k]
+        lam = setup.costate(sol.lam[:2])
+        if k == 0:
+            costate[0] = lam[0]
+        costate[k + 1] = lam[1]
+        warm = _shift(sol, setup, grow=last < steps)
+    return setup.result("mpc", z, u, costate, iterations, times, converged, limits)
+
+
+def _shift(sol: _qp.BoxLQSolution, setup: _Setup, grow: bool) -> _qp.BoxLQSolution:
+    """The previous window moved on by one step, as a warm start for the next one.
+
+    When the next window is as long as this one (``grow``), the last input is repeated
+    and the state propagated; near the end of the reference the window shrinks.
+    """
+    u, z, lam = sol.u[1:], sol.z[1:], sol.lam[1:]
+    wl, wu = sol.w_lower[1:], sol.w_upper[1:]
+    if grow:
+        u = np.vstack([u, u[-1:]])
+        z = np.vstack([z, setup.Phi @ z[-1] + setup.Gamma @ u[-1]])
+        lam = np.vstack([lam, lam[-1:]])
+        wl = np.vstack([wl, wl[-1:]])
+        wu = np.vstack([wu, wu[-1:]])
+    return _qp.BoxLQSolution(u=u, z=z, lam=lam, w_lower=wl, w_upper=wu, iterations=0,
+                             converged=sol.converged, residual=sol.residual, solve_time=0.0)
