@@ -244,34 +244,45 @@ def paper_table2(path=None) -> pd.DataFrame:
     return frame.set_index("case")
 
 
-def table2(rows: pd.DataFrame, paper: pd.DataFrame | None = None) -> pd.DataFrame:
+def table2(runs: dict[int, dict[str, Simulation]], paper: pd.DataFrame | None = None
+           ) -> pd.DataFrame:
     """Table 2, the paper's and ours side by side.
+
+    Our rows are the first (the paper's) method of each case, twice: with the MSE in
+    the local horizon frame of eq. (58) as the paper reports it, and in the
+    body-integrated frame the controller itself tracks in (eqs. 38-39,
+    :func:`r50lib.metrics.tracking_mse`). They differ when the attitude, above all
+    the heading psi, departs from zero, because eq. (58) rotates the integrated
+    position by the current attitude.
 
     Parameters
     ----------
-    rows : pandas.DataFrame
-        ``cases.csv`` rows (:func:`case_rows`) of any cases; the first row of each
-        case is its paper's method.
+    runs : dict of int to dict of str to Simulation
+        Per case number, the runs of :func:`run_case` (first = paper's method).
     paper : pandas.DataFrame, optional
         :func:`paper_table2` (the default).
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``case, source, method`` and :data:`TABLE2_PAPER_COLUMNS`; for each
+        Columns ``case, source, method, frame`` and :data:`TABLE2_PAPER_COLUMNS`; per
         case the paper's row (source ``"paper"``, where Table 2 has one) then ours
-        (source ``"r50lib"``).
+        (source ``"r50lib"``, frames ``"local"`` and ``"body"``).
     """
     paper = paper_table2() if paper is None else paper
     out = []
-    for number, group in rows.groupby("case", sort=True):
+    for number in sorted(runs):
         if number in paper.index:
             out.append({"case": number, "source": "paper", "method": "as published",
+                        "frame": "local",
                         **paper.loc[number, list(TABLE2_PAPER_COLUMNS)].to_dict()})
-        first = group.iloc[0]
-        out.append({"case": number, "source": "r50lib", "method": first["method"],
-                    **first[list(TABLE2_PAPER_COLUMNS)].to_dict()})
-    return pd.DataFrame(out, columns=["case", "source", "method", *TABLE2_PAPER_COLUMNS])
+        key, sim = next(iter(runs[number].items()))
+        for frame in ("local", "body"):
+            mse = metrics.tracking_mse(sim, frame=frame).to_numpy()
+            out.append({"case": number, "source": "r50lib", "method": METHODS[key].label,
+                        "frame": frame, **dict(zip(TABLE2_PAPER_COLUMNS, mse, strict=True))})
+    return pd.DataFrame(out, columns=["case", "source", "method", "frame",
+                                      *TABLE2_PAPER_COLUMNS])
 
 
 def _divergence_time(sim: Simulation) -> float:
@@ -284,8 +295,9 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
     """One line on how the case's paper method did, and against the paper where possible.
 
     Reports stability (divergence, sampled-data spectral radius), the RMS position
-    error per axis, whether the inputs stayed within the limits, the peak attitude
-    (the linear model and the frame change of eq. 58 assume it small) and, for cases
+    error per axis (local frame of eq. 58 and body-integrated frame), whether the
+    inputs stayed within the limits, the peak attitude (the linear model and the
+    frame change of eq. 58 assume it small) and, for cases
     in Table 2, our MSE over the paper's per axis.
     """
     paper = paper_table2() if paper is None else paper
@@ -298,6 +310,7 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
                 f"{sim.spectral_radius:.4f}; the paper reports good bounded tracking.")
     summary = metrics.summary(sim)
     rms = np.sqrt([summary[c] for c in ("mse_n", "mse_e", "mse_a")])
+    body = np.sqrt(metrics.tracking_mse(sim, frame="body")[["N", "E", "A"]].to_numpy())
     peak = metrics.peak_input_deg(sim).to_numpy()
     worst = float(np.max(peak / np.rad2deg(sim.upper)))
     inputs = ("inputs within the limits" if worst <= 1.0 + 1e-9
@@ -306,7 +319,8 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
                                                    for s in ("phi", "theta", "psi")]]), axis=0))
     line = (f"{head} {'stable' if sim.stable else 'UNSTABLE'} (spectral radius "
             f"{sim.spectral_radius:.4f}), RMS position error N/E/A = "
-            f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft, {inputs}, peak |phi|/|theta|/|psi| = "
+            f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft (eq. 58; body frame "
+            f"{body[0]:.1f}/{body[1]:.1f}/{body[2]:.1f} ft), {inputs}, peak |phi|/|theta|/|psi| = "
             f"{attitude[0]:.0f}/{attitude[1]:.0f}/{attitude[2]:.0f} deg")
     if case.number in paper.index:
         ratio = [summary[c] / float(paper.loc[case.number, c]) for c in TABLE2_PAPER_COLUMNS]

@@ -2,7 +2,8 @@
 
 ``reproduce`` flies the paper's Cases 1-4 (Section 4) and writes to DIR:
 
-- ``table2.csv``: the paper's Table 2 and ours, one row per case and source;
+- ``table2.csv``: the paper's Table 2 and ours, one row per case, source and frame
+  (ours in the local frame of eq. 58, as the paper, and in the body-integrated frame);
 - ``cases.csv``: one row per case and method (:data:`r50lib.cases.ROW_COLUMNS`),
   the paper's method first;
 - ``figures/fig02.png`` ... ``figures/fig13.png``: our analogs of Figs. 2-13.
@@ -91,7 +92,7 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
                 runs[number].update(run_case(case, dt, methods=(key,)))
                 bar.update()
     rows = pd.concat([case_rows(cases[n], r) for n, r in runs.items()], ignore_index=True)
-    t2 = table2(rows, paper)
+    t2 = table2(runs, paper)
     lines = [verdict(cases[n], r, paper) for n, r in runs.items()]
 
     figures = out / "figures"

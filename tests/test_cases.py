@@ -77,11 +77,16 @@ def test_table2_and_verdicts_from_rows():
     runs = {n: run_case(got[n], 0.025) for n in (1, 3)}
     rows = pd.concat([cases.case_rows(got[n], r) for n, r in runs.items()], ignore_index=True)
     assert list(rows.columns) == list(cases.ROW_COLUMNS)
-    t2 = cases.table2(rows)
-    assert t2["source"].tolist() == ["paper", "r50lib", "paper", "r50lib"]
-    ours = t2[t2["source"] == "r50lib"].iloc[0]
-    np.testing.assert_allclose(ours[list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float),
+    t2 = cases.table2(runs)
+    assert t2["source"].tolist() == ["paper", "r50lib", "r50lib"] * 2
+    assert t2["frame"].tolist() == ["local", "local", "body"] * 2
+    ours = t2[t2["source"] == "r50lib"]
+    np.testing.assert_allclose(ours.iloc[0][list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float),
                                runs[1]["lqr"].mse().to_numpy())
+    np.testing.assert_allclose(ours.iloc[1][list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float),
+                               runs[1]["lqr"].mse("body").to_numpy())
+    np.testing.assert_allclose(ours.iloc[0][list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float),
+                               rows.iloc[0][list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float))
     line = cases.verdict(got[1], runs[1])
     assert line.startswith("Case 1 [unbounded LQR (eq. 33)]:") and "MSE ours/paper" in line
     ratio = runs[1]["lqr"].mse()["E"] / 2043

@@ -61,10 +61,13 @@ def test_cases_csv_values_are_a_plain_simulation(reproduced):
 def test_table2_has_the_paper_and_ours(reproduced):
     out, _, text = reproduced
     t2 = pd.read_csv(out / "table2.csv")
-    assert list(t2.columns) == ["case", "source", "method", "mse_vx", "mse_vy", "mse_vz",
-                                "mse_n", "mse_e", "mse_a"]
-    assert list(zip(t2["case"], t2["source"], strict=True)) == [
-        (1, "paper"), (1, "r50lib"), (2, "r50lib"), (3, "paper"), (3, "r50lib"), (4, "r50lib")]
+    assert list(t2.columns) == ["case", "source", "method", "frame", "mse_vx", "mse_vy",
+                                "mse_vz", "mse_n", "mse_e", "mse_a"]
+    assert list(zip(t2["case"], t2["source"], t2["frame"], strict=True)) == [
+        (1, "paper", "local"), (1, "r50lib", "local"), (1, "r50lib", "body"),
+        (2, "r50lib", "local"), (2, "r50lib", "body"),
+        (3, "paper", "local"), (3, "r50lib", "local"), (3, "r50lib", "body"),
+        (4, "r50lib", "local"), (4, "r50lib", "body")]
     paper1 = t2[(t2["case"] == 1) & (t2["source"] == "paper")].iloc[0]
     assert paper1["mse_e"] == 2043 and paper1["mse_a"] == 771
     assert "Table 2" in text
