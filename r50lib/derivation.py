@@ -104,7 +104,7 @@ def control_gradient(s: MatrixSymbols):
     this into ``R u``, so the gradient is ``R u + B' lambda`` (the transpose of the
     row vector ``u'R + J_x* B`` that eq. 20 intends).
     """
-    return (hamiltonian(s).diff(s.u)).subs(s.R.T, s.R)
+    return (hamiltonian(s).diff(s.u)).subs(s.R.T, s.R).doit()
 
 
 def stationary_control(s: MatrixSymbols):

@@ -146,3 +146,200 @@ def controls(sim: Simulation, *, title: str | None = None) -> Figure:
     if title:
         fig.suptitle(title)
     return fig
+
+
+# ---------------------------------------------------------------------------------
+# Figures for the notebook chapters 01-04 (model, Riccati solution, tracking design).
+# ---------------------------------------------------------------------------------
+
+__all__ += ["system_matrices", "pole_map", "riccati_convergence", "responses"]
+
+
+def _matrix_panel(ax, M: np.ndarray, rows, cols, title: str) -> None:
+    """Signed log-magnitude picture of a matrix; zeros left blank, entries annotated."""
+    M = np.asarray(M, float)
+    mag = np.full(M.shape, np.nan)
+    nz = M != 0
+    mag[nz] = np.sign(M[nz]) * (np.log10(np.abs(M[nz])) + 3.0).clip(min=0.2)
+    vmax = np.nanmax(np.abs(mag)) if nz.any() else 1.0
+    img = ax.imshow(mag, cmap="RdBu_r", vmin=-vmax, vmax=vmax, aspect="auto")
+    for i, j in zip(*np.nonzero(nz), strict=True):
+        dark = abs(mag[i, j]) > 0.6 * vmax
+        ax.text(j, i, f"{M[i, j]:.3g}", ha="center", va="center", fontsize=6,
+                color="w" if dark else "k")
+    ax.set_xticks(range(M.shape[1]), cols, rotation=90, fontsize=8)
+    ax.set_yticks(range(M.shape[0]), rows, fontsize=8)
+    ax.set_xticks(np.arange(M.shape[1] + 1) - 0.5, minor=True)
+    ax.set_yticks(np.arange(M.shape[0] + 1) - 0.5, minor=True)
+    ax.grid(which="minor", color="0.85", lw=0.5)
+    ax.tick_params(which="minor", length=0)
+    ax.set_title(title, fontsize=10)
+
+
+def system_matrices(A, B, state_names, input_names, *, row_names=None,
+                    title: str | None = None, labels=("A", "B")) -> Figure:
+    """A readable picture of ``(A, B)``: sign by colour, magnitude by shade, values written.
+
+    Colour is ``sign(m) * log10(|m|)`` (red positive, blue negative, zero blank), so
+    entries from 0.01 to 10^3 are all visible; every nonzero entry is annotated.
+
+    Parameters
+    ----------
+    A : (n, k) array_like
+        State matrix (or any block of it with rows ``row_names``).
+    B : (n, m) array_like or None
+        Input matrix; None draws A alone.
+    state_names : sequence of str
+        Column names of A (and row names unless ``row_names`` is given).
+    input_names : sequence of str
+        Column names of B.
+    row_names : sequence of str, optional
+    title : str, optional
+    labels : pair of str
+        Panel titles, default ``("A", "B")``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    A = np.asarray(A, float)
+    rows = list(state_names if row_names is None else row_names)
+    height = 1.6 + 0.33 * A.shape[0]
+    if B is None:
+        fig = Figure(figsize=(1.6 + 0.45 * A.shape[1], height), layout="constrained")
+        _matrix_panel(fig.add_subplot(1, 1, 1), A, rows, list(state_names), labels[0])
+    else:
+        B = np.asarray(B, float)
+        fig = Figure(figsize=(2.0 + 0.45 * (A.shape[1] + B.shape[1]), height), layout="constrained")
+        axA, axB = fig.subplots(1, 2, width_ratios=[A.shape[1], B.shape[1] + 1.5])
+        _matrix_panel(axA, A, rows, list(state_names), labels[0])
+        _matrix_panel(axB, B, rows, list(input_names), labels[1])
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def pole_map(poles, *, title: str | None = None, linthresh: float = 1.0) -> Figure:
+    """Eigenvalues in the complex plane, several sets overlaid.
+
+    Parameters
+    ----------
+    poles : mapping of label -> array_like of complex
+        E.g. ``{"hover": ..., "cruise": ...}``.
+    title : str, optional
+    linthresh : float
+        The real axis is symmetric-logarithmic beyond ``+/- linthresh`` (1/s), so
+        the slow modes near the origin and the fast rotor modes are both visible.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(9, 4.2), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    markers = ("x", "+", "o", "s", "^", "v", "D")
+    for k, (label, p) in enumerate(poles.items()):
+        p = np.asarray(p, complex)
+        style = {"facecolors": "none", "edgecolors": f"C{k}"} if markers[k % 7] in "osD^v" \
+            else {"color": f"C{k}"}
+        ax.scatter(p.real, p.imag, marker=markers[k % 7], s=40, label=label, **style)
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_xscale("symlog", linthresh=linthresh)
+    ax.set_xlabel("real part (1/s), symlog scale")
+    ax.set_ylabel("imaginary part (rad/s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def riccati_convergence(solution, P, entries, names, *, title: str | None = None) -> Figure:
+    """The Riccati ODE solution K(t) (eq. 31) approaching the ARE solution (eq. 32).
+
+    Parameters
+    ----------
+    solution : r50lib.riccati.RiccatiSolution
+        K(t) on ``solution.t``, integrated backward from ``K(t_f) = H``.
+    P : (n, n) array_like
+        The ARE solution.
+    entries : sequence of (i, j)
+        Entries of K to draw in the left panel.
+    names : sequence of str
+        State names, for the legend.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: the chosen ``K_ij(t)`` (solid) and ``P_ij`` (dotted); right: the
+        relative distance ``||K(t) - P||_F / ||P||_F`` on a log scale.
+    """
+    P = np.asarray(P, float)
+    t, K = solution.t, solution.K
+    fig = Figure(figsize=(11, 4), layout="constrained")
+    ax, ax2 = fig.subplots(1, 2)
+    for k, (i, j) in enumerate(entries):
+        ax.plot(t, K[:, i, j], color=f"C{k}", lw=1.4, label=f"K[{names[i]}, {names[j]}]")
+        ax.axhline(P[i, j], color=f"C{k}", ls=":", lw=1.0)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("K(t) entry")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("entries of K(t); dotted: ARE solution", fontsize=10)
+    dist = np.linalg.norm(K - P, axis=(1, 2)) / np.linalg.norm(P)
+    ax2.semilogy(t, np.maximum(dist, 1e-17), color="C0")
+    ax2.set_xlabel("t (s)")
+    ax2.set_ylabel("||K(t) - P|| / ||P||")
+    ax2.grid(True, which="both", alpha=0.3)
+    ax2.set_title("distance to the ARE solution", fontsize=10)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def responses(t, curves, names, *, units: str = "", title: str | None = None,
+              sharey: bool = False) -> Figure:
+    """Time histories of several signals, one panel per signal, several runs overlaid.
+
+    Parameters
+    ----------
+    t : (k,) array_like
+        Times in s.
+    curves : mapping of label -> (k, p) array_like
+        One array per run, one column per panel.
+    names : sequence of str
+        The ``p`` panel names (y labels).
+    units : str
+        Appended to every y label, e.g. ``"ft"``.
+    title : str, optional
+    sharey : bool
+        Share the y axis between panels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    t = np.asarray(t, float)
+    names = list(names)
+    ncol = min(len(names), 3)
+    nrow = -(-len(names) // ncol)
+    fig = Figure(figsize=(3.8 * ncol, 2.8 * nrow + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, sharex=True, sharey=sharey, squeeze=False)).ravel()
+    for k, (label, y) in enumerate(curves.items()):
+        y = np.asarray(y, float).reshape(t.size, -1)
+        for p, ax in enumerate(axes[: len(names)]):
+            ax.plot(t, y[:, p], color=f"C{k}", lw=1.3, label=label)
+    for p, ax in enumerate(axes):
+        if p >= len(names):
+            ax.set_visible(False)
+            continue
+        ax.set_ylabel(f"{names[p]} ({units})" if units else names[p])
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(names) - ncol: len(names)]:
+        ax.set_xlabel("t (s)")
+    axes[0].legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
