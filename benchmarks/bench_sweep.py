@@ -2,7 +2,8 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_sweep.py [--per-axis 10] [--workers 2] [--chunk-size 500]
+    python benchmarks/bench_sweep.py [--per-axis 10] [--workers 2] [--chunk-size 100]
+                                     [--repeat 3]
 
 1. :func:`r50lib.sweep.run` over a ``per-axis``-cubed grid of log-spaced weights
    (eta, q, r each ``logspace(-2, 1)``: 0.01 ... 10, containing the paper's Case 1
@@ -10,7 +11,10 @@ Run from the repository root::
    ``ProcessPoolExecutor`` with ``workers`` processes. Wall time includes the
    Riccati designs and the process start-up. Peak memory is the peak resident set of
    this process plus ``workers`` times that of the largest worker (an upper bound:
-   forked workers share pages with their parent). Goals: <= 10 s, <= 1 GB.
+   forked workers share pages with their parent). Best of ``repeat`` runs (the
+   machine may be shared). Goals: <= 10 s, <= 1 GB. The LQR gain depends on q / r
+   only, so the 1,000 grid points are 10 x 19 distinct loops; the throughput is
+   given per grid point (the goal's "per design") and per distinct loop.
 2. ``control.input_output_response`` on the same sampled-data closed loop of one
    design (the paper's Case 3 weights) over the same reference, built two ways a
    python-control user would: the closed loop as one discrete ``control.StateSpace``,
@@ -42,22 +46,28 @@ def _peak_rss_mb(who) -> float:
     return resource.getrusage(who).ru_maxrss / 1024.0  # Linux reports KiB
 
 
-def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int) -> dict:
-    """Wall time, memory and stability count of the sweep over the log-spaced grid."""
+def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
+               repeat: int) -> dict:
+    """Best wall time, peak memory and stability count of the log-spaced grid sweep."""
     grid = np.logspace(-2, 1, per_axis)
-    start = time.perf_counter()
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            table = sweep.run(plant, reference, grid, grid, grid, dt=DT, executor=pool,
-                              progress=False, chunk_size=chunk_size)
-    else:
-        table = sweep.run(plant, reference, grid, grid, grid, dt=DT, progress=False,
-                          chunk_size=chunk_size)
-    wall = time.perf_counter() - start
+    walls = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        if workers > 1:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                table = sweep.run(plant, reference, grid, grid, grid, dt=DT, executor=pool,
+                                  progress=False, chunk_size=chunk_size)
+        else:
+            table = sweep.run(plant, reference, grid, grid, grid, dt=DT, progress=False,
+                              chunk_size=chunk_size)
+        walls.append(time.perf_counter() - start)
     parent = _peak_rss_mb(resource.RUSAGE_SELF)
     child = _peak_rss_mb(resource.RUSAGE_CHILDREN) if workers > 1 else 0.0
-    return {"designs": len(table), "wall_s": wall, "stable": int(table["stable"].sum()),
-            "parent_mb": parent, "worker_mb": child, "memory_mb": parent + workers * child}
+    loops = len({(eta, round(float(np.log(q / r)), 9)) for eta, q, r in
+                 table[["eta", "q", "r"]].itertuples(index=False)})
+    return {"designs": len(table), "loops": loops, "wall_s": min(walls), "walls": walls,
+            "stable": int(table["stable"].sum()), "parent_mb": parent, "worker_mb": child,
+            "memory_mb": parent + workers * child}
 
 
 def _closed_loop_ss(design, Phi, Gamma, M) -> control.StateSpace:
@@ -112,25 +122,31 @@ def main(argv=None) -> int:
     parser.add_argument("--per-axis", type=int, default=10, help="grid values per weight")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (1: serial)")
     parser.add_argument("--chunk-size", type=int, default=sweep.DEFAULT_CHUNK_SIZE)
+    parser.add_argument("--repeat", type=int, default=3, help="sweeps timed (best is kept)")
     args = parser.parse_args(argv)
 
     plant = model.r50("cruise")
     reference = trajectories.paper_trajectory("rectangle")
     simulated = reference.resample(DT).duration
-    result = time_sweep(plant, reference, args.per_axis, args.workers, args.chunk_size)
+    result = time_sweep(plant, reference, args.per_axis, args.workers, args.chunk_size,
+                        args.repeat)
     ours = result["wall_s"] / (result["designs"] * simulated)
     theirs = time_python_control(plant, reference)
 
-    print(f"sweep: {result['designs']} designs x {simulated:g} s of the rectangle at dt = {DT} s, "
-          f"{args.workers} worker(s), chunk_size {args.chunk_size}")
+    print(f"sweep: {result['designs']} designs ({result['loops']} distinct loops) x "
+          f"{simulated:g} s of the rectangle at dt = {DT} s, {args.workers} worker(s), "
+          f"chunk_size {args.chunk_size}")
     ok_wall = result["wall_s"] <= GOAL_WALL_S
     ok_mem = result["memory_mb"] <= GOAL_MEMORY_MB
-    print(f"  wall {result['wall_s']:.2f} s (goal <= {GOAL_WALL_S:g} s) -> "
+    runs = ", ".join(f"{w:.2f}" for w in result["walls"])
+    print(f"  wall {result['wall_s']:.2f} s, best of {runs} (goal <= {GOAL_WALL_S:g} s) -> "
           f"{'ok' if ok_wall else 'MISSED'}; {result['stable']} designs stable")
     print(f"  peak RSS: parent {result['parent_mb']:.0f} MB, largest worker "
           f"{result['worker_mb']:.0f} MB, bound {result['memory_mb']:.0f} MB "
           f"(goal <= {GOAL_MEMORY_MB:g} MB) -> {'ok' if ok_mem else 'MISSED'}")
-    print(f"  per design per simulated second: {ours * 1e6:.1f} us (Riccati designs included)")
+    per_loop = result["wall_s"] / (result["loops"] * simulated)
+    print(f"  per design per simulated second: {ours * 1e6:.1f} us; per distinct loop: "
+          f"{per_loop * 1e6:.1f} us (Riccati designs and process start-up included)")
     ok_ratio = True
     for row in theirs:
         ratio = row["per_simulated_s"] / ours
@@ -138,7 +154,8 @@ def main(argv=None) -> int:
         print(f"python-control input_output_response, {row['label']}: {row['seconds']:.2f} s, "
               f"{row['per_simulated_s'] * 1e3:.2f} ms per simulated second "
               f"(states match simulate to {row['max_diff']:.1e}); sweep is {ratio:.0f}x faster "
-              f"(goal >= {GOAL_RATIO:g}x) -> {'ok' if ratio >= GOAL_RATIO else 'MISSED'}")
+              f"(goal >= {GOAL_RATIO:g}x) -> {'ok' if ratio >= GOAL_RATIO else 'MISSED'}; "
+              f"per distinct loop {row['per_simulated_s'] / per_loop:.0f}x")
     return 0 if ok_wall and ok_mem and ok_ratio else 1
 
 

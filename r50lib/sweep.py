@@ -73,8 +73,9 @@ COLUMNS = (
     + ("energy", "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
        "saturated_fraction", "stable", "error")
 )
-#: Designs per chunk unless told otherwise.
-DEFAULT_CHUNK_SIZE = 250
+#: Distinct loops per chunk unless told otherwise: large enough that the per-step
+#: Python overhead is shared by many designs, small enough for a few chunks per worker.
+DEFAULT_CHUNK_SIZE = 100
 
 #: Time steps integrated between two metric updates (memory: block x designs x 17).
 _BLOCK = 128
@@ -346,6 +347,28 @@ def _items(plant, eta, Q, R, designs) -> list:
     return [_Gain.of(d) for d in designs]
 
 
+def _distinct(items: list) -> tuple[list, np.ndarray]:
+    """The distinct loops among ``items`` and, for each item, the index of its loop.
+
+    An LQR gain depends on ``Q = q I`` and ``R = r I`` only through ``q / r``: if P
+    solves eq. (32) for ``(q/r) I`` and ``I`` then ``r P`` solves it for ``q I`` and
+    ``r I``, and ``K = R^-1 B' P`` (eq. 33) is the same. Grid points with the same eta
+    and q / r (to 1e-9) fly the same loop, which is simulated once: a 10 x 10 x 10
+    log-spaced grid has 10 x 19 distinct loops. Explicit designs are all kept.
+    """
+    index: dict = {}
+    inverse = np.empty(len(items), dtype=int)
+    for i, item in enumerate(items):
+        if isinstance(item, _Gain):
+            key = ("design", i)
+        else:
+            eta, q, r = item
+            key = (eta, round(float(np.log(q / r)), 9))
+        inverse[i] = index.setdefault(key, len(index))
+    first = np.unique(inverse, return_index=True)[1]
+    return [items[i] for i in first], inverse
+
+
 def _chunk_size(value) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {value!r}")
@@ -516,7 +539,9 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
     progress : bool
         Show a progress bar over chunks.
     chunk_size : int
-        Designs per chunk (>= 1): the unit of batching, of parallelism and of resume.
+        Distinct loops per chunk (>= 1): the unit of batching, of parallelism and of
+        resume. Grid points with equal eta and q / r share one loop (the LQR gain
+        depends on the ratio only), so a chunk may fill several rows.
     designs : sequence of r50lib.tracking.TrackingDesign, optional
         Explicit designs (e.g. Bryson weights, :func:`bryson`) instead of the grid;
         all must be for ``plant``. Their ``q``/``r`` columns are the scale of Q, R when
@@ -578,7 +603,8 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
                        phi=phi, gamma=gamma, t0=float(ref.t[0]), dt=dt, xyz=ref.xyz,
                        position=ref.position, velocity=ref.velocity,
                        lower=lower, upper=upper, saturate=bounds == "saturate")
-    chunks = [items[i:i + chunk_size] for i in range(0, len(items), chunk_size)]
+    loops, inverse = _distinct(items)
+    chunks = [loops[i:i + chunk_size] for i in range(0, len(loops), chunk_size)]
     store = (_NoStore() if out is None
              else _Store(out, _fingerprint(problem, items, chunk_size), len(chunks)))
     done = store.done()
@@ -605,6 +631,9 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
                 for future in futures:
                     future.cancel()
     table = pd.concat([results[i] for i in range(len(chunks))], ignore_index=True)
+    table = table.iloc[inverse].reset_index(drop=True)
+    table[["eta", "q", "r"]] = [(g.eta, g.q, g.r) if isinstance(g, _Gain) else g
+                                for g in items]
     table.index.name = "design"
     store.finish(table)
     return table

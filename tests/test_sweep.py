@@ -71,6 +71,26 @@ def test_result_does_not_depend_on_chunking(plant, reference):
                                   check_exact=False, rtol=1e-12)
 
 
+def test_equal_ratio_grid_points_share_one_loop(plant, reference, monkeypatch):
+    # K depends on q / r only: (q, r) = (0.1, 0.1) and (1, 1) fly the same loop
+    real = sweep._run_chunk
+    flown = []
+
+    def counting(problem, items):
+        flown.extend(items)
+        return real(problem, items)
+
+    monkeypatch.setattr(sweep, "_run_chunk", counting)
+    table = sweep.run(plant, reference, eta=[2.0], Q=[0.1, 1.0], R=[0.1, 1.0], dt=DT,
+                      progress=False)
+    assert flown == [(2.0, 0.1, 0.1), (2.0, 0.1, 1.0), (2.0, 1.0, 0.1)]
+    assert table[["q", "r"]].to_numpy().tolist() == [[0.1, 0.1], [0.1, 1.0], [1.0, 0.1],
+                                                     [1.0, 1.0]]
+    for _, row in table.iterrows():
+        design = tracking.design(plant, row["eta"], row["q"], row["r"])
+        _assert_row_matches(row, simulation.simulate(design, reference, DT), design)
+
+
 def test_explicit_designs_including_bryson(plant, reference):
     Q, R = sweep.bryson(1.0, 5.0, {"u": 5, "v": 5, "w": 2, "p": 0.5, "q": 0.5, "r": 0.5,
                                    "phi": 0.2, "theta": 0.2, "psi": 0.3})
