@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .model import INPUT_NAMES
+from .sweep import column_sum, pareto_front
 
 if TYPE_CHECKING:
     from .simulation import Simulation
@@ -340,6 +341,80 @@ def responses(t, curves, names, *, units: str = "", title: str | None = None,
     for ax in axes[len(names) - ncol: len(names)]:
         ax.set_xlabel("t (s)")
     axes[0].legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+# ---------------------------------------------------------------------------------
+# The weight sweep (issue 6): tracking error against control energy.
+# ---------------------------------------------------------------------------------
+
+__all__ += ["pareto"]
+
+#: The paper's two weightings (Section 4), marked on the sweep figure when swept.
+_PAPER_WEIGHTS = {"Cases 1-2": (0.01, 0.01, 0.01), "Cases 3-4": (5.0, 1.0, 1.0)}
+
+
+def pareto(table, *, x: str = "energy", y=("mse_n", "mse_e", "mse_a"),
+           title: str | None = None) -> Figure:
+    """The weight trade-off of Section 5: every stable design and the Pareto front.
+
+    Each stable row of a :func:`r50lib.sweep.run` table is a point (log-log axes),
+    coloured by its tracking weight eta; the non-dominated designs of
+    :func:`r50lib.sweep.pareto_front` are joined by a line, and the paper's weights
+    (Cases 1-2: eta = 0.01, Q = 0.01 I, R = 0.01 I; Cases 3-4: eta = 5, Q = I, R = I)
+    are marked when the table contains them.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table (columns of :data:`r50lib.sweep.COLUMNS`).
+    x, y : str or sequence of str
+        Costs to plot, as in :func:`r50lib.sweep.pareto_front` (several columns are
+        summed); default control energy (rad^2 s) against the position MSE
+        N + E + A (ft^2) of Table 2.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If a column is missing or no row is stable with positive costs.
+    """
+    front = pareto_front(table, x=x, y=y)
+    cols_x = [x] if isinstance(x, str) else list(x)
+    cols_y = [y] if isinstance(y, str) else list(y)
+    cost_x, cost_y = column_sum(table, x, "x"), column_sum(table, y, "y")
+    shown = table["stable"].to_numpy(bool) & (cost_x > 0) & (cost_y > 0)
+    if not shown.any():
+        raise ValueError("table has no stable design with positive costs to plot")
+    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+    ax = fig.subplots()
+    points = ax.scatter(cost_x[shown], cost_y[shown], c=np.log10(table["eta"][shown]), s=14,
+                        cmap="viridis", alpha=0.8, label="stable designs")
+    fig.colorbar(points, ax=ax, label="log10 eta")
+    fx, fy = column_sum(front, x), column_sum(front, y)
+    keep = (fx > 0) & (fy > 0)
+    ax.plot(fx[keep], fy[keep], "-o", color="C3", ms=4, lw=1.4, label="Pareto front")
+    weights = table[["eta", "q", "r"]].to_numpy(float)
+    for k, (label, w) in enumerate(_PAPER_WEIGHTS.items()):
+        rows = np.flatnonzero(np.all(np.isclose(weights, w, rtol=1e-9), axis=1) & shown)
+        if rows.size:
+            ax.plot(cost_x[rows], cost_y[rows], marker="*", ls="none", ms=14,
+                    color=f"C{k + 1}", mec="k", label=f"paper, {label}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(" + ".join(cols_x) + (" (rad$^2$ s)" if cols_x == ["energy"] else ""))
+    ax.set_ylabel(" + ".join(cols_y))
+    ax.grid(True, which="both", alpha=0.3)
+    unstable = int((~table["stable"].to_numpy(bool)).sum())
+    ax.set_title(f"{int(shown.sum())} stable designs plotted, {unstable} unstable or failed",
+                 fontsize=10)
+    ax.legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title)
     return fig

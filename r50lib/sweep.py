@@ -62,6 +62,7 @@ __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "run",
     "pareto_front",
+    "column_sum",
     "bryson",
 ]
 
@@ -639,7 +640,16 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
     return table
 
 
-def _cost(df: pd.DataFrame, columns, name: str) -> np.ndarray:
+def column_sum(df: pd.DataFrame, columns, name: str = "columns") -> np.ndarray:
+    """The sum of one or more columns of ``df`` as a float array (a cost to minimize).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+    columns : str or sequence of str
+    name : str
+        Argument name for the error message.
+    """
     cols = [columns] if isinstance(columns, str) else list(columns)
     if not cols or any(c not in df.columns for c in cols):
         raise ValueError(f"{name} must name one or more columns of df, got {columns!r}")
@@ -677,7 +687,7 @@ def pareto_front(df: pd.DataFrame, x="energy", y=("mse_n", "mse_e", "mse_a")) ->
     """
     if not isinstance(df, pd.DataFrame):
         raise ValueError(f"df must be a pandas.DataFrame, got {type(df).__name__}")
-    cx, cy = _cost(df, x, "x"), _cost(df, y, "y")
+    cx, cy = column_sum(df, x, "x"), column_sum(df, y, "y")
     keep = np.isfinite(cx) & np.isfinite(cy)
     if "stable" in df.columns:
         keep &= df["stable"].to_numpy(dtype=bool)
