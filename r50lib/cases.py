@@ -317,8 +317,9 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
               else f"inputs up to {worst:.1f}x their limits")
     attitude = np.rad2deg(np.max(np.abs(sim.x[:, [STATE_NAMES.index(s)
                                                    for s in ("phi", "theta", "psi")]]), axis=0))
-    line = (f"{head} {'stable' if sim.stable else 'UNSTABLE'} (spectral radius "
-            f"{sim.spectral_radius:.4f}), RMS position error N/E/A = "
+    loop = (f"spectral radius {sim.spectral_radius:.4f}" if np.isfinite(sim.spectral_radius)
+            else "no fixed feedback gain")
+    line = (f"{head} {'stable' if sim.stable else 'UNSTABLE'} ({loop}), RMS position error N/E/A = "
             f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft (eq. 58; body frame "
             f"{body[0]:.1f}/{body[1]:.1f}/{body[2]:.1f} ft), {inputs}, peak |phi|/|theta|/|psi| = "
             f"{attitude[0]:.0f}/{attitude[1]:.0f}/{attitude[2]:.0f} deg")
