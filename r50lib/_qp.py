@@ -301,13 +301,15 @@ class Factorization:
 
 
 def projected_residual(problem: BoxLQ, u: np.ndarray, lam: np.ndarray) -> float:
-    """``max_k |u_k - clamp(u_k - H_u^-1 (H_u u_k + Gamma' lam_{k+1}))|`` (eq. 56).
+    """``max_k |u_k - clamp(u_k - D^-1 (H_u u_k + Gamma' lam_{k+1}))|``, ``D = diag(H_u)``.
 
-    For diagonal ``H_u`` this is ``max_k |u_k - clamp(-H_u^-1 Gamma' lam_{k+1})|``; it is
-    zero exactly at the optimum (the projected-gradient optimality measure).
+    For diagonal ``H_u`` this is ``max_k |u_k - clamp(-H_u^-1 Gamma' lam_{k+1})|``, the
+    violation of eq. (56). For any ``H_u`` it is zero exactly at the optimum (a projected
+    gradient step with a positive diagonal scaling is a valid optimality measure; a full
+    ``H_u^-1`` scaling is not).
     """
     grad = u @ problem.Hu + lam[1:] @ problem.Gamma
-    step = np.linalg.solve(problem.Hu, grad.T).T
+    step = grad / np.diag(problem.Hu)
     return float(np.max(np.abs(u - np.clip(u - step, problem.lower, problem.upper)), initial=0.0))
 
 
@@ -518,7 +520,7 @@ def solve_osqp(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 200_000):
     solver = osqp.OSQP()
     solver.setup(P, q, A, lower, upper, eps_abs=tol, eps_rel=tol, polishing=True,
                  max_iter=max_iter, verbose=False)
-    res = solver.solve()
+    res = solver.solve(raise_error=False)
     elapsed = time.perf_counter() - start
     u = res.x[:N * m].reshape(N, m)
     z = np.vstack([problem.z0, res.x[N * m:].reshape(N, n)])

@@ -51,8 +51,8 @@ continuous costate ``p(t_k)`` of eqs. (49)-(51) as ``dt -> 0``. With it, eq. (56
 
 (``Gamma_aug / dt -> B_aug`` of eq. 43), and ``pmp_residual`` is the largest violation
 of it over the run. For a non-diagonal R the projected form
-``u - clamp(u - R^-1 (R u + (Gamma_aug / dt)' p))`` is used; it equals the above for a
-diagonal R (eq. 53) and is zero exactly at the optimum in both cases.
+``u - clamp(u - D^-1 (R u + (Gamma_aug / dt)' p))``, ``D = diag(R)``, is used; it equals
+the above for a diagonal R (eq. 53) and is zero exactly at the optimum in both cases.
 
 Method
 ------
@@ -104,7 +104,7 @@ class BoundedSolution(Simulation):
         The discrete cost ``J`` (module docstring) of the run.
     pmp_residual : float
         ``max_k |u_k - clamp(-R^-1 (Gamma_aug/dt)' p_{k+1})|`` in rad: eq. (56) with the
-        bounded problem's costate (projected form for non-diagonal R).
+        bounded problem's costate (projected form with ``diag(R)`` for a non-diagonal R).
     iterations : int
         Interior-point iterations (summed over the windows for :func:`mpc`).
     solve_time : float
@@ -233,7 +233,7 @@ class _Setup:
         R = self.design.R
         B = self.M @ self.Gamma / self.dt                     # Gamma_aug / dt
         grad = u @ R + costate_next @ B
-        step = np.linalg.solve(R, grad.T).T
+        step = grad / np.diag(R)
         return float(np.max(np.abs(u - np.clip(u - step, self.lower, self.upper)), initial=0.0))
 
     def result(self, method, z, u, costate, iterations, times, converged, limits):
