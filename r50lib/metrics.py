@@ -14,7 +14,6 @@ import pandas as pd
 
 from ._validation import as_choice, as_finite_float
 from .model import INPUT_NAMES
-from .tracking import VELOCITY_INDEX
 
 if TYPE_CHECKING:
     from .simulation import Simulation
@@ -63,9 +62,7 @@ def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
     if frame == "local":
         position, velocity = sim.local_position, sim.local_velocity
     else:
-        up = np.array([1.0, 1.0, -1.0])
-        position = sim.position * up
-        velocity = sim.x[:, list(VELOCITY_INDEX)] * up
+        position, velocity = sim.body_position, sim.body_velocity
     vel = np.mean((velocity - sim.reference.velocity) ** 2, axis=0)
     pos = np.mean((position - sim.reference.position) ** 2, axis=0)
     return pd.Series(np.concatenate([vel, pos]), index=list(TABLE2_COLUMNS), name="mse")

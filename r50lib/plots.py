@@ -27,7 +27,8 @@ if TYPE_CHECKING:
 
 __all__ = ["trajectory", "velocity", "controls"]
 
-_FLOWN = {"color": "C0", "lw": 1.4, "label": "flown"}
+_FLOWN = {"color": "C0", "lw": 1.4, "label": "flown (eq. 58)"}
+_BODY = {"color": "C1", "lw": 1.2, "ls": ":", "label": "flown, body-integrated (eqs. 38-39)"}
 _REFERENCE = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
 #: The flown signal is drawn while it stays within the reference's range widened on
 #: every side by this many times the reference's largest span (a diverging run would
@@ -47,7 +48,7 @@ def _in_view(sim: Simulation, flown: np.ndarray, ref: np.ndarray) -> tuple[int, 
     return cut, note + (" (the run diverges)" if sim.diverged else "")
 
 
-def trajectory(sim: Simulation, *, title: str | None = None) -> Figure:
+def trajectory(sim: Simulation, *, title: str | None = None, body: bool = True) -> Figure:
     """Trajectory tracking: the flown path and the reference in 3-D and in plan view.
 
     Parameters
@@ -56,6 +57,10 @@ def trajectory(sim: Simulation, *, title: str | None = None) -> Figure:
         Positions in the local horizon frame (eq. 58) are plotted, in ft.
     title : str, optional
         Figure title (e.g. the paper's caption).
+    body : bool, optional
+        Also draw (dotted) the body-integrated position (x, y, -z) that the controller
+        tracks (eqs. 38-39). It differs from the eq. (58) path when the attitude, in
+        particular the heading, is large.
 
     Returns
     -------
@@ -63,17 +68,20 @@ def trajectory(sim: Simulation, *, title: str | None = None) -> Figure:
     """
     fig = Figure(figsize=(11, 4.8), layout="constrained")
     ref = sim.reference.position
-    cut, note = _in_view(sim, sim.local_position, ref)
-    flown = sim.local_position[:cut]
+    paths = [(sim.local_position, _FLOWN)] + ([(sim.body_position, _BODY)] if body else [])
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax = fig.add_subplot(1, 2, 2)
     ax3.plot(ref[:, 1], ref[:, 0], ref[:, 2], **_REFERENCE)
-    ax3.plot(flown[:, 1], flown[:, 0], flown[:, 2], **_FLOWN)
+    ax.plot(ref[:, 1], ref[:, 0], **_REFERENCE)
+    notes = []
+    for path, style in paths:
+        cut, note = _in_view(sim, path, ref)
+        ax3.plot(path[:cut, 1], path[:cut, 0], path[:cut, 2], **style)
+        ax.plot(path[:cut, 1], path[:cut, 0], **style)
+        notes += [f"{style['label']}: {note}"] if note else []
     ax3.set_xlabel("E (ft)")
     ax3.set_ylabel("N (ft)")
     ax3.set_zlabel("A (ft)")
-    ax = fig.add_subplot(1, 2, 2)
-    ax.plot(ref[:, 1], ref[:, 0], **_REFERENCE)
-    ax.plot(flown[:, 1], flown[:, 0], **_FLOWN)
     ax.plot(ref[0, 1], ref[0, 0], "ko", ms=4)
     ax.set_xlabel("E (ft)")
     ax.set_ylabel("N (ft)")
@@ -81,14 +89,14 @@ def trajectory(sim: Simulation, *, title: str | None = None) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title("plan view", fontsize=10)
-    if note:
-        fig.text(0.01, 0.01, note, color="C3", fontsize=9)
+    if notes:
+        fig.text(0.01, 0.01, "; ".join(notes), color="C3", fontsize=9)
     if title:
         fig.suptitle(title)
     return fig
 
 
-def velocity(sim: Simulation, *, title: str | None = None) -> Figure:
+def velocity(sim: Simulation, *, title: str | None = None, body: bool = True) -> Figure:
     """Velocity tracking: V_N, V_E and climb rate V_A against the reference, ft/s.
 
     Parameters
@@ -96,6 +104,8 @@ def velocity(sim: Simulation, *, title: str | None = None) -> Figure:
     sim : Simulation
         Velocities in the local horizon frame (eq. 58).
     title : str, optional
+    body : bool, optional
+        Also draw (dotted) the body velocity (u, v, -w) (eqs. 38-39).
 
     Returns
     -------
@@ -103,16 +113,22 @@ def velocity(sim: Simulation, *, title: str | None = None) -> Figure:
     """
     fig = Figure(figsize=(9, 6.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
-    cut, note = _in_view(sim, sim.local_velocity, sim.reference.velocity)
+    ref = sim.reference.velocity
+    paths = [(sim.local_velocity, _FLOWN)] + ([(sim.body_velocity, _BODY)] if body else [])
     for k, (ax, name) in enumerate(zip(axes, ("V_N", "V_E", "V_A"), strict=True)):
-        ax.plot(sim.t, sim.reference.velocity[:, k], **_REFERENCE)
-        ax.plot(sim.t[:cut], sim.local_velocity[:cut, k], **_FLOWN)
+        ax.plot(sim.t, ref[:, k], **_REFERENCE)
         ax.set_ylabel(f"{name} (ft/s)")
         ax.grid(True, alpha=0.3)
+    notes = []
+    for path, style in paths:
+        cut, note = _in_view(sim, path, ref)
+        for k, ax in enumerate(axes):
+            ax.plot(sim.t[:cut], path[:cut, k], **style)
+        notes += [f"{style['label']}: {note}"] if note else []
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t (s)")
-    if note:
-        axes[0].set_title(note, color="C3", fontsize=9)
+    if notes:
+        axes[0].set_title("; ".join(notes), color="C3", fontsize=9)
     if title:
         fig.suptitle(title)
     return fig

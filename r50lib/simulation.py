@@ -36,7 +36,7 @@ from ._validation import as_choice, as_finite_array, as_finite_float
 from .discretize import zoh
 from .limits import to_bounds
 from .model import INPUT_NAMES, STATE_NAMES
-from .tracking import ERROR_NAMES, TrackingDesign, position_augmented
+from .tracking import ERROR_NAMES, VELOCITY_INDEX, TrackingDesign, position_augmented
 from .trajectories import Reference
 
 __all__ = ["BOUNDS", "DIVERGENCE_THRESHOLD", "Simulation", "closed_loop", "loop_matrices",
@@ -48,6 +48,7 @@ BOUNDS = (None, "saturate")
 DIVERGENCE_THRESHOLD = 1e9
 
 _POSITION_NAMES = ("x_pos", "y_pos", "z_pos")
+_UP = np.array([1.0, 1.0, -1.0])
 _LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
 
 
@@ -275,6 +276,19 @@ class Simulation:
         linear_ok = np.isnan(self.spectral_radius) or (self.spectral_radius < 1.0
                                                        and self.design.is_stable)
         return bool(linear_ok and not self.diverged)
+
+    @property
+    def body_position(self) -> np.ndarray:
+        """The body-integrated position as (x, y, -z), ft: what the controller compares
+        with the reference (N, E, A) (eqs. 38-39); equal to :attr:`local_position` at
+        zero attitude. Shape (N + 1, 3)."""
+        return self.position * _UP
+
+    @property
+    def body_velocity(self) -> np.ndarray:
+        """The body velocity as (u, v, -w), ft/s, shape (N + 1, 3); equal to
+        :attr:`local_velocity` at zero attitude."""
+        return self.x[:, list(VELOCITY_INDEX)] * _UP
 
     @property
     def x_aug(self) -> np.ndarray:

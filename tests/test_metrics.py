@@ -48,6 +48,7 @@ def test_local_and_body_frames_differ_when_yawed(design):
     sim = _run(design, z, np.zeros((2, 4)))
     np.testing.assert_allclose(sim.mse("local")[["N", "E"]], [0, 1], atol=1e-15)  # eq. 58
     np.testing.assert_allclose(sim.mse("body")[["N", "E"]], [1, 0])
+    np.testing.assert_allclose(sim.body_position, np.tile([1.0, 0, 0], (3, 1)))
     with pytest.raises(ValueError, match="frame"):
         sim.mse("wind")
 

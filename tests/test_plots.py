@@ -24,12 +24,18 @@ def test_trajectory_has_3d_and_plan_view(sim):
     np.testing.assert_array_equal(ref_line.get_xdata(), sim.reference.position[:, 1])
     np.testing.assert_array_equal(flown_line.get_ydata(), sim.local_position[:, 0])
     assert fig.get_suptitle() == "Fig. 2"
+    body_line = plan.get_lines()[2]
+    np.testing.assert_array_equal(body_line.get_xdata(), sim.position[:, 1])
+    np.testing.assert_array_equal(body_line.get_ydata(), sim.position[:, 0])
+    assert len(plots.trajectory(sim, body=False).axes[1].get_lines()) == 3   # ref, flown, start
 
 
 def test_velocity_panels(sim):
     fig = plots.velocity(sim)
     assert [ax.get_ylabel() for ax in fig.axes] == ["V_N (ft/s)", "V_E (ft/s)", "V_A (ft/s)"]
     np.testing.assert_array_equal(fig.axes[2].get_lines()[1].get_ydata(), sim.local_velocity[:, 2])
+    w = sim.x[:, model.STATE_NAMES.index("w")]
+    np.testing.assert_array_equal(fig.axes[2].get_lines()[2].get_ydata(), -w)   # climb = -w
 
 
 def test_controls_in_degrees_with_limits(sim):
