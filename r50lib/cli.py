@@ -1,4 +1,5 @@
-"""Command line: ``python -m r50lib reproduce [--out DIR] [--force] [--dt DT]``.
+"""Command line: ``python -m r50lib reproduce [--out DIR] [--force] [--dt DT]`` and
+``python -m r50lib sweep --out FILE [--eta ...] [--q ...] [--r ...] ...``.
 
 ``reproduce`` flies the paper's Cases 1-4 (Section 4) and writes to DIR:
 
@@ -10,22 +11,30 @@
 
 It prints the Table 2 comparison and one verdict line per case. Everything is
 checked, then computed, and only then written, so a failure leaves DIR untouched.
+
+``sweep`` evaluates a grid of weights ``(eta, q, r)`` on one reference
+(:func:`r50lib.sweep.run`) and writes the table to FILE (``.csv`` or ``.parquet``,
+resumable: rerunning the same command finishes an interrupted sweep) and the
+Pareto figure (:func:`r50lib.plots.pareto`) beside it.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 from pathlib import Path
 
 import pandas as pd
 from tqdm.auto import tqdm
 
-from . import plots
+from . import model, plots, trajectories
+from . import sweep as _sweep
 from ._validation import as_finite_float
 from .cases import case_methods, case_rows, load_cases, paper_table2, run_case, table2, verdict
 
-__all__ = ["main", "reproduce"]
+__all__ = ["main", "reproduce", "weight_sweep"]
 
 #: Largest accepted controller sample period in s (the trajectory files are sampled
 #: every 0.1 s; a coarser controller would skip their corners).
@@ -121,6 +130,123 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     return rows
 
 
+#: Default grid of ``sweep``: the paper's values (Cases 1-4) and a few between.
+SWEEP_DEFAULTS = {"eta": (0.01, 0.1, 1.0, 5.0), "q": (0.01, 0.1, 1.0), "r": (0.01, 0.1, 1.0)}
+#: Figure formats ``sweep`` writes.
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _sweep_reference(trajectory: str):
+    """A paper trajectory by name, or a reference CSV file (trajectories.from_csv)."""
+    if trajectory in trajectories.PAPER_TRAJECTORIES:
+        return trajectories.paper_trajectory(trajectory)
+    if not Path(trajectory).is_file():
+        raise ValueError(f"--trajectory must be one of {', '.join(trajectories.PAPER_TRAJECTORIES)} "
+                         f"or a reference CSV file, got {trajectory!r}")
+    return trajectories.from_csv(trajectory)
+
+
+def _executor(stack: ExitStack, workers: int, scheduler: str | None):
+    """The executor of ``weight_sweep`` (closed with ``stack``), or None for this process."""
+    if scheduler is not None:
+        if workers != 1:
+            raise ValueError("--workers and --scheduler exclude each other: the cluster "
+                             "decides how many workers run")
+        try:
+            import distributed
+        except ImportError:
+            raise ValueError("--scheduler needs dask.distributed: pip install "
+                             "'r50lib[dask]'") from None
+        return stack.enter_context(distributed.Client(scheduler)).get_executor()
+    if workers > 1:
+        return stack.enter_context(ProcessPoolExecutor(max_workers=workers))
+    return None
+
+
+def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"],
+                 q=SWEEP_DEFAULTS["q"], r=SWEEP_DEFAULTS["r"], dt=0.01, bounds=None,
+                 workers: int = 1, scheduler: str | None = None,
+                 chunk_size: int = _sweep.DEFAULT_CHUNK_SIZE, figure=None,
+                 progress: bool = True, stream=None) -> pd.DataFrame:
+    """Sweep the weights on one reference; write the table and the Pareto figure.
+
+    Parameters
+    ----------
+    out : str or path-like
+        ``.csv`` or ``.parquet`` file for the table (see :func:`r50lib.sweep.run`:
+        resumable, and an unrelated existing file is never overwritten).
+    trajectory : str
+        ``"rectangle"``, ``"rectangle_circle"`` or the path of a reference CSV file.
+    eta, q, r : sequences of float > 0
+        The grid: tracking weight of eq. (37), ``Q = q I_17``, ``R = r I_4``.
+    dt : float
+        Controller sample period in s, ``0 < dt <= 0.1``.
+    bounds : {None, "saturate"}
+        Unbounded LQR (eq. 33) or its clamp to eqs. (45)-(48) (eq. 56 with p = Kx).
+    workers : int
+        Processes to run chunks in (1: this process).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler to run the chunks on instead.
+    chunk_size : int
+        Distinct loops per chunk.
+    figure : str or path-like, optional
+        Where the Pareto figure goes (``.png``, ``.pdf`` or ``.svg``; replaced if it
+        exists); default ``out`` with the suffix ``.pareto.png``.
+    progress : bool
+        Show a progress bar (on stderr).
+    stream : file-like, optional
+        Where the summary is printed; default stdout.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The sweep table.
+
+    Raises
+    ------
+    ValueError
+        Before any work, for an invalid argument.
+    """
+    out = Path(out)
+    figure = out.with_suffix(".pareto.png") if figure is None else Path(figure)
+    if figure.suffix.lower() not in FIGURE_SUFFIXES or not figure.parent.is_dir():
+        raise ValueError(f"--figure must end in {', '.join(FIGURE_SUFFIXES)} in an existing "
+                         f"folder, got {str(figure)!r}")
+    dt = as_finite_float(dt, "dt", positive=True)
+    if dt > MAX_DT:
+        raise ValueError(f"dt must be in (0, {MAX_DT:g}] s, got {dt:g}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
+    reference = _sweep_reference(trajectory)
+    stream = sys.stdout if stream is None else stream
+    with ExitStack() as stack:
+        table = _sweep.run(model.r50("cruise"), reference, eta, q, r, dt=dt, bounds=bounds,
+                           executor=_executor(stack, workers, scheduler), out=out,
+                           progress=progress, chunk_size=chunk_size)
+    front = _sweep.pareto_front(table)
+    if front.empty:
+        print(f"{len(table)} designs, none stable: no Pareto front, no figure; see the "
+              f"error column of {out}", file=stream)
+        return table
+    title = f"R-50 weight sweep: {trajectory}, dt = {dt:g} s, bounds = {bounds}"
+    plots.pareto(table, title=title).savefig(figure, dpi=110)
+    shown = front[["eta", "q", "r", "energy", "mse_n", "mse_e", "mse_a", "max_abs_lat_deg",
+                   "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg"]]
+    print(f"{len(table)} designs, {int(table['stable'].sum())} stable; Pareto front "
+          f"(energy in rad^2 s, MSE in ft^2, peak inputs in deg):", file=stream)
+    with pd.option_context("display.width", 200):
+        print(shown.to_string(float_format=lambda v: f"{v:.4g}"), file=stream)
+    print(f"\nwrote {out} and {figure}", file=stream)
+    return table
+
+
+def _floats(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m r50lib", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -133,6 +259,28 @@ def _parser() -> argparse.ArgumentParser:
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} "
                           f"(default 0.01; larger only for quick checks)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    swp = sub.add_parser("sweep", help="evaluate a grid of weights (eta, Q = q I, R = r I) "
+                                       "and write the table and a Pareto figure")
+    swp.add_argument("--out", required=True,
+                     help="table file, .csv or .parquet (rerun the same command to resume)")
+    swp.add_argument("--trajectory", default="rectangle",
+                     help="rectangle, rectangle_circle or a reference CSV (default: rectangle)")
+    for name, values in SWEEP_DEFAULTS.items():
+        swp.add_argument(f"--{name}", nargs="+", type=_floats, default=list(values),
+                         help=f"values of {name} (default: {' '.join(map(str, values))})")
+    swp.add_argument("--dt", type=float, default=0.01,
+                     help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} (default 0.01)")
+    swp.add_argument("--bounds", choices=["saturate"], default=None,
+                     help="clamp the LQR input to eqs. (45)-(48) (default: unbounded)")
+    swp.add_argument("--workers", type=int, default=1,
+                     help="worker processes (default 1: this process)")
+    swp.add_argument("--scheduler", default=None,
+                     help="dask.distributed scheduler address to run on instead")
+    swp.add_argument("--chunk-size", type=int, default=_sweep.DEFAULT_CHUNK_SIZE,
+                     help=f"distinct loops per chunk (default {_sweep.DEFAULT_CHUNK_SIZE})")
+    swp.add_argument("--figure", default=None,
+                     help="Pareto figure path (default: OUT with suffix .pareto.png)")
+    swp.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 
 
@@ -145,6 +293,16 @@ def main(argv=None) -> int:
         0 on success, 2 for invalid arguments.
     """
     args = _parser().parse_args(argv)
+    if args.command == "sweep":
+        try:
+            weight_sweep(args.out, trajectory=args.trajectory, eta=args.eta, q=args.q,
+                         r=args.r, dt=args.dt, bounds=args.bounds, workers=args.workers,
+                         scheduler=args.scheduler, chunk_size=args.chunk_size,
+                         figure=args.figure, progress=not args.no_progress)
+        except ValueError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        return 0
     try:
         _validate(args.out, args.force, args.dt)
     except ValueError as err:

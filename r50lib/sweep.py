@@ -467,13 +467,14 @@ class _Store:
                     lambda p: p.write_text(json.dumps(manifest, indent=1)))
 
     def write(self, index: int, frame: pd.DataFrame) -> None:
-        _atomic(self._chunk_path(index), lambda p: _write_frame(frame, p, self.format))
+        _atomic(self._chunk_path(index),
+                lambda p: _write_frame(frame, p, self.format, index=False))
 
     def read(self, index: int) -> pd.DataFrame:
         return _read_frame(self._chunk_path(index), self.format)
 
     def finish(self, frame: pd.DataFrame) -> None:
-        _atomic(self.out, lambda p: _write_frame(frame, p, self.format))
+        _atomic(self.out, lambda p: _write_frame(frame, p, self.format, index=True))
 
 
 def _atomic(path: Path, write) -> None:
@@ -483,11 +484,11 @@ def _atomic(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
-def _write_frame(frame: pd.DataFrame, path: Path, fmt: str) -> None:
+def _write_frame(frame: pd.DataFrame, path: Path, fmt: str, *, index: bool) -> None:
     if fmt == "parquet":
-        frame.to_parquet(path, index=False)
+        frame.to_parquet(path, index=index)
     else:
-        frame.to_csv(path, index=False)
+        frame.to_csv(path, index=index)
 
 
 def _read_frame(path: Path, fmt: str) -> pd.DataFrame:

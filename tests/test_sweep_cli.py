@@ -1,0 +1,119 @@
+"""Tests of ``python -m r50lib sweep`` and of the Pareto figure (plots.pareto)."""
+
+import io
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+from r50lib import cli, model, plots, sweep, trajectories
+
+matplotlib.use("Agg")
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def reference_csv(tmp_path_factory):
+    """A 4 s reference (20 ft north, 1 s hover) as a trajectory CSV file."""
+    ref = trajectories.from_waypoints([[20.0, 0.0, 2.0]], speed=10.0, dt=0.1, hold=2.0)
+    return trajectories.to_csv(ref, tmp_path_factory.mktemp("ref") / "short.csv")
+
+
+def _argv(out, reference_csv, *extra):
+    return ["sweep", "--out", str(out), "--trajectory", str(reference_csv), "--eta", "0.5",
+            "5", "--q", "1", "--r", "0.1", "1", "--no-progress", *extra]
+
+
+def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
+    out = tmp_path / "grid.parquet"
+    assert cli.main(_argv(out, reference_csv, "--workers", "2")) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("4 designs, 4 stable; Pareto front")
+    table = pd.read_parquet(out)
+    assert list(table.columns) == list(sweep.COLUMNS) and len(table) == 4
+    expected = sweep.run(model.r50("cruise"), trajectories.from_csv(reference_csv),
+                         [0.5, 5.0], [1.0], [0.1, 1.0], progress=False)
+    pd.testing.assert_frame_equal(table, expected)
+    figure = tmp_path / "grid.pareto.png"
+    assert figure.read_bytes()[:8] == PNG
+    # every front row is printed, with its weights
+    for _, row in sweep.pareto_front(expected).iterrows():
+        assert f"{row['energy']:.4g}" in printed
+
+    # the same command again finds the sweep done and leaves the table as it was
+    before = out.read_bytes()
+    assert cli.main(_argv(out, reference_csv)) == 0
+    assert out.read_bytes() == before
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--eta", "0"], "eta must be > 0"),
+    (["--figure", "pareto.txt"], "--figure must end in"),
+    (["--dt", "0.5"], "dt must be in"),
+    (["--workers", "0"], "--workers must be an integer"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers and --scheduler"),
+    (["--trajectory", "no-such-file.csv"], "--trajectory must be one of"),
+])
+def test_sweep_command_rejects_bad_arguments(tmp_path, reference_csv, capsys, monkeypatch,
+                                             extra, message):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(_argv(tmp_path / "s.csv", reference_csv, *extra)) == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_on_a_dask_scheduler(tmp_path, reference_csv):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        table = cli.weight_sweep(tmp_path / "s.csv", trajectory=str(reference_csv),
+                                 eta=[1.0], q=[1.0], r=[0.1, 1.0], progress=False,
+                                 scheduler=cluster.scheduler_address, stream=io.StringIO())
+    assert table["stable"].all() and len(table) == 2
+    assert (tmp_path / "s.pareto.png").read_bytes()[:8] == PNG
+
+
+def test_sweep_command_without_stable_design_writes_no_figure(tmp_path, reference_csv):
+    # q / r = 1000 at dt = 0.01 s: every sampled loop is unstable
+    stream = io.StringIO()
+    table = cli.weight_sweep(tmp_path / "s.csv", trajectory=str(reference_csv), eta=[1.0],
+                             q=[10.0], r=[0.01], progress=False, stream=stream)
+    assert not table["stable"].any()
+    assert "none stable" in stream.getvalue()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv", "s.csv.parts"]
+
+
+def _table():
+    return pd.DataFrame({
+        "eta": [0.01, 5.0, 1.0, 1.0, 2.0],
+        "q": [0.01, 1.0, 1.0, 1.0, 1.0],
+        "r": [0.01, 1.0, 0.1, 1.0, 1.0],
+        "energy": [0.01, 10.0, 1.0, 2.0, 3.0],
+        "mse_n": [100.0, 5.0, 20.0, 30.0, 1.0],
+        "mse_e": 0.0,
+        "mse_a": 0.0,
+        "stable": [True, True, True, True, False],
+    })
+
+
+def test_pareto_figure_draws_the_front_and_the_paper_weights():
+    table = _table()
+    fig = plots.pareto(table, title="t")
+    ax = fig.axes[0]
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    front = lines["Pareto front"]
+    np.testing.assert_array_equal(front.get_xdata(), [0.01, 1.0, 10.0])
+    np.testing.assert_array_equal(front.get_ydata(), [100.0, 20.0, 5.0])
+    np.testing.assert_array_equal(lines["paper, Cases 1-2"].get_xdata(), [0.01])
+    np.testing.assert_array_equal(lines["paper, Cases 3-4"].get_ydata(), [5.0])
+    assert ax.collections[0].get_offsets().shape == (4, 2)  # the unstable row is left out
+    assert ax.get_xscale() == ax.get_yscale() == "log"
+
+
+def test_pareto_figure_needs_a_stable_design():
+    table = _table().assign(stable=False)
+    with pytest.raises(ValueError, match="no stable design"):
+        plots.pareto(table)
+    with pytest.raises(ValueError, match="^y must name"):
+        plots.pareto(_table(), y="mse_q")
