@@ -20,7 +20,9 @@ first three columns of K. The designs are integrated **together**: the state of 
 designs is a ``(D, 17)`` array and each step is one batched product, while the
 metrics are accumulated block by block, so memory is O(designs x states) and no
 trajectory is kept. The per-step semantics are those of
-:func:`r50lib.simulation.simulate`, so each row equals a single simulation.
+:func:`r50lib.simulation.simulate`, so each row equals a single simulation. The gain
+depends on q and r only through q / r (scaling eq. 32 by r), so grid points with the
+same eta and q / r share one simulated loop.
 
 Designs are grouped in chunks that are independent of each other: a chunk can run
 in another process or on a cluster (``executor``), and a finished chunk can be
@@ -245,6 +247,7 @@ def _run_chunk(problem: _Problem, items: Sequence) -> pd.DataFrame:
 
 
 def _tabulate(problem: _Problem, items: Sequence) -> pd.DataFrame:
+    """The rows of one chunk (see :func:`_run_chunk`), in the order of ``items``."""
     n = len(items)
     table = {c: np.full(n, np.nan) for c in _FLOAT_COLUMNS}
     errors = [""] * n
