@@ -179,7 +179,7 @@ def _matrix_panel(ax, M: np.ndarray, rows, cols, title: str) -> None:
     nz = M != 0
     mag[nz] = np.sign(M[nz]) * (np.log10(np.abs(M[nz])) + 3.0).clip(min=0.2)
     vmax = np.nanmax(np.abs(mag)) if nz.any() else 1.0
-    img = ax.imshow(mag, cmap="RdBu_r", vmin=-vmax, vmax=vmax, aspect="auto")
+    ax.imshow(mag, cmap="RdBu_r", vmin=-vmax, vmax=vmax, aspect="auto")
     for i, j in zip(*np.nonzero(nz), strict=True):
         dark = abs(mag[i, j]) > 0.6 * vmax
         ax.text(j, i, f"{M[i, j]:.3g}", ha="center", va="center", fontsize=6,
