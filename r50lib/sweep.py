@@ -577,10 +577,16 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
 
     Examples
     --------
-    >>> from r50lib import model, sweep, trajectories          # doctest: +SKIP
-    >>> table = sweep.run(model.r50(), trajectories.rectangle(),
-    ...                   eta=[0.01, 0.1, 1, 5], Q=[0.01, 1], R=[0.01, 1])
-    >>> sweep.pareto_front(table)                              # doctest: +SKIP
+    The paper's Case 1 and Case 3 weights and their mixtures on the rectangle; with
+    q / r = 100 the sampled loop (dt = 0.01 s) is unstable:
+
+    >>> from r50lib import model, sweep, trajectories
+    >>> table = sweep.run(model.r50(), trajectories.paper_trajectory("rectangle"),
+    ...                   eta=[0.01, 5], Q=[0.01, 1], R=[0.01, 1], progress=False)
+    >>> len(table), int(table["stable"].sum())
+    (8, 6)
+    >>> table.loc[2, "error"].split(";")[0]
+    'sampled-data loop unstable at dt = 0.01 s (spectral radius 5.05554)'
     """
     A_p, B_p = tracking.position_augmented(plant)
     if not isinstance(reference, Reference):

@@ -299,3 +299,10 @@ def test_bryson_known_answer():
             sweep.bryson(*args)
     with pytest.raises(ValueError, match="^max_input"):
         sweep.bryson(1.0, 1.0, {}, max_input=[1.0, 1.0, 1.0])
+
+
+def test_docstring_examples():
+    import doctest
+
+    result = doctest.testmod(sweep, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted >= 9 and result.failed == 0
