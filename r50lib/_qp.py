@@ -6,16 +6,18 @@ Private engine of :mod:`r50lib.bounded`. The problem is
 
     \\min_{u, z} \\; f = \\sum_{k=1}^{N} \\left(\\tfrac12 z_k^T H_z z_k + h_k^T z_k\\right)
         + \\sum_{k=0}^{N-1} \\tfrac12 u_k^T H_u u_k
+        + \\tfrac12 z_N^T H_N z_N + h_N^T z_N
 
     \\text{s.t.} \\quad z_{k+1} = \\Phi z_k + \\Gamma u_k, \\quad z_0 \\text{ given}, \\qquad
     l \\le u_k \\le h,
 
-with ``H_z`` positive semi-definite and ``H_u`` positive definite: the discrete form of
-the bounded problem of eqs. (44)-(48). It is solved by a primal-dual interior point
-method (Mehrotra's predictor-corrector) on the box constraints. Every Newton step is a
-time-varying unconstrained LQ problem (the barrier adds the diagonal
-``Sigma_k = w_l/s_l + w_u/s_u`` to ``H_u``), solved by a backward Riccati recursion and a
-forward pass, so one step costs O(N) and never forms the (N (n + m))-sized KKT matrix.
+with ``H_z`` and the optional terminal weight ``H_N`` positive semi-definite and ``H_u``
+positive definite: the discrete form of the bounded problem of eqs. (44)-(48). It is
+solved by a primal-dual interior point method (Mehrotra's predictor-corrector) on the
+box constraints. Every Newton step is a time-varying unconstrained LQ problem (the
+barrier adds the diagonal ``Sigma_k = w_l/s_l + w_u/s_u`` to ``H_u``), solved by a
+backward Riccati recursion and a forward pass, so one step costs O(N) and never forms
+the (N (n + m))-sized KKT matrix.
 
 Speed in Python comes from *partial condensing*: the stages are grouped into blocks
 of ``L`` steps, each block is condensed once into a single stage with ``m L`` inputs
@@ -60,6 +62,9 @@ class BoxLQ:
         Symmetric positive definite input weight.
     lower, upper : (m,) numpy.ndarray
         Bounds, ``lower < upper``.
+    terminal : (HN, hN), optional
+        Extra terminal cost ``1/2 z_N' HN z_N + hN' z_N`` (HN symmetric PSD); none by
+        default.
     """
 
     Phi: np.ndarray
@@ -70,6 +75,7 @@ class BoxLQ:
     Hu: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    terminal: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def steps(self) -> int:
@@ -79,8 +85,12 @@ class BoxLQ:
     def objective(self, z, u) -> float:
         """``f`` of the module docstring for states ``z`` (N + 1, n) and inputs ``u``."""
         zk = z[1:]
-        return float(0.5 * np.einsum("ki,ij,kj->", zk, self.Hz, zk) + np.sum(self.hz * zk)
-                     + 0.5 * np.einsum("ki,ij,kj->", u, self.Hu, u))
+        f = (0.5 * np.einsum("ki,ij,kj->", zk, self.Hz, zk) + np.sum(self.hz * zk)
+             + 0.5 * np.einsum("ki,ij,kj->", u, self.Hu, u))
+        if self.terminal is not None:
+            HN, hN = self.terminal
+            f += 0.5 * z[-1] @ HN @ z[-1] + hN @ z[-1]
+        return float(f)
 
 
 @dataclass(frozen=True)
@@ -181,15 +191,18 @@ class Condenser:
             out.append((full * self.block, rest, 1))
         return out
 
-    def factor(self, sigma: np.ndarray) -> Factorization:
-        """Riccati factorization for the barrier diagonal ``sigma`` (N, m)."""
-        return Factorization(self, sigma)
+    def factor(self, sigma: np.ndarray, terminal: np.ndarray | None = None) -> Factorization:
+        """Riccati factorization for the barrier diagonal ``sigma`` (N, m).
+
+        ``terminal`` is the extra terminal Hessian ``H_N`` (the cost-to-go after z_N).
+        """
+        return Factorization(self, sigma, terminal)
 
 
 class Factorization:
     """Backward Riccati recursion over condensed blocks for one barrier diagonal."""
 
-    def __init__(self, condenser: Condenser, sigma: np.ndarray):
+    def __init__(self, condenser: Condenser, sigma: np.ndarray, terminal=None):
         self.c = condenser
         steps, m = sigma.shape
         n = condenser.Phi.shape[0]
@@ -200,6 +213,8 @@ class Factorization:
         self.chol: list[np.ndarray] = [None] * nb       # type: ignore[list-item]
         self.X: list[np.ndarray] = [None] * nb          # type: ignore[list-item]
         self.P = np.zeros((nb + 1, n, n))               # P[b]: cost-to-go at block start
+        if terminal is not None:
+            self.P[nb] = terminal
         for b in range(nb - 1, -1, -1):
             k0, length = self.blocks[b]
             mats = condenser.matrices(length)
@@ -322,11 +337,18 @@ _WARM_MARGIN = 0.01
 _TO_BOUNDARY = 0.995
 
 
+def _terminal_hessian(problem: BoxLQ) -> np.ndarray | None:
+    return None if problem.terminal is None else problem.terminal[0]
+
+
 def _residuals(problem: BoxLQ, u, z, lam, wl, wu):
     Phi, Gamma = problem.Phi, problem.Gamma
     r_u = u @ problem.Hu + lam[1:] @ Gamma - wl + wu
     r_z = z[1:] @ problem.Hz + problem.hz - lam[1:]
     r_z[:-1] += lam[2:] @ Phi
+    if problem.terminal is not None:
+        HN, hN = problem.terminal
+        r_z[-1] += HN @ z[-1] + hN
     r_p = z[:-1] @ Phi.T + u @ Gamma.T - z[1:]
     return r_u, r_z, r_p
 
@@ -366,7 +388,8 @@ def _starting_point(problem: BoxLQ, condenser: Condenser):
     z = np.tile(problem.z0, (N + 1, 1))
     lam = np.zeros((N + 1, n))
     r_u, r_z, r_p = _residuals(problem, u, z, lam, 0.0, 0.0)
-    dz, du, dlam = condenser.factor(np.zeros((N, m))).solve(r_z, r_u, r_p)
+    dz, du, dlam = condenser.factor(np.zeros((N, m)), _terminal_hessian(problem)).solve(
+        r_z, r_u, r_p)
     f_unc = problem.objective(z + dz, du)
     with np.errstate(divide="ignore", invalid="ignore"):
         room = np.where(du > 0, (hi - margin) / du, np.where(du < 0, (lo + margin) / du, np.inf))
@@ -440,7 +463,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
             break
         it += 1
         mu = (np.sum(sl * wl) + np.sum(su * wu)) / n_c
-        fac = condenser.factor(wl / sl + wu / su)
+        fac = condenser.factor(wl / sl + wu / su, _terminal_hessian(problem))
         residuals, point = (r_u, r_z, r_p), (sl, su, wl, wu)
         # Predictor (affine scaling) ...
         _, du, _, dwl, dwu = _direction(fac, residuals, point, (sl * wl, su * wu))
@@ -487,8 +510,12 @@ def sparse_qp(problem: BoxLQ):
 
     N, (n, m) = problem.steps, problem.Gamma.shape
     eye_N = sp.identity(N, format="csc")
-    P = sp.block_diag([sp.kron(eye_N, problem.Hu), sp.kron(eye_N, problem.Hz)], format="csc")
+    P = sp.block_diag([sp.kron(eye_N, problem.Hu), sp.kron(eye_N, problem.Hz)], format="lil")
     q = np.concatenate([np.zeros(N * m), problem.hz.ravel()])
+    if problem.terminal is not None:
+        HN, hN = problem.terminal
+        P[-n:, -n:] = P[-n:, -n:].toarray() + HN
+        q[-n:] += hN
     shift = sp.eye(N, N, k=-1, format="csc")              # z_k feeds row k (k >= 1)
     A_dyn = sp.hstack([sp.kron(eye_N, -problem.Gamma),
                        sp.kron(eye_N, np.eye(n)) - sp.kron(shift, problem.Phi)])
@@ -498,7 +525,7 @@ def sparse_qp(problem: BoxLQ):
     rhs[:n] = problem.Phi @ problem.z0
     lower = np.concatenate([rhs, np.tile(problem.lower, N)])
     upper = np.concatenate([rhs, np.tile(problem.upper, N)])
-    return sp.triu(P, format="csc"), q, A, lower, upper
+    return sp.triu(P.tocsc(), format="csc"), q, A, lower, upper
 
 
 def solve_osqp(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 200_000):

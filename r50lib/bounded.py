@@ -70,15 +70,19 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pandas as pd
+from scipy.linalg import solve_discrete_are
 
 from . import _qp
-from ._validation import as_finite_array, as_finite_float
+from ._validation import as_choice, as_finite_array, as_finite_float
 from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
-__all__ = ["BoundedSolution", "saturated", "optimal", "mpc", "discrete_cost"]
+__all__ = ["TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc", "discrete_cost"]
+
+#: Accepted ``terminal`` values of :func:`mpc`.
+TERMINAL_COSTS = ("lqr", None)
 
 #: Smallest and largest accepted solver tolerance.
 _TOL_RANGE = (1e-12, 1e-2)
@@ -218,11 +222,33 @@ class _Setup:
         self.lower, self.upper = lower, upper
         self.condenser = _qp.Condenser(self.Phi, self.Gamma, self.Hz, self.Hu, block=13)
 
-    def problem(self, z0, first: int, last: int) -> _qp.BoxLQ:
-        """The window of inputs ``u_first..u_{last-1}`` starting from ``z_first = z0``."""
+    def problem(self, z0, first: int, last: int, terminal: np.ndarray | None = None) -> _qp.BoxLQ:
+        """The window of inputs ``u_first..u_{last-1}`` starting from ``z_first = z0``.
+
+        ``terminal`` (17x17, augmented coordinates) adds ``x_aug,last' V x_aug,last``
+        with the reference frozen at its value at ``last``.
+        """
+        extra = None
+        if terminal is not None:
+            VM = terminal @ self.M
+            extra = (2.0 * self.M.T @ VM, 2.0 * VM.T @ self.offsets[last])
         return _qp.BoxLQ(Phi=self.Phi, Gamma=self.Gamma, z0=z0, Hz=self.Hz,
                          hz=self.hz_all[first + 1:last + 1], Hu=self.Hu,
-                         lower=self.lower, upper=self.upper)
+                         lower=self.lower, upper=self.upper, terminal=extra)
+
+    def lqr_cost_to_go(self) -> np.ndarray:
+        """``V`` with ``x' V x`` the unbounded infinite-horizon optimum of ``J`` from x.
+
+        Discrete ARE in augmented coordinates (``A_d = M Phi M^-1``, ``B_d = M Gamma``;
+        a fixed reference leaves them unchanged because position is a pure integrator),
+        stage weights ``dt Q`` and ``dt R``; ``J`` weights the state after each input,
+        so ``V = P - dt Q``.
+        """
+        A_d = self.M @ self.Phi @ np.linalg.inv(self.M)
+        B_d = self.M @ self.Gamma
+        P = solve_discrete_are(A_d, B_d, self.dt * self.design.Q, self.dt * self.design.R)
+        V = P - self.dt * self.design.Q
+        return 0.5 * (V + V.T)
 
     def costate(self, lam: np.ndarray) -> np.ndarray:
         """Solver multipliers (d J / d z) to the paper-scaled augmented costate."""
@@ -302,7 +328,7 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
 
 
 def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limits=None,
-        tol=1e-6, *, initial=None) -> BoundedSolution:
+        tol=1e-6, *, terminal="lqr", initial=None) -> BoundedSolution:
     """Receding-horizon bounded control: eq. (56) re-solved from every sampled state.
 
     At each sample k the bounded problem of :func:`optimal` is solved over the window
@@ -310,9 +336,16 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     reference: the window never runs past it), starting from the current state and
     with the reference previewed over the window; its first input is applied for one
     hold period and the plant advances exactly (ZOH). Each solve is warm-started from
-    the previous window's solution shifted by one step. With a horizon covering the
-    whole reference every window is the tail of the first, so by the principle of
-    optimality the run equals :func:`optimal` (to the tolerance).
+    the previous window's solution shifted by one step.
+
+    A window that ends before the reference does is closed by a terminal cost
+    approximating the cost-to-go beyond it: by default the unbounded discrete LQR
+    value ``x_aug' V x_aug`` of the same weights (discrete ARE), with the reference
+    held at its value at the window's end. Without it a short window on this open-loop
+    unstable plant can lose the loop. A window that reaches the end of the reference
+    has no terminal cost, like :func:`optimal`: with a horizon covering the whole
+    reference every window is the tail of the first, so by the principle of optimality
+    the run equals :func:`optimal` (to the tolerance).
 
     Parameters
     ----------
@@ -320,6 +353,9 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
         As in :func:`optimal`.
     horizon : float, optional
         Preview window in s, at least two steps (``horizon >= 2 dt``). Default 2 s.
+    terminal : {"lqr", None}, optional
+        Terminal cost of windows that end before the reference: ``"lqr"`` (default,
+        see above) or ``None`` (plain truncated horizon).
 
     Returns
     -------
@@ -338,8 +374,10 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     if window < 2:
         raise ValueError(f"horizon must be at least two steps (>= {2 * dt:g} s at dt = {dt:g}), "
                          f"got {horizon:g} s")
+    as_choice(terminal, "terminal", TERMINAL_COSTS)
     ref = reference.resample(dt)
     setup = _Setup(design, ref, dt, lower, upper)
+    V = setup.lqr_cost_to_go() if terminal == "lqr" else None
     steps = ref.t.size - 1
     n, m = setup.Gamma.shape
     z = np.empty((steps + 1, n))
@@ -351,7 +389,8 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     for k in range(steps):
         last = min(k + window, steps)
         start = time.perf_counter()
-        sol = _qp.solve(setup.problem(z[k], k, last), tol=tol, warm=warm,
+        closing = V if last < steps else None
+        sol = _qp.solve(setup.problem(z[k], k, last, closing), tol=tol, warm=warm,
                         condenser=setup.condenser)
         times[k] = time.perf_counter() - start
         iterations += sol.iterations

@@ -269,3 +269,31 @@ def test_bad_objects(case3, short_ref, method):
 def test_reference_needs_two_samples():
     with pytest.raises(ValueError, match="two samples"):
         Reference(t=[0.0], position=np.zeros((1, 3)), velocity=np.zeros((1, 3)))
+
+
+def test_mpc_terminal_cost_is_the_discrete_lqr_value(case3):
+    # Fixed reference, limits that never bind: the receding horizon with the LQR
+    # cost-to-go as terminal cost is the discrete LQR law u = -K_d x_aug at every step
+    # (dynamic programming), whatever the horizon.
+    from scipy.linalg import solve_discrete_are
+
+    dt, steps = 0.1, 20
+    t = dt * np.arange(steps + 1)
+    ref = Reference(t=t, position=np.tile([10.0, -5.0, 3.0], (steps + 1, 1)),
+                    velocity=np.zeros((steps + 1, 3)))
+    run = bounded.mpc(case3, ref, dt=dt, horizon=0.5, limits=[WIDE] * 4, tol=1e-11)
+    Phi, G, M = loop_matrices(case3, dt)
+    A_d, B_d = M @ Phi @ np.linalg.inv(M), M @ G
+    P = solve_discrete_are(A_d, B_d, dt * case3.Q, dt * case3.R)
+    K_d = np.linalg.solve(dt * case3.R + B_d.T @ P @ B_d, B_d.T @ P @ A_d)
+    u_lqr = -run.x_aug[:-1] @ K_d.T
+    # The last windows reach the end of the reference (no terminal cost there).
+    np.testing.assert_allclose(run.u[:steps - 5], u_lqr[:steps - 5], rtol=0, atol=1e-8)
+    assert np.max(np.abs(run.u[-1] - u_lqr[-1])) > 1e-4
+    plain = bounded.mpc(case3, ref, dt=dt, horizon=0.5, limits=[WIDE] * 4, terminal=None)
+    assert np.max(np.abs(plain.u[0] - u_lqr[0])) > 1e-3
+
+
+def test_bad_terminal(case3, short_ref):
+    with pytest.raises(ValueError, match="terminal"):
+        bounded.mpc(case3, short_ref, dt=0.1, terminal="dare")

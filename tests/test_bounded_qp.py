@@ -9,7 +9,7 @@ import scipy.sparse as sp
 from r50lib import _qp
 
 
-def random_problem(seed, n=5, m=2, N=23, singular_hz=True):
+def random_problem(seed, n=5, m=2, N=23, singular_hz=True, terminal=False):
     rng = np.random.default_rng(seed)
     Phi = rng.normal(size=(n, n))
     Phi *= 1.05 / np.max(np.abs(np.linalg.eigvals(Phi)))   # slightly unstable
@@ -22,7 +22,12 @@ def random_problem(seed, n=5, m=2, N=23, singular_hz=True):
     z0 = rng.normal(size=n)
     lower = -rng.uniform(0.2, 0.6, size=m)
     upper = rng.uniform(0.1, 0.6, size=m)
-    return _qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=z0, Hz=Hz, hz=hz, Hu=Hu, lower=lower, upper=upper)
+    extra = None
+    if terminal:
+        T = rng.normal(size=(n, n))
+        extra = (T @ T.T, rng.normal(size=n))
+    return _qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=z0, Hz=Hz, hz=hz, Hu=Hu, lower=lower, upper=upper,
+                     terminal=extra)
 
 
 def dense_newton(problem, sigma, rz, ru, rp):
@@ -41,15 +46,17 @@ def dense_newton(problem, sigma, rz, ru, rp):
     return du, dz, -y                            # lambda_{k+1} = -y_k for these rows
 
 
+@pytest.mark.parametrize("terminal", [False, True])
 @pytest.mark.parametrize("block", [1, 4, 13, 40])
-def test_newton_step_equals_dense_kkt(block):
-    problem = random_problem(0)
+def test_newton_step_equals_dense_kkt(block, terminal):
+    problem = random_problem(0, terminal=terminal)
     N, (n, m) = problem.steps, problem.Gamma.shape
     rng = np.random.default_rng(1)
     sigma = rng.uniform(0, 5, size=(N, m))
     rz, ru, rp = rng.normal(size=(N, n)), rng.normal(size=(N, m)), rng.normal(size=(N, n))
     cond = _qp.Condenser(problem.Phi, problem.Gamma, problem.Hz, problem.Hu, block)
-    dz, du, dlam = cond.factor(sigma).solve(rz, ru, rp)
+    HN = problem.terminal[0] if terminal else None
+    dz, du, dlam = cond.factor(sigma, HN).solve(rz, ru, rp)
     du_ref, dz_ref, lam_ref = dense_newton(problem, sigma, rz, ru, rp)
     np.testing.assert_allclose(du, du_ref, rtol=0, atol=1e-9)
     np.testing.assert_allclose(dz[1:], dz_ref, rtol=0, atol=1e-9)
@@ -58,9 +65,9 @@ def test_newton_step_equals_dense_kkt(block):
     np.testing.assert_allclose(dlam[0], problem.Phi.T @ dlam[1], rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("seed", [2, 3, 4])
-def test_solution_matches_osqp_and_is_block_independent(seed):
-    problem = random_problem(seed)
+@pytest.mark.parametrize("seed, terminal", [(2, False), (3, False), (4, True)])
+def test_solution_matches_osqp_and_is_block_independent(seed, terminal):
+    problem = random_problem(seed, terminal=terminal)
     ref_u, ref_z, info = _qp.solve_osqp(problem, tol=1e-10)
     assert info["status"] == "solved"
     f_ref = problem.objective(ref_z, ref_u)
