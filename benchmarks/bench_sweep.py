@@ -21,7 +21,8 @@ Run from the repository root::
    and the plant (discrete ``control.StateSpace``) interconnected with the
    state-feedback law (a static ``control.nlsys``) by ``control.interconnect``. Both
    are checked against :func:`r50lib.simulation.simulate` (same states to 1e-6 ft).
-   Throughput is compared per design per simulated second. Goal: >= 2,000x.
+   Best of ``repeat`` runs. Throughput is compared per design per simulated second.
+   Goal: >= 2,000x.
 """
 
 from __future__ import annotations
@@ -92,8 +93,8 @@ def _closed_loop_interconnect(design, Phi, Gamma, M) -> control.InterconnectedSy
     return control.interconnect([plant, law], inplist=r_names, outlist=z_names, dt=DT)
 
 
-def time_python_control(plant, reference) -> list[dict]:
-    """Seconds per simulated second of ``input_output_response`` on the Case 3 loop."""
+def time_python_control(plant, reference, repeat: int) -> list[dict]:
+    """Best seconds per simulated second of ``input_output_response`` on the Case 3 loop."""
     design = tracking.design(plant, 5.0, 1.0, 1.0)
     sim = simulation.simulate(design, reference, DT)
     Phi, Gamma, M = simulation.loop_matrices(design, DT)
@@ -105,9 +106,11 @@ def time_python_control(plant, reference) -> list[dict]:
                            _closed_loop_ss(design, Phi, Gamma, M)),
                           ("plant + law via control.interconnect",
                            _closed_loop_interconnect(design, Phi, Gamma, M))):
-        start = time.perf_counter()
-        resp = control.input_output_response(system, ref.t - ref.t[0], ref.xyz.T)
-        seconds = time.perf_counter() - start
+        seconds = np.inf
+        for _ in range(repeat):
+            start = time.perf_counter()
+            resp = control.input_output_response(system, ref.t - ref.t[0], ref.xyz.T)
+            seconds = min(seconds, time.perf_counter() - start)
         z = np.asarray(resp.outputs).T
         diff = float(np.max(np.abs(z - expected)))
         if diff > 1e-6:
@@ -122,7 +125,8 @@ def main(argv=None) -> int:
     parser.add_argument("--per-axis", type=int, default=10, help="grid values per weight")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (1: serial)")
     parser.add_argument("--chunk-size", type=int, default=sweep.DEFAULT_CHUNK_SIZE)
-    parser.add_argument("--repeat", type=int, default=3, help="sweeps timed (best is kept)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each timing (the best is kept)")
     args = parser.parse_args(argv)
 
     plant = model.r50("cruise")
@@ -131,7 +135,7 @@ def main(argv=None) -> int:
     result = time_sweep(plant, reference, args.per_axis, args.workers, args.chunk_size,
                         args.repeat)
     ours = result["wall_s"] / (result["designs"] * simulated)
-    theirs = time_python_control(plant, reference)
+    theirs = time_python_control(plant, reference, args.repeat)
 
     print(f"sweep: {result['designs']} designs ({result['loops']} distinct loops) x "
           f"{simulated:g} s of the rectangle at dt = {DT} s, {args.workers} worker(s), "
