@@ -36,7 +36,7 @@ import itertools
 import json
 import os
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -80,6 +80,9 @@ COLUMNS = (
 #: Python overhead is shared by many designs, small enough for a few chunks per worker.
 DEFAULT_CHUNK_SIZE = 100
 
+#: Chunks submitted to an executor at a time: each carries the reference, so a sweep of
+#: many chunks on a cluster should not send them all at once.
+_MAX_IN_FLIGHT = 256
 #: Time steps integrated between two metric updates (memory: block x designs x 17).
 _BLOCK = 128
 #: An input within this fraction of its range from a bound counts as saturated, as in
@@ -631,13 +634,20 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
                 store.write(i, results[i])
                 bar.update()
         else:
-            futures = {executor.submit(_run_chunk, problem, chunks[i]): i for i in pending}
+            queue = iter(pending)
+            futures = {}
             try:
-                for future in as_completed(futures):
-                    i = futures[future]
-                    results[i] = future.result()
-                    store.write(i, results[i])
-                    bar.update()
+                for i in itertools.islice(queue, _MAX_IN_FLIGHT):
+                    futures[executor.submit(_run_chunk, problem, chunks[i])] = i
+                while futures:
+                    finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        i = futures.pop(future)
+                        results[i] = future.result()
+                        store.write(i, results[i])
+                        bar.update()
+                    for i in itertools.islice(queue, len(finished)):
+                        futures[executor.submit(_run_chunk, problem, chunks[i])] = i
             finally:
                 for future in futures:
                     future.cancel()

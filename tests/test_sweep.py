@@ -1,5 +1,6 @@
 """Tests of r50lib.sweep: rows equal single simulations, failures, resume, executors."""
 
+import threading
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import control
@@ -194,6 +195,33 @@ def test_process_and_thread_executors(plant, reference):
     with ThreadPoolExecutor(max_workers=2) as pool:
         pd.testing.assert_frame_equal(_small(plant, reference, chunk_size=3, executor=pool),
                                       _small(plant, reference, chunk_size=3))
+
+
+def test_executor_gets_a_bounded_number_of_chunks_at_a_time(plant, reference, monkeypatch):
+    lock = threading.Lock()
+
+    class Counting(ThreadPoolExecutor):
+        outstanding = peak = 0
+
+        def submit(self, fn, *args):
+            with lock:
+                Counting.outstanding += 1
+                Counting.peak = max(Counting.peak, Counting.outstanding)
+
+            def counted(*a):
+                try:
+                    return fn(*a)
+                finally:  # before the future completes, so before the sweep sees it
+                    with lock:
+                        Counting.outstanding -= 1
+
+            return super().submit(counted, *args)
+
+    monkeypatch.setattr(sweep, "_MAX_IN_FLIGHT", 2)
+    with Counting(max_workers=4) as pool:
+        table = _small(plant, reference, chunk_size=1, executor=pool)
+    assert Counting.peak == 2
+    pd.testing.assert_frame_equal(table, _small(plant, reference, chunk_size=1))
 
 
 def test_dask_distributed_executor(plant, reference, tmp_path):
