@@ -169,7 +169,7 @@ def controls(sim: Simulation, *, title: str | None = None) -> Figure:
 # Figures for the notebook chapters 01-04 (model, Riccati solution, tracking design).
 # ---------------------------------------------------------------------------------
 
-__all__ += ["system_matrices", "pole_map", "riccati_convergence", "responses"]
+__all__ += ["system_matrices", "pole_map", "riccati_convergence", "responses", "sweep_heatmaps"]
 
 
 def _matrix_panel(ax, M: np.ndarray, rows, cols, title: str) -> None:
@@ -431,6 +431,56 @@ def pareto(table, *, x: str = "energy", y=("mse_n", "mse_e", "mse_a"),
     ax.set_title(f"{int(shown.sum())} stable designs plotted, {unstable} unstable or failed",
                  fontsize=10)
     ax.legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def sweep_heatmaps(table, values, *, x: str = "eta", y: str = "q", title: str | None = None,
+                   log: bool = True) -> Figure:
+    """Heatmaps of sweep results over two weight axes, one panel per quantity.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A :func:`r50lib.sweep.run` table whose ``x`` and ``y`` columns form a grid
+        (one row per grid point; other weight columns held fixed).
+    values : mapping of label -> column name or (len(table),) array_like
+        The quantities to draw, e.g. ``{"position MSE N+E+A (ft^2)": sums, "energy":
+        "energy"}``. Non-finite values (unstable or failed designs) are drawn grey.
+    x, y : str
+        Columns for the horizontal and vertical axes (log-spaced axes are labelled
+        with their values).
+    title : str, optional
+    log : bool
+        Colour by ``log10`` of the value (for positive quantities spanning decades).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    xs = np.unique(table[x].to_numpy(float))
+    ys = np.unique(table[y].to_numpy(float))
+    ix = np.searchsorted(xs, table[x].to_numpy(float))
+    iy = np.searchsorted(ys, table[y].to_numpy(float))
+    n = len(values)
+    fig = Figure(figsize=(4.6 * n, 4.2), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, n, squeeze=False)).ravel()
+    for ax, (label, value) in zip(axes, values.items(), strict=True):
+        v = table[value].to_numpy(float) if isinstance(value, str) else np.asarray(value, float)
+        grid = np.full((ys.size, xs.size), np.nan)
+        grid[iy, ix] = v
+        shown = np.where(grid > 0, np.log10(np.where(grid > 0, grid, 1.0)), np.nan) if log else grid
+        ax.set_facecolor("0.8")
+        img = ax.imshow(np.ma.masked_invalid(shown), origin="lower", aspect="auto", cmap="viridis")
+        fig.colorbar(img, ax=ax, label=f"log10 {label}" if log else label, shrink=0.9)
+        step_x = max(1, xs.size // 6)
+        step_y = max(1, ys.size // 6)
+        ax.set_xticks(range(0, xs.size, step_x), [f"{v:.3g}" for v in xs[::step_x]], fontsize=8)
+        ax.set_yticks(range(0, ys.size, step_y), [f"{v:.3g}" for v in ys[::step_y]], fontsize=8)
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+    fig.text(0.01, 0.01, "grey: unstable or failed design", fontsize=8, color="0.4")
     if title:
         fig.suptitle(title)
     return fig
