@@ -578,6 +578,24 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
         For any invalid argument, before any work is done or any file written;
         also when ``out`` exists and is not this sweep.
 
+    Notes
+    -----
+    Chunks are independent, so any ``concurrent.futures.Executor`` runs them: processes
+    on this machine, or a dask cluster (``pip install 'r50lib[dask]'``)::
+
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(max_workers=2) as pool:
+            table = sweep.run(plant, reference, eta, Q, R, executor=pool,
+                              out="sweep.parquet")
+
+        from dask.distributed import Client
+        with Client("tcp://scheduler:8786") as client:
+            table = sweep.run(plant, reference, eta, Q, R,
+                              executor=client.get_executor(), out="sweep.parquet")
+
+    The command line does the same: ``python -m r50lib sweep --out sweep.parquet
+    --workers 2`` or ``--scheduler tcp://scheduler:8786``.
+
     Examples
     --------
     The paper's Case 1 and Case 3 weights and their mixtures on the rectangle; with
