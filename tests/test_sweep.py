@@ -30,16 +30,15 @@ def _small(plant, reference, **kwargs):
     return sweep.run(plant, reference, eta=[0.5, 5.0], Q=[1.0], R=[0.1, 1.0], dt=DT, **kwargs)
 
 
-def _expected_row(sim, design):
+def _expected_row(sim):
     """The sweep's row computed from one Simulation with r50lib.metrics."""
     row = metrics.summary(sim)
     row["energy"] = float(metrics.control_energy(sim).sum())
-    row["stable"] = bool(sim.stable and design.is_stable)
     return row
 
 
-def _assert_row_matches(row, sim, design):
-    expected = _expected_row(sim, design)
+def _assert_row_matches(row, sim):
+    expected = _expected_row(sim)
     for name in sweep.COLUMNS[3:-2]:
         assert row[name] == pytest.approx(expected[name], rel=1e-9, abs=1e-12), name
     assert bool(row["stable"]) == expected["stable"]
@@ -56,7 +55,7 @@ def test_rows_equal_single_simulations(plant, reference, bounds):
     for _, row in table.iterrows():
         design = tracking.design(plant, row["eta"], row["q"], row["r"])
         sim = simulation.simulate(design, reference, DT, bounds=bounds)
-        _assert_row_matches(row, sim, design)
+        _assert_row_matches(row, sim)
         assert row["stable"] and row["error"] == ""
     # the grid is aggressive enough that the limits matter: the test covers the clamp
     assert table["saturated_fraction"].max() > 0.05
@@ -89,7 +88,7 @@ def test_equal_ratio_grid_points_share_one_loop(plant, reference, monkeypatch):
                                                      [1.0, 1.0]]
     for _, row in table.iterrows():
         design = tracking.design(plant, row["eta"], row["q"], row["r"])
-        _assert_row_matches(row, simulation.simulate(design, reference, DT), design)
+        _assert_row_matches(row, simulation.simulate(design, reference, DT))
 
 
 def test_explicit_designs_including_bryson(plant, reference):
@@ -101,7 +100,7 @@ def test_explicit_designs_including_bryson(plant, reference):
     assert table.loc[1, "eta"] == 1.0
     assert np.isnan(table.loc[1, "q"]) and np.isnan(table.loc[1, "r"])
     for i, design in enumerate(designs):
-        _assert_row_matches(table.loc[i], simulation.simulate(design, reference, DT), design)
+        _assert_row_matches(table.loc[i], simulation.simulate(design, reference, DT))
 
 
 def test_diverging_design_is_recorded_and_others_unaffected(plant, reference):
@@ -118,7 +117,7 @@ def test_diverging_design_is_recorded_and_others_unaffected(plant, reference):
     assert f"{sim.spectral_radius:.6g}" in bad["error"]
     assert bad[list(sweep.MSE_COLUMNS) + ["energy"]].isna().all()
     design = tracking.design(plant, 1.0, 1.0, 1.0)
-    _assert_row_matches(good, simulation.simulate(design, reference, DT), design)
+    _assert_row_matches(good, simulation.simulate(design, reference, DT))
     assert good["error"] == ""
 
 
