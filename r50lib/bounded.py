@@ -79,7 +79,8 @@ from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
-__all__ = ["TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc", "discrete_cost"]
+__all__ = ["TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc", "discrete_cost",
+           "compare"]
 
 #: Accepted ``terminal`` values of :func:`mpc`.
 TERMINAL_COSTS = ("lqr", None)
@@ -421,3 +422,46 @@ def _shift(sol: _qp.BoxLQSolution, setup: _Setup, grow: bool) -> _qp.BoxLQSoluti
         wu = np.vstack([wu, wu[-1:]])
     return _qp.BoxLQSolution(u=u, z=z, lam=lam, w_lower=wl, w_upper=wu, iterations=0,
                              converged=sol.converged, residual=sol.residual, solve_time=0.0)
+
+
+def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, horizon=2.0,
+            tol=1e-6) -> pd.DataFrame:
+    """The three bounded methods side by side on one reference (Cases 3-4).
+
+    Runs :func:`saturated`, :func:`optimal` and :func:`mpc` on the same ZOH grid and
+    limits and tabulates :func:`r50lib.metrics.summary` (Table 2 MSE per axis in the
+    local frame of eq. 58, peak ``|u|`` per channel in degrees, fraction of steps with
+    an input on a bound, eq. 44 cost, stable), the same MSE in the body-integrated frame
+    the controller tracks (``mse_<axis>_body``; the local-frame position of eq. 58
+    rotates the integrated position by the current attitude, so it differs once the
+    heading wanders), the discrete cost ``J`` of this module and the solve time.
+
+    Parameters
+    ----------
+    design, reference, dt, limits, tol
+        As in :func:`optimal` (``tol`` is not used by :func:`saturated`).
+    horizon : float, optional
+        MPC preview window in s (see :func:`mpc`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by method: ``saturated``, ``optimal``, ``mpc``.
+    """
+    from . import metrics
+
+    _check(design, reference, dt, limits, tol, None)
+    runs = {
+        "saturated": saturated(design, reference, dt=dt, limits=limits),
+        "optimal": optimal(design, reference, dt=dt, limits=limits, tol=tol),
+        "mpc": mpc(design, reference, dt=dt, horizon=horizon, limits=limits, tol=tol),
+    }
+    rows = {}
+    for name, run in runs.items():
+        row = metrics.summary(run)
+        body = metrics.tracking_mse(run, frame="body")
+        row.update({f"mse_{axis.lower()}_body": float(body[axis]) for axis in body.index})
+        row["J"] = discrete_cost(run)
+        row["solve_time"] = getattr(run, "solve_time", float("nan"))
+        rows[name] = row
+    return pd.DataFrame.from_dict(rows, orient="index").rename_axis("method")

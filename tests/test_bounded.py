@@ -297,3 +297,15 @@ def test_mpc_terminal_cost_is_the_discrete_lqr_value(case3):
 def test_bad_terminal(case3, short_ref):
     with pytest.raises(ValueError, match="terminal"):
         bounded.mpc(case3, short_ref, dt=0.1, terminal="dare")
+
+
+def test_compare_tabulates_the_three_methods(case3, short_ref):
+    table = bounded.compare(case3, short_ref, dt=0.1, horizon=3.0)
+    assert list(table.index) == ["saturated", "optimal", "mpc"]
+    assert table.loc["optimal", "J"] <= table.loc["saturated", "J"]
+    # A horizon covering the reference: MPC is the optimum.
+    assert table.loc["mpc", "J"] == pytest.approx(table.loc["optimal", "J"], rel=1e-6)
+    assert np.all(table["max_abs_lat_deg"] <= 5.0 + 1e-9)
+    assert {"mse_n", "mse_n_body", "saturated_fraction", "stable"} <= set(table.columns)
+    with pytest.raises(ValueError, match="dt"):
+        bounded.compare(case3, short_ref, dt=-1.0)
