@@ -3,7 +3,7 @@
 Run from the repository root::
 
     python benchmarks/bench_sweep.py [--per-axis 10] [--workers 2] [--chunk-size 100]
-                                     [--repeat 3]
+                                     [--repeat 3] [--distinct]
 
 1. :func:`r50lib.sweep.run` over a ``per-axis``-cubed grid of log-spaced weights
    (eta, q, r each ``logspace(-2, 1)``: 0.01 ... 10, containing the paper's Case 1
@@ -14,7 +14,9 @@ Run from the repository root::
    forked workers share pages with their parent). Best of ``repeat`` runs (the
    machine may be shared). Goals: <= 10 s, <= 1 GB. The LQR gain depends on q / r
    only, so the 1,000 grid points are 10 x 19 distinct loops; the throughput is
-   given per grid point (the goal's "per design") and per distinct loop.
+   given per grid point (the goal's "per design") and per distinct loop. With
+   ``--distinct`` the grid is eta (``per-axis`` values) x q (``per-axis`` squared
+   values, ``logspace(-4, 1)``) x r = 1 instead: as many distinct loops as designs.
 2. ``control.input_output_response`` on the same sampled-data closed loop of one
    design (the paper's Case 3 weights) over the same reference, built two ways a
    python-control user would: the closed loop as one discrete ``control.StateSpace``,
@@ -48,18 +50,22 @@ def _peak_rss_mb(who) -> float:
 
 
 def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
-               repeat: int) -> dict:
+               repeat: int, distinct: bool) -> dict:
     """Best wall time, peak memory and stability count of the log-spaced grid sweep."""
-    grid = np.logspace(-2, 1, per_axis)
+    eta = np.logspace(-2, 1, per_axis)
+    if distinct:
+        Q, R = np.logspace(-4, 1, per_axis**2), [1.0]
+    else:
+        Q = R = eta
     walls = []
     for _ in range(repeat):
         start = time.perf_counter()
         if workers > 1:
             with ProcessPoolExecutor(max_workers=workers) as pool:
-                table = sweep.run(plant, reference, grid, grid, grid, dt=DT, executor=pool,
+                table = sweep.run(plant, reference, eta, Q, R, dt=DT, executor=pool,
                                   progress=False, chunk_size=chunk_size)
         else:
-            table = sweep.run(plant, reference, grid, grid, grid, dt=DT, progress=False,
+            table = sweep.run(plant, reference, eta, Q, R, dt=DT, progress=False,
                               chunk_size=chunk_size)
         walls.append(time.perf_counter() - start)
     parent = _peak_rss_mb(resource.RUSAGE_SELF)
@@ -127,13 +133,15 @@ def main(argv=None) -> int:
     parser.add_argument("--chunk-size", type=int, default=sweep.DEFAULT_CHUNK_SIZE)
     parser.add_argument("--repeat", type=int, default=3,
                         help="runs of each timing (the best is kept)")
+    parser.add_argument("--distinct", action="store_true",
+                        help="a grid without equal q / r: every design a distinct loop")
     args = parser.parse_args(argv)
 
     plant = model.r50("cruise")
     reference = trajectories.paper_trajectory("rectangle")
     simulated = reference.resample(DT).duration
     result = time_sweep(plant, reference, args.per_axis, args.workers, args.chunk_size,
-                        args.repeat)
+                        args.repeat, args.distinct)
     ours = result["wall_s"] / (result["designs"] * simulated)
     theirs = time_python_control(plant, reference, args.repeat)
 
