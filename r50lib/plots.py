@@ -354,8 +354,11 @@ def responses(t, curves, names, *, units: str = "", title: str | None = None,
             continue
         ax.set_ylabel(f"{names[p]} ({units})" if units else names[p])
         ax.grid(True, alpha=0.3)
-    for ax in axes[len(names) - ncol: len(names)]:
+    for col in range(ncol):
+        # The lowest visible panel of each column carries the time axis.
+        ax = axes[max(p for p in range(len(names)) if p % ncol == col)]
         ax.set_xlabel("t (s)")
+        ax.xaxis.set_tick_params(labelbottom=True)
     axes[0].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title)

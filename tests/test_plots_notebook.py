@@ -77,3 +77,10 @@ def test_sweep_heatmaps_places_values_on_the_grid():
     assert grid[0, 0] == pytest.approx(2.0) and grid[0, 1] == pytest.approx(1.0)
     assert grid[1, 0] == pytest.approx(3.0) and np.ma.is_masked(grid[1, 1])
     assert panels[1].images[0].get_array()[0, 1] == pytest.approx(np.log10(20.0))
+
+
+def test_responses_time_axis_on_the_lowest_panel_of_each_column():
+    t = np.linspace(0, 1, 3)
+    fig = plots.responses(t, {"a": np.zeros((3, 4))}, ["p1", "p2", "p3", "p4"])
+    labelled = [k for k, ax in enumerate(fig.axes) if ax.get_xlabel() == "t (s)"]
+    assert labelled == [1, 2, 3]
