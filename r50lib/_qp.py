@@ -335,6 +335,8 @@ _MARGIN = 0.05
 _WARM_MARGIN = 0.01
 #: Fraction of the step to the boundary of the positive orthant that is taken.
 _TO_BOUNDARY = 0.995
+#: Mehrotra's second-order correction is used only after an affine step this long.
+_SECOND_ORDER_MIN_STEP = 0.1
 
 
 def _terminal_hessian(problem: BoxLQ) -> np.ndarray | None:
@@ -471,10 +473,13 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         mu_aff = (np.sum((sl + a * du) * (wl + a * dwl))
                   + np.sum((su - a * du) * (wu + a * dwu))) / n_c
         sigma = (mu_aff / mu) ** 3
-        # ... then the corrector, with centring and the second-order term.
+        # ... then the corrector, with centring and the second-order term. After a
+        # poor predictor (short affine step) the second-order term is unreliable and
+        # can make the iterates swing an input from bound to bound: drop it then.
+        second = 1.0 if a >= _SECOND_ORDER_MIN_STEP else 0.0
         dz, du, dlam, dwl, dwu = _direction(fac, residuals, point,
-                                            (sl * wl + du * dwl - sigma * mu,
-                                             su * wu - du * dwu - sigma * mu))
+                                            (sl * wl + second * du * dwl - sigma * mu,
+                                             su * wu - second * du * dwu - sigma * mu))
         a = min(1.0, _TO_BOUNDARY * _step_length(((sl, du), (su, -du), (wl, dwl), (wu, dwu))))
         u += a * du
         sl += a * du

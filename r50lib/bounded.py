@@ -337,7 +337,8 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     reference: the window never runs past it), starting from the current state and
     with the reference previewed over the window; its first input is applied for one
     hold period and the plant advances exactly (ZOH). Each solve is warm-started from
-    the previous window's solution shifted by one step.
+    the previous window's solution shifted by one step (and re-solved from a cold start
+    if that fails to converge).
 
     A window that ends before the reference does is closed by a terminal cost
     approximating the cost-to-go beyond it: by default the unbounded discrete LQR
@@ -391,8 +392,11 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
         last = min(k + window, steps)
         start = time.perf_counter()
         closing = V if last < steps else None
-        sol = _qp.solve(setup.problem(z[k], k, last, closing), tol=tol, warm=warm,
-                        condenser=setup.condenser)
+        problem = setup.problem(z[k], k, last, closing)
+        sol = _qp.solve(problem, tol=tol, warm=warm, condenser=setup.condenser)
+        if not sol.converged and warm is not None:
+            # A warm start can be a poor interior point; the cold start is robust.
+            sol = _qp.solve(problem, tol=tol, condenser=setup.condenser)
         times[k] = time.perf_counter() - start
         iterations += sol.iterations
         converged &= sol.converged
