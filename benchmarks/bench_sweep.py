@@ -49,6 +49,13 @@ def _peak_rss_mb(who) -> float:
     return resource.getrusage(who).ru_maxrss / 1024.0  # Linux reports KiB
 
 
+def _cpu_s() -> float:
+    """User + system CPU seconds of this process and its finished children."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
                repeat: int, distinct: bool) -> dict:
     """Best wall time, peak memory and stability count of the log-spaced grid sweep."""
@@ -57,8 +64,9 @@ def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
         Q, R = np.logspace(-4, 1, per_axis**2), [1.0]
     else:
         Q = R = eta
-    walls = []
+    walls, cpus = [], []
     for _ in range(repeat):
+        cpu = _cpu_s()
         start = time.perf_counter()
         if workers > 1:
             with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -68,11 +76,13 @@ def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
             table = sweep.run(plant, reference, eta, Q, R, dt=DT, progress=False,
                               chunk_size=chunk_size)
         walls.append(time.perf_counter() - start)
+        cpus.append(_cpu_s() - cpu)
     parent = _peak_rss_mb(resource.RUSAGE_SELF)
     child = _peak_rss_mb(resource.RUSAGE_CHILDREN) if workers > 1 else 0.0
     loops = len({(eta, round(float(np.log(q / r)), 9)) for eta, q, r in
                  table[["eta", "q", "r"]].itertuples(index=False)})
     return {"designs": len(table), "loops": loops, "wall_s": min(walls), "walls": walls,
+            "cpu_s": min(cpus),
             "stable": int(table["stable"].sum()), "parent_mb": parent, "worker_mb": child,
             "memory_mb": parent + workers * child}
 
@@ -152,7 +162,8 @@ def main(argv=None) -> int:
     ok_mem = result["memory_mb"] <= GOAL_MEMORY_MB
     runs = ", ".join(f"{w:.2f}" for w in result["walls"])
     print(f"  wall {result['wall_s']:.2f} s, best of {runs} (goal <= {GOAL_WALL_S:g} s) -> "
-          f"{'ok' if ok_wall else 'MISSED'}; {result['stable']} designs stable")
+          f"{'ok' if ok_wall else 'MISSED'}; {result['stable']} designs stable; "
+          f"CPU {result['cpu_s']:.2f} s (all processes, best run)")
     print(f"  peak RSS: parent {result['parent_mb']:.0f} MB, largest worker "
           f"{result['worker_mb']:.0f} MB, bound {result['memory_mb']:.0f} MB "
           f"(goal <= {GOAL_MEMORY_MB:g} MB) -> {'ok' if ok_mem else 'MISSED'}")
