@@ -240,13 +240,6 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     return table
 
 
-def _floats(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m r50lib", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -266,7 +259,7 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--trajectory", default="rectangle",
                      help="rectangle, rectangle_circle or a reference CSV (default: rectangle)")
     for name, values in SWEEP_DEFAULTS.items():
-        swp.add_argument(f"--{name}", nargs="+", type=_floats, default=list(values),
+        swp.add_argument(f"--{name}", nargs="+", type=float, default=list(values),
                          help=f"values of {name} (default: {' '.join(map(str, values))})")
     swp.add_argument("--dt", type=float, default=0.01,
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} (default 0.01)")
