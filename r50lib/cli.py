@@ -49,10 +49,15 @@ def _validate(out, force: bool, dt) -> tuple[Path, float]:
     if out.is_dir() and any(out.iterdir()) and not force:
         raise ValueError(f"--out: folder {str(out)!r} is not empty; use --force to write into "
                          f"it (files of the same name are replaced)")
+    return out, _sample_period(dt)
+
+
+def _sample_period(dt) -> float:
+    """``dt`` as a float in (0, MAX_DT], or ValueError."""
     dt = as_finite_float(dt, "dt", positive=True)
     if dt > MAX_DT:
         raise ValueError(f"dt must be in (0, {MAX_DT:g}] s, got {dt:g}")
-    return out, dt
+    return dt
 
 
 def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = True,
@@ -212,9 +217,7 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     if figure.suffix.lower() not in FIGURE_SUFFIXES or not figure.parent.is_dir():
         raise ValueError(f"--figure must end in {', '.join(FIGURE_SUFFIXES)} in an existing "
                          f"folder, got {str(figure)!r}")
-    dt = as_finite_float(dt, "dt", positive=True)
-    if dt > MAX_DT:
-        raise ValueError(f"dt must be in (0, {MAX_DT:g}] s, got {dt:g}")
+    dt = _sample_period(dt)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
     reference = _sweep_reference(trajectory)
