@@ -79,8 +79,8 @@ def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
         cpus.append(_cpu_s() - cpu)
     parent = _peak_rss_mb(resource.RUSAGE_SELF)
     child = _peak_rss_mb(resource.RUSAGE_CHILDREN) if workers > 1 else 0.0
-    loops = len({(eta, round(float(np.log(q / r)), 9)) for eta, q, r in
-                 table[["eta", "q", "r"]].itertuples(index=False)})
+    grid = list(table[["eta", "q", "r"]].itertuples(index=False, name=None))
+    loops = len(sweep._distinct(grid)[0])  # the loops the sweep simulated
     return {"designs": len(table), "loops": loops, "wall_s": min(walls), "walls": walls,
             "cpu_s": min(cpus),
             "stable": int(table["stable"].sum()), "parent_mb": parent, "worker_mb": child,
