@@ -177,7 +177,16 @@ class Condenser:
         C0[mu:, :mu] = C0[:mu, mu:].T
         C0[mu:, mu:] = A_flat.T @ HzA
         T = np.hstack([G[-1], A[-1]])
-        out = {"A": A, "G": G, "A_flat": A_flat, "G_flat": G_flat, "C0": C0, "T": T}
+        # Within-block propagation as single products on row-stacked blocks:
+        # rho_j = sum_{i <= j} Phi^(j-i) r_i (primal residuals), and the adjoint
+        # lam_j = sum_{i >= j} (Phi')^(i-j) g_i + (Phi')^(l-1-j) lam_next.
+        Rt = np.zeros((length * n, length * n))
+        for i in range(length):
+            for j in range(i, length):
+                Rt[i * n:(i + 1) * n, j * n:(j + 1) * n] = powers[j - i].T
+        Nop = np.hstack([powers[length - 1 - j] for j in range(length)])
+        out = {"A": A, "G": G, "A_flat": A_flat, "G_flat": G_flat, "C0": C0, "T": T,
+               "GL": G[-1], "AL": A[-1], "Rt": Rt, "Lop": Rt.T.copy(), "Nop": Nop}
         self._cache[length] = out
         return out
 
@@ -200,18 +209,24 @@ class Condenser:
 
 
 class Factorization:
-    """Backward Riccati recursion over condensed blocks for one barrier diagonal."""
+    """Backward Riccati recursion over condensed blocks for one barrier diagonal.
+
+    Per block ``b``: the Cholesky factor of ``W_UU``, the feedback
+    ``U = -K_b s - k_b`` (``K_b = W_UU^-1 W_Us``) and the closed-loop block transition
+    ``Acl_b = Phi^l - G_l K_b``; ``P[b]`` is the cost-to-go Hessian at the block start.
+    """
 
     def __init__(self, condenser: Condenser, sigma: np.ndarray, terminal=None):
         self.c = condenser
         steps, m = sigma.shape
         n = condenser.Phi.shape[0]
         self.steps, self.n, self.m = steps, n, m
+        self.groups = condenser.groups(steps)
         self.blocks = [(start + b * length, length)
-                       for start, length, count in condenser.groups(steps) for b in range(count)]
+                       for start, length, count in self.groups for b in range(count)]
         nb = len(self.blocks)
         self.chol: list[np.ndarray] = [None] * nb       # type: ignore[list-item]
-        self.X: list[np.ndarray] = [None] * nb          # type: ignore[list-item]
+        gains: list[np.ndarray] = [None] * nb            # type: ignore[list-item]
         self.P = np.zeros((nb + 1, n, n))               # P[b]: cost-to-go at block start
         if terminal is not None:
             self.P[nb] = terminal
@@ -227,17 +242,28 @@ class Factorization:
             if info != 0:
                 raise np.linalg.LinAlgError("the condensed Newton matrix is not positive definite")
             X = blas.dtrsm(1.0, L, W[:mu, mu:], lower=1)
-            self.chol[b], self.X[b] = L, X
+            self.chol[b] = L
+            gains[b] = blas.dtrsm(1.0, L, X, lower=1, trans_a=1)
             P = W[mu:, mu:] - X.T @ X
             # Keep P exactly symmetric: the skew part would grow with the unstable modes.
             np.add(P, P.T, out=self.P[b])
             self.P[b] *= 0.5
+        self.K: list[np.ndarray] = []                    # per group, (count, m l, n)
+        self.Acl = np.empty((nb, n, n))
+        bi = 0
+        for _, length, count in self.groups:
+            mats = condenser.matrices(length)
+            K = np.stack(gains[bi:bi + count])
+            self.K.append(K)
+            self.Acl[bi:bi + count] = mats["AL"] - mats["GL"] @ K
+            bi += count
 
     def solve(self, rz: np.ndarray, ru: np.ndarray, rp: np.ndarray):
         """Solve the Newton LQ problem.
 
         ``min sum_k 1/2 dz_k' Hz dz_k + rz_k' dz_k + 1/2 du_k' (Hu + Sigma_k) du_k + ru_k' du_k``
-        subject to ``dz_{k+1} = Phi dz_k + Gamma du_k + rp_k``, ``dz_0 = 0``.
+        (plus ``1/2 dz_N' H_N dz_N`` with the factorization's terminal Hessian) subject to
+        ``dz_{k+1} = Phi dz_k + Gamma du_k + rp_k``, ``dz_0 = 0``.
 
         Parameters
         ----------
@@ -251,65 +277,68 @@ class Factorization:
         dz : (N + 1, n), du : (N, m), dlam : (N + 1, n)
         """
         c, n, m = self.c, self.n, self.m
-        Phi, Hz = c.Phi, c.Hz
-        steps = self.steps
-        rho = np.empty((steps, n))       # within-block propagated primal residuals
-        q0: list[np.ndarray] = []
-        for start, length, count in c.groups(steps):
+        Hz = c.Hz
+        steps, nb = self.steps, len(self.blocks)
+        # Batched over blocks: propagated residuals rho, the block's linear terms and
+        # the affine part e_b of the cost-to-go gradient recursion.
+        rho, qU0 = [], []
+        e = np.empty((nb, n))
+        rho_end = np.empty((nb, n))
+        bi = 0
+        for (start, length, count), K in zip(self.groups, self.K, strict=True):
             mats = c.matrices(length)
             sl = slice(start, start + length * count)
-            rp_g = rp[sl].reshape(count, length, n)
-            rho_g = rho[sl].reshape(count, length, n)
-            acc = np.zeros((count, n))
-            for j in range(length):
-                acc = acc @ Phi.T + rp_g[:, j]
-                rho_g[:, j] = acc
-            g = (rho_g @ Hz + rz[sl].reshape(count, length, n)).reshape(count, length * n)
+            rho_g = rp[sl].reshape(count, length * n) @ mats["Rt"]
+            g = (rho_g.reshape(count, length, n) @ Hz).reshape(count, -1)
+            g += rz[sl].reshape(count, length * n)
             qU = g @ mats["G_flat"] + ru[sl].reshape(count, length * m)
-            qs = g @ mats["A_flat"]
-            q0.extend(np.hstack([qU, qs]))
-        nb = len(self.blocks)
+            e[bi:bi + count] = g @ mats["A_flat"] - np.einsum("cun,cu->cn", K, qU)
+            rho_end[bi:bi + count] = rho_g[:, -n:]
+            rho.append(rho_g)
+            qU0.append(qU)
+            bi += count
+        pr = np.einsum("bij,bj->bi", self.P[1:], rho_end)
+        # Backward: p_b = Acl_b' (P_{b+1} rho_b + p_{b+1}) + e_b.
         p = np.zeros((nb + 1, n))
-        ys: list[np.ndarray] = [None] * nb              # type: ignore[list-item]
+        Acl = self.Acl
         for b in range(nb - 1, -1, -1):
-            k0, length = self.blocks[b]
-            mu = m * length
-            T = c.matrices(length)["T"]
-            v = self.P[b + 1] @ rho[k0 + length - 1] + p[b + 1]
-            q = q0[b] + v @ T
-            y = blas.dtrsv(self.chol[b], q[:mu], lower=1)
-            ys[b] = y
-            p[b] = q[mu:] - y @ self.X[b]
+            p[b] = (pr[b] + p[b + 1]) @ Acl[b] + e[b]
+        v = pr + p[1:]                                   # gradient of the next cost-to-go
+        # Feedforward k_b = W_UU^-1 (qU0_b + G_l' v_b) and the forward pass.
+        ks = []
+        offset = np.empty((nb, n))
+        bi = 0
+        for (_, length, count), qU in zip(self.groups, qU0, strict=True):
+            mats = c.matrices(length)
+            rhs = qU + v[bi:bi + count] @ mats["GL"]
+            k = np.stack([lapack.dpotrs(self.chol[bi + i], rhs[i], lower=1)[0]
+                          for i in range(count)])
+            offset[bi:bi + count] = rho_end[bi:bi + count] - k @ mats["GL"].T
+            ks.append(k)
+            bi += count
         s = np.zeros((nb + 1, n))
-        U: list[np.ndarray] = [None] * nb               # type: ignore[list-item]
         for b in range(nb):
-            k0, length = self.blocks[b]
-            T = c.matrices(length)["T"]
-            Ub = -blas.dtrsv(self.chol[b], self.X[b] @ s[b] + ys[b], lower=1, trans=1)
-            U[b] = Ub
-            s[b + 1] = T @ np.concatenate([Ub, s[b]]) + rho[k0 + length - 1]
-        du = np.concatenate(U).reshape(steps, m)
+            s[b + 1] = Acl[b] @ s[b] + offset[b]
+        du = np.empty((steps, m))
         dz = np.zeros((steps + 1, n))
         dlam = np.zeros((steps + 1, n))
         bi = 0
-        for start, length, count in c.groups(steps):
+        for (start, length, count), K, k, rho_g in zip(self.groups, self.K, ks, rho, strict=True):
             mats = c.matrices(length)
             sl = slice(start, start + length * count)
             sb = s[bi:bi + count]
-            Ug = du[sl].reshape(count, length * m)
-            zg = (np.einsum("jab,cb->cja", mats["A"], sb)
-                  + np.einsum("jab,cb->cja", mats["G"], Ug) + rho[sl].reshape(count, length, n))
+            Ug = -(np.einsum("cun,cn->cu", K, sb) + k)
+            du[sl] = Ug.reshape(-1, m)
+            zg = (sb @ mats["A_flat"].T + Ug @ mats["G_flat"].T + rho_g)
             dz[start + 1:start + 1 + length * count] = zg.reshape(-1, n)
-            # Costate: at a block end, the next block's cost-to-go gradient P s + p;
-            # inside the block, the adjoint recursion (short, so stable).
+            # Costate: the next block's cost-to-go gradient at the block end, the
+            # adjoint recursion inside the block (short, so stable).
             nxt = np.einsum("cab,cb->ca", self.P[bi + 1:bi + 1 + count], s[bi + 1:bi + 1 + count])
             nxt += p[bi + 1:bi + 1 + count]
-            rz_g = rz[sl].reshape(count, length, n)
-            lam_g = np.empty((count, length, n))
-            for j in range(length - 1, -1, -1):
-                lam_g[:, j] = zg[:, j] @ Hz + rz_g[:, j] + nxt
-                nxt = lam_g[:, j] @ Phi
-            dlam[start + 1:start + 1 + length * count] = lam_g.reshape(-1, n)
+            g = (zg.reshape(count, length, n) @ Hz).reshape(count, -1)
+            g += rz[sl].reshape(count, length * n)
+            lam = g @ mats["Lop"] + nxt @ mats["Nop"]
+            dlam[start + 1:start + 1 + length * count] = lam.reshape(-1, n)
             bi += count
         dlam[0] = p[0]
         return dz, du, dlam

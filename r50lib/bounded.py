@@ -186,7 +186,7 @@ def saturated(design: TrackingDesign, reference: Reference, dt=0.01, limits=None
 
 
 def _check(design, reference, dt, limits, tol, initial):
-    """Validate the common arguments before any work; return the resampled grid data."""
+    """Validate the common arguments before any work: ``(dt, lower, upper, tol, z0)``."""
     if not isinstance(design, TrackingDesign):
         raise ValueError(f"design must be a TrackingDesign (r50lib.tracking.design), "
                          f"got {type(design).__name__}")
@@ -314,7 +314,7 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     >>> from r50lib.model import r50
     >>> from r50lib.tracking import design
     >>> from r50lib.trajectories import from_waypoints
-    >>> ref = from_waypoints([(0, 0, 0), (40, 0, 5)], speed=10, dt=0.05, hold=1)
+    >>> ref = from_waypoints([(40, 0, 5)], speed=10, dt=0.05, hold=1)
     >>> sol = optimal(design(r50("cruise"), eta=5, Q=1, R=1), ref)
     >>> bool(sol.pmp_residual <= 1e-6 and sol.converged)
     True
