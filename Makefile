@@ -29,7 +29,7 @@ test: lint
 		--nbval-sanitize-with notebooks/sanitize.cfg tests notebooks $(ARGS)
 
 benchmarks: $(STAMP)
-	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+	status=0; for b in benchmarks/bench_*.py; do $(BIN)/python $$b || status=1; done; exit $$status
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

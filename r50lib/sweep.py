@@ -43,12 +43,8 @@ from pathlib import Path
 import control
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
-
-try:  # optional: limits BLAS to one thread per chunk (see _run_chunk)
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover - exercised only without threadpoolctl
-    threadpool_limits = None
 
 from . import frames, tracking
 from ._validation import as_choice, as_finite_array, as_finite_float
@@ -238,13 +234,11 @@ def _run_chunk(problem: _Problem, items: Sequence) -> pd.DataFrame:
 
     ``items`` are ``(eta, q, r)`` triples, designed here by
     :func:`r50lib.tracking.design`, or :class:`_Gain` objects. A failing Riccati design
-    is recorded in its row, never raised. BLAS runs single-threaded when threadpoolctl
-    is installed: for 17 x 17 matrices its threads cost more than they give (a Riccati
-    solve takes ~16 ms with two OpenBLAS threads, ~3 ms with one), and parallelism
-    comes from running chunks side by side.
+    is recorded in its row, never raised. BLAS runs single-threaded: for 17 x 17
+    matrices its threads cost more than they give (a Riccati solve takes ~16 ms with
+    two OpenBLAS threads, ~3 ms with one), and parallelism comes from running chunks
+    side by side.
     """
-    if threadpool_limits is None:
-        return _tabulate(problem, items)
     with threadpool_limits(limits=1, user_api="blas"):
         return _tabulate(problem, items)
 
