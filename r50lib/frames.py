@@ -82,12 +82,17 @@ def _dcm(phi, theta, psi) -> np.ndarray:
     cf, sf = np.cos(phi), np.sin(phi)
     ct, st = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
-    rows = [
-        [ct * cp, ct * sp, -st],
-        [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
-        [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    T = np.empty(np.shape(phi) + (3, 3))
+    T[..., 0, 0] = ct * cp
+    T[..., 0, 1] = ct * sp
+    T[..., 0, 2] = -st
+    T[..., 1, 0] = sf * st * cp - cf * sp
+    T[..., 1, 1] = sf * st * sp + cf * cp
+    T[..., 1, 2] = sf * ct
+    T[..., 2, 0] = cf * st * cp + sf * sp
+    T[..., 2, 1] = cf * st * sp - sf * cp
+    T[..., 2, 2] = cf * ct
+    return T
 
 
 def body_to_local(phi, theta, psi) -> np.ndarray:
