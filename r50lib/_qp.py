@@ -396,12 +396,9 @@ def _direction(fac, residuals, point, targets):
 
 
 def _step_length(pairs) -> float:
-    alpha = 1.0
-    for v, dv in pairs:
-        neg = dv < 0
-        if np.any(neg):
-            alpha = min(alpha, float(np.min(-v[neg] / dv[neg])))
-    return alpha
+    """Largest ``a <= 1`` keeping every ``v + a dv > 0`` (``v > 0``): ``1 / max(1, -dv/v)``."""
+    worst = max(float(np.max(-dv / v, initial=0.0)) for v, dv in pairs)
+    return 1.0 / max(1.0, worst)
 
 
 def _starting_point(problem: BoxLQ, condenser: Condenser):
