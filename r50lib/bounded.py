@@ -89,7 +89,7 @@ TERMINAL_COSTS = ("lqr", None)
 _TOL_RANGE = (1e-12, 1e-2)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class BoundedSolution(Simulation):
     """A bounded run (:func:`optimal` or :func:`mpc`) with its optimality certificate.
 
