@@ -369,6 +369,14 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     ------
     ValueError
         For an argument of the wrong type or out of range (before any work).
+
+    Notes
+    -----
+    The window must see far enough ahead for the plant's slow unstable oscillation
+    under the tight cyclic limits: with the paper's Case 3-4 weights on our rebuilt
+    trajectories a 2 s window (the default) loses the loop, even with the terminal
+    cost, while 5 s tracks as well as :func:`optimal` (``benchmarks/bench_bounded.py``
+    measures both).
     """
     dt, lower, upper, tol, z0 = _check(design, reference, dt, limits, tol, initial)
     horizon = as_finite_float(horizon, "horizon", positive=True)
