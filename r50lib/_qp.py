@@ -430,7 +430,7 @@ def _starting_point(problem: BoxLQ, condenser: Condenser):
     return u, z, lam, np.full((N, m), w0), np.full((N, m), w0)
 
 
-def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int = 13,
+def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int = 10,
           warm: BoxLQSolution | None = None, condenser: Condenser | None = None) -> BoxLQSolution:
     """Solve a :class:`BoxLQ` by Mehrotra's predictor-corrector interior point method.
 

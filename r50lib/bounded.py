@@ -221,7 +221,7 @@ class _Setup:
         self.offsets = offsets                               # c_k, k = 0..N
         self.hz_all = 2.0 * dt * (offsets @ Q) @ self.M       # linear cost of z_k
         self.lower, self.upper = lower, upper
-        self.condenser = _qp.Condenser(self.Phi, self.Gamma, self.Hz, self.Hu, block=13)
+        self.condenser = _qp.Condenser(self.Phi, self.Gamma, self.Hz, self.Hu, block=10)
 
     def problem(self, z0, first: int, last: int, terminal: np.ndarray | None = None) -> _qp.BoxLQ:
         """The window of inputs ``u_first..u_{last-1}`` starting from ``z_first = z0``.
