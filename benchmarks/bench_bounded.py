@@ -19,29 +19,22 @@ dt = 0.05 s: N = 2,500 held inputs, 17 states, 4 inputs, tol = 1e-6.
    so the cost is the same quadratic): its time, whether it succeeds, and its cost
    against ours on the same window.
 
-Both solvers in (1) are timed single-threaded: OSQP is, and on a shared 2-core
-machine a multithreaded BLAS only adds contention to the many small products of the
-Riccati recursion. This script therefore sets ``OPENBLAS_NUM_THREADS=1`` (and the
-OpenMP/MKL equivalents) before numpy is imported unless they are already set.
+Both solvers in (1) run single-threaded: OSQP is, and :mod:`r50lib.bounded` limits BLAS
+to one thread around its solves (``threadpoolctl``).
 """
 
 from __future__ import annotations
 
-import os
+import argparse
+import time
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import numpy as np
 
-import argparse  # noqa: E402
-import time  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from r50lib import _qp, bounded, metrics  # noqa: E402
-from r50lib.model import r50  # noqa: E402
-from r50lib.simulation import Simulation, loop_matrices  # noqa: E402
-from r50lib.tracking import design  # noqa: E402
-from r50lib.trajectories import Reference, paper_trajectory  # noqa: E402
+from r50lib import _qp, bounded, metrics
+from r50lib.model import r50
+from r50lib.simulation import Simulation, loop_matrices
+from r50lib.tracking import design
+from r50lib.trajectories import Reference, paper_trajectory
 
 DT = 0.05
 TOL = 1e-6

@@ -60,7 +60,9 @@ A primal-dual interior point method (Mehrotra predictor-corrector) on the box, w
 Newton steps are time-varying LQ problems solved by a backward Riccati recursion over
 partially condensed blocks of stages (:mod:`r50lib._qp`): O(N) per iteration, about
 20-25 iterations, and numerically stable although the plant is open-loop unstable over
-the whole flight. A generic sparse QP (OSQP) is the reference in the tests.
+the whole flight. A generic sparse QP (OSQP) is the reference in the tests. The solves
+run with a single BLAS thread (``threadpoolctl``): their thousands of small products
+gain nothing from threads and lose a lot to contention on a busy machine.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 import pandas as pd
 from scipy.linalg import solve_discrete_are
+from threadpoolctl import threadpool_limits
 
 from . import _qp
 from ._validation import as_choice, as_finite_array, as_finite_float
@@ -323,7 +326,8 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     ref = reference.resample(dt)
     setup = _Setup(design, ref, dt, lower, upper)
     steps = ref.t.size - 1
-    sol = _qp.solve(setup.problem(z0, 0, steps), tol=tol, condenser=setup.condenser)
+    with threadpool_limits(limits=1, user_api="blas"):
+        sol = _qp.solve(setup.problem(z0, 0, steps), tol=tol, condenser=setup.condenser)
     return setup.result("optimal", sol.z, sol.u, setup.costate(sol.lam), sol.iterations,
                         [sol.solve_time], sol.converged, limits)
 
@@ -396,25 +400,26 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     times = np.empty(steps)
     z[0] = z0
     warm, iterations, converged = None, 0, True
-    for k in range(steps):
-        last = min(k + window, steps)
-        start = time.perf_counter()
-        closing = V if last < steps else None
-        problem = setup.problem(z[k], k, last, closing)
-        sol = _qp.solve(problem, tol=tol, warm=warm, condenser=setup.condenser)
-        if not sol.converged and warm is not None:
-            # A warm start can be a poor interior point; the cold start is robust.
-            sol = _qp.solve(problem, tol=tol, condenser=setup.condenser)
-        times[k] = time.perf_counter() - start
-        iterations += sol.iterations
-        converged &= sol.converged
-        u[k] = sol.u[0]
-        z[k + 1] = setup.Phi @ z[k] + setup.Gamma @ u[k]
-        lam = setup.costate(sol.lam[:2])
-        if k == 0:
-            costate[0] = lam[0]
-        costate[k + 1] = lam[1]
-        warm = _shift(sol, setup, grow=last < steps)
+    with threadpool_limits(limits=1, user_api="blas"):
+        for k in range(steps):
+            last = min(k + window, steps)
+            start = time.perf_counter()
+            closing = V if last < steps else None
+            problem = setup.problem(z[k], k, last, closing)
+            sol = _qp.solve(problem, tol=tol, warm=warm, condenser=setup.condenser)
+            if not sol.converged and warm is not None:
+                # A warm start can be a poor interior point; the cold start is robust.
+                sol = _qp.solve(problem, tol=tol, condenser=setup.condenser)
+            times[k] = time.perf_counter() - start
+            iterations += sol.iterations
+            converged &= sol.converged
+            u[k] = sol.u[0]
+            z[k + 1] = setup.Phi @ z[k] + setup.Gamma @ u[k]
+            lam = setup.costate(sol.lam[:2])
+            if k == 0:
+                costate[0] = lam[0]
+            costate[k + 1] = lam[1]
+            warm = _shift(sol, setup, grow=last < steps)
     return setup.result("mpc", z, u, costate, iterations, times, converged, limits)
 
 
