@@ -54,7 +54,7 @@ def bench_optimal(d, ref, repeat: int) -> None:
     setup = bounded._Setup(d, grid, DT, sol.lower, sol.upper)
     problem = setup.problem(np.zeros(17), 0, grid.t.size - 1)
     u, z, info = _qp.solve_osqp(problem, tol=TOL)
-    osqp_cost = bounded.discrete_cost(Simulation.from_states(d, grid, z, u))
+    osqp_cost = metrics.cost(Simulation.from_states(d, grid, z, u))
     print(f"1. bounded optimum, rectangle, dt = {DT} s, N = {sol.u.shape[0]}, tol = {TOL:g}")
     print(f"   r50lib.bounded.optimal: {best:.3f} s (best of {repeat}), "
           f"{sol.iterations} iterations, pmp_residual {sol.pmp_residual:.1e} rad, "
@@ -117,7 +117,7 @@ def bench_solve_ocp(d, ref) -> None:
     z = np.zeros((OCP_STEPS + 1, n))
     for k in range(OCP_STEPS):
         z[k + 1] = Phi @ z[k] + Gamma @ u[k]
-    their = bounded.discrete_cost(Simulation.from_states(d, window.resample(DT), z, u))
+    their = metrics.cost(Simulation.from_states(d, window.resample(DT), z, u))
     print(f"3. python-control solve_ocp, {OCP_STEPS}-step horizon ({OCP_STEPS * DT:g} s) of the "
           f"same problem")
     excess = float(np.max(np.maximum(u - ours.upper, ours.lower - u)))

@@ -33,8 +33,7 @@ With ``z = [position; x]`` (:func:`r50lib.tracking.position_augmented`), ZOH mat
 
 ``Q = blockdiag(Q_e, Q_x)`` is the design's 17x17 weight (any cross terms included).
 Note ``J`` has no factor 1/2 and weights the state *after* each input (right end of
-each hold interval), so it is about twice :func:`r50lib.metrics.cost` (eq. 44 with its
-1/2, left end); :func:`discrete_cost` evaluates ``J`` for any run.
+each hold interval); :func:`r50lib.metrics.cost` evaluates this same ``J`` for any run.
 
 Costate convention
 ------------------
@@ -75,15 +74,14 @@ import pandas as pd
 from scipy.linalg import solve_discrete_are
 from threadpoolctl import threadpool_limits
 
-from . import _qp
+from . import _qp, metrics
 from ._validation import as_choice, as_finite_array, as_finite_float
 from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
-__all__ = ["TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc", "discrete_cost",
-           "compare"]
+__all__ = ["TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc", "compare"]
 
 #: Accepted ``terminal`` values of :func:`mpc`.
 TERMINAL_COSTS = ("lqr", None)
@@ -137,30 +135,6 @@ class BoundedSolution(Simulation):
         costate = pd.DataFrame(self.costate, columns=[f"p_{s}" for s in AUG_STATE_NAMES],
                                index=frame.index)
         return pd.concat([frame, costate], axis=1)
-
-
-def discrete_cost(run) -> float:
-    """The discrete cost ``J`` of the bounded problem for any run on a ZOH grid.
-
-    .. math::
-
-        J = \\sum_{k=0}^{N-1} dt \\left(x_{aug,k+1}^T Q\\, x_{aug,k+1} + u_k^T R u_k\\right)
-
-    Parameters
-    ----------
-    run : Simulation or BoundedSolution
-        Anything with ``x_aug`` (N + 1, 17), ``u`` (N, 4), ``dt`` and ``design``.
-
-    Returns
-    -------
-    float
-        ``inf`` when the run diverged to non-finite states.
-    """
-    x = run.x_aug[1:]
-    Q, R = run.design.Q, run.design.R
-    total = np.einsum("ki,ij,kj->", x, Q, x) + np.einsum("ki,ij,kj->", run.u, R, run.u)
-    total = float(total * run.dt)
-    return total if np.isfinite(total) else float("inf")
 
 
 def saturated(design: TrackingDesign, reference: Reference, dt=0.01, limits=None) -> Simulation:
@@ -269,7 +243,7 @@ class _Setup:
     def result(self, method, z, u, costate, iterations, times, converged, limits):
         sim = Simulation.from_states(self.design, self.ref, z, u, bounds=method, limits=limits)
         base = {f.name: getattr(sim, f.name) for f in fields(Simulation)}
-        return BoundedSolution(**base, costate=costate, cost=discrete_cost(sim),
+        return BoundedSolution(**base, costate=costate, cost=metrics.cost(sim),
                                pmp_residual=self.pmp_residual(u, costate[1:]),
                                iterations=int(iterations), solve_time=float(np.sum(times)),
                                solve_times=np.asarray(times, dtype=float),
@@ -448,10 +422,11 @@ def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     Runs :func:`saturated`, :func:`optimal` and :func:`mpc` on the same ZOH grid and
     limits and tabulates :func:`r50lib.metrics.summary` (Table 2 MSE per axis in the
     local frame of eq. 58, peak ``|u|`` per channel in degrees, fraction of steps with
-    an input on a bound, eq. 44 cost, stable), the same MSE in the body-integrated frame
-    the controller tracks (``mse_<axis>_body``; the local-frame position of eq. 58
-    rotates the integrated position by the current attitude, so it differs once the
-    heading wanders), the discrete cost ``J`` of this module and the solve time.
+    an input on a bound, the discrete cost ``J`` of eq. 44 that :func:`optimal`
+    minimizes, stable), the same MSE in the body-integrated frame the controller tracks
+    (``mse_<axis>_body``; the local-frame position of eq. 58 rotates the integrated
+    position by the current attitude, so it differs once the heading wanders) and the
+    solve time.
 
     Parameters
     ----------
@@ -465,8 +440,6 @@ def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     pandas.DataFrame
         Indexed by method: ``saturated``, ``optimal``, ``mpc``.
     """
-    from . import metrics
-
     _check(design, reference, dt, limits, tol, None)
     runs = {
         "saturated": saturated(design, reference, dt=dt, limits=limits),
@@ -478,7 +451,6 @@ def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
         row = metrics.summary(run)
         body = metrics.tracking_mse(run, frame="body")
         row.update({f"mse_{axis.lower()}_body": float(body[axis]) for axis in body.index})
-        row["J"] = discrete_cost(run)
         row["solve_time"] = getattr(run, "solve_time", float("nan"))
         rows[name] = row
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("method")

@@ -117,19 +117,28 @@ def saturated_fraction(sim: Simulation, rtol=1e-9) -> float:
 
 
 def cost(sim: Simulation) -> float:
-    """The cost J of eq. (44) on the simulation grid (single integral, erratum 4).
+    """The cost J of eq. (44) on the zero-order-hold grid (single integral, erratum 4).
 
     .. math::
 
-        J = \\frac{1}{2} \\sum_{k=0}^{N-1}
-            \\left(x_{aug,k}^T Q\\, x_{aug,k} + u_k^T R\\, u_k\\right) dt
+        J = \\sum_{k=0}^{N-1} dt \\left(x_{aug,k+1}^T Q\\, x_{aug,k+1}
+            + u_k^T R\\, u_k\\right)
 
-    with the design's Q and R and ``x_aug = [eta (r - position); x]`` (eq. 41).
+    with the design's Q and R and ``x_aug = [eta (r - position); x]`` (eq. 41): the
+    state *after* each held input, and no factor 1/2 (which does not change the
+    minimizer). This is exactly the cost that :func:`r50lib.bounded.optimal`
+    minimizes, so every run on the same grid can be ranked against the bounded
+    optimum.
+
+    Returns
+    -------
+    float
+        ``inf`` when the run diverged to non-finite states.
     """
-    x = sim.x_aug[:-1]
-    state = np.einsum("ki,ij,kj->k", x, sim.design.Q, x)
-    control = np.einsum("ki,ij,kj->k", sim.u, sim.design.R, sim.u)
-    return float(0.5 * np.sum(state + control) * sim.dt)
+    x = sim.x_aug[1:]
+    total = (np.einsum("ki,ij,kj->", x, sim.design.Q, x)
+             + np.einsum("ki,ij,kj->", sim.u, sim.design.R, sim.u)) * sim.dt
+    return float(total) if np.isfinite(total) else float("inf")
 
 
 def summary(sim: Simulation) -> dict[str, float | bool]:

@@ -87,7 +87,7 @@ def osqp_reference(d, ref, dt, limits, z0=None, tol=1e-9):
     u, z, info = _qp.solve_osqp(qp, tol=tol)
     assert info["status"] == "solved"
     sim = Simulation.from_states(d, grid, z, u, bounds="osqp", limits=limits)
-    return bounded.discrete_cost(sim), u
+    return metrics.cost(sim), u
 
 
 # --- known answers ----------------------------------------------------------------
@@ -119,7 +119,7 @@ def test_discrete_cost_known_answer(case3):
     r = np.array([3.0, -4.0, 12.0])                   # N, E, A; |r| = 13 ft
     ref = Reference(t=t, position=np.tile(r, (11, 1)), velocity=np.zeros((11, 3)))
     sim = Simulation.from_states(case3, ref, np.zeros((11, 17)), np.zeros((10, 4)))
-    assert bounded.discrete_cost(sim) == pytest.approx(10 * 0.1 * 25.0 * 169.0, rel=1e-12)
+    assert metrics.cost(sim) == pytest.approx(10 * 0.1 * 25.0 * 169.0, rel=1e-12)
 
 
 def test_pmp_condition_with_the_bounded_costate(case3, short_ref):
@@ -144,7 +144,7 @@ def test_optimal_beats_the_clamped_lqr(case3, short_ref):
     sat = bounded.saturated(case3, short_ref, dt=dt)
     assert sat.bounds == "saturate"
     assert np.all(sat.u >= sat.lower) and np.all(sat.u <= sat.upper)
-    assert sol.cost < bounded.discrete_cost(sat)
+    assert sol.cost < metrics.cost(sat)
 
 
 def test_mpc_full_horizon_equals_optimal(case3, short_ref):
@@ -302,9 +302,9 @@ def test_bad_terminal(case3, short_ref):
 def test_compare_tabulates_the_three_methods(case3, short_ref):
     table = bounded.compare(case3, short_ref, dt=0.1, horizon=3.0)
     assert list(table.index) == ["saturated", "optimal", "mpc"]
-    assert table.loc["optimal", "J"] <= table.loc["saturated", "J"]
+    assert table.loc["optimal", "cost"] <= table.loc["saturated", "cost"]
     # A horizon covering the reference: MPC is the optimum.
-    assert table.loc["mpc", "J"] == pytest.approx(table.loc["optimal", "J"], rel=1e-6)
+    assert table.loc["mpc", "cost"] == pytest.approx(table.loc["optimal", "cost"], rel=1e-6)
     assert np.all(table["max_abs_lat_deg"] <= 5.0 + 1e-9)
     assert {"mse_n", "mse_n_body", "saturated_fraction", "stable"} <= set(table.columns)
     with pytest.raises(ValueError, match="dt"):

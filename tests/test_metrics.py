@@ -79,8 +79,8 @@ def test_cost_by_hand(design):
     z[:, 3 + model.STATE_NAMES.index("w")] = 2.0
     u = np.full((2, 4), 0.1)
     sim = _run(design, z, u)
-    # Q = I17, R = I4: per step x'Qx = 5^2 + 2^2, u'Ru = 4 * 0.01; two steps of 0.5 s
-    assert metrics.cost(sim) == pytest.approx(0.5 * 2 * (25 + 4 + 0.04) * 0.5)
+    # Q = I17, R = I4: after each step x'Qx = 5^2 + 2^2, u'Ru = 4 * 0.01; two steps of 0.5 s
+    assert metrics.cost(sim) == pytest.approx(2 * (25 + 4 + 0.04) * 0.5)
 
 
 def test_summary_keys(design):
