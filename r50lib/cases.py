@@ -8,14 +8,14 @@ by eqs. (45)-(48). Cases 1-2: ``eta = 0.01, q = r = 0.01``, unbounded; Cases 3-4
 :data:`METHODS` is the registry of the ways to fly a case. A bounded case runs every
 method, bounded ones first, and the first bounded method stands for the paper's
 bounded optimum (Section 3.3); an unbounded case runs the unbounded methods, the
-first being the paper's LQR law (eq. 33). Adding a method is one entry::
-
-    "optimal": Method("bounded optimum (eqs. 49-56)", bounded.fly, bounded=True),
-
-placed before ``"saturated"`` to make it the paper's method of Cases 3-4, or at the
-end for a further row. ``fly(design, reference, dt, limits)`` must return a
-:class:`r50lib.simulation.Simulation` on the grid ``reference.resample(dt)``
-(:meth:`Simulation.from_states` builds one from states and inputs).
+first being the paper's LQR law (eq. 33). The bounded methods are the bounded
+optimum of :func:`r50lib.bounded.optimal` (the paper's method of Cases 3-4), the
+clamped LQR law (eq. 56 with p = K x) and receding horizon
+(:func:`r50lib.bounded.mpc`). Adding a method is one entry
+``key: Method(label, fly, bounded)``; ``fly(design, reference, dt, limits)`` returns
+a :class:`r50lib.simulation.Simulation` (:meth:`Simulation.from_states` builds one
+from states and inputs), normally on the grid ``reference.resample(dt)``; receding
+horizon uses a grid no finer than :data:`MPC_MIN_DT`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import metrics
+from . import bounded, metrics
 from ._paths import DATA_DIR
 from ._validation import as_choice, as_finite_float
 from .model import STATE_NAMES, r50
@@ -134,9 +134,27 @@ def _saturated(design, reference, dt, limits) -> Simulation:
     return simulate(design, reference, dt, bounds="saturate", limits=limits)
 
 
+def _optimal(design, reference, dt, limits) -> Simulation:
+    return bounded.optimal(design, reference, dt=dt, limits=limits)
+
+
+#: Receding horizon settings of ``reproduce``: a 5 s preview on a grid no finer than
+#: 0.05 s. A 2 s preview (the default of :func:`r50lib.bounded.mpc`) diverges on
+#: Cases 3-4 (see notebook 06); 5 s comes within 0.1 % of the bounded optimum's cost.
+MPC_HORIZON = 5.0
+MPC_MIN_DT = 0.05
+
+
+def _mpc(design, reference, dt, limits) -> Simulation:
+    return bounded.mpc(design, reference, dt=max(dt, MPC_MIN_DT), horizon=MPC_HORIZON,
+                       limits=limits)
+
+
 #: Registry of methods, in row order (see the module docstring).
 METHODS: dict[str, Method] = {
+    "optimal": Method("bounded optimum (eqs. 49-56)", _optimal, bounded=True),
     "saturated": Method("saturated LQR (eq. 56 with p = Kx)", _saturated, bounded=True),
+    "mpc": Method(f"receding horizon ({MPC_HORIZON:g} s preview)", _mpc, bounded=True),
     "lqr": Method("unbounded LQR (eq. 33)", _lqr, bounded=False),
 }
 

@@ -31,8 +31,17 @@ from tqdm.auto import tqdm
 
 from . import model, plots, trajectories
 from . import sweep as _sweep
-from ._validation import as_finite_float
-from .cases import case_methods, case_rows, load_cases, paper_table2, run_case, table2, verdict
+from ._validation import as_choice, as_finite_float
+from .cases import (
+    METHODS,
+    case_methods,
+    case_rows,
+    load_cases,
+    paper_table2,
+    run_case,
+    table2,
+    verdict,
+)
 
 __all__ = ["main", "reproduce", "weight_sweep"]
 
@@ -61,7 +70,7 @@ def _sample_period(dt) -> float:
 
 
 def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = True,
-              stream=None) -> pd.DataFrame:
+              stream=None, methods=None) -> pd.DataFrame:
     """Run Cases 1-4 and write ``table2.csv``, ``cases.csv`` and ``figures/`` to ``out``.
 
     Parameters
@@ -78,6 +87,9 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
         Show progress bars (on stderr).
     stream : file-like, optional
         Where the comparison and verdicts are printed; default stdout.
+    methods : sequence of str, optional
+        Keys of :data:`r50lib.cases.METHODS` to run, where they apply to a case
+        (default: all; every case needs its paper method, the first that applies).
 
     Returns
     -------
@@ -91,17 +103,26 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
         range.
     """
     out, dt = _validate(out, force, dt)
-    stream = sys.stdout if stream is None else stream
     cases = load_cases()
+    plan = {n: case_methods(c) for n, c in cases.items()}
+    if methods is not None:
+        for key in methods:
+            as_choice(key, "methods", tuple(METHODS))
+        plan = {n: tuple(k for k in keys if k in methods) for n, keys in plan.items()}
+        empty = [n for n, keys in plan.items() if not keys]
+        if empty:
+            raise ValueError(f"methods {list(methods)} include none that applies to case(s) "
+                             f"{empty}")
+    stream = sys.stdout if stream is None else stream
     paper = paper_table2()
 
-    total = sum(len(case_methods(c)) for c in cases.values())
+    total = sum(len(keys) for keys in plan.values())
     runs = {}
     with tqdm(total=total, desc="flying cases", unit="run", disable=not progress,
               file=sys.stderr) as bar:
         for number, case in cases.items():
             runs[number] = {}
-            for key in case_methods(case):
+            for key in plan[number]:
                 bar.set_postfix_str(f"case {number}: {key}")
                 runs[number].update(run_case(case, dt, methods=(key,)))
                 bar.update()
@@ -254,6 +275,9 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--dt", type=float, default=0.01,
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} "
                           f"(default 0.01; larger only for quick checks)")
+    rep.add_argument("--methods", nargs="+", choices=list(METHODS), default=None,
+                     help="run only these methods where they apply (default: all; "
+                          "'mpc' is the slowest)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     swp = sub.add_parser("sweep", help="evaluate a grid of weights (eta, Q = q I, R = r I) "
                                        "and write the table and a Pareto figure")
@@ -300,9 +324,9 @@ def main(argv=None) -> int:
             return 2
         return 0
     try:
-        _validate(args.out, args.force, args.dt)
+        reproduce(args.out, force=args.force, dt=args.dt, progress=not args.no_progress,
+                  methods=args.methods)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    reproduce(args.out, force=args.force, dt=args.dt, progress=not args.no_progress)
     return 0

@@ -27,12 +27,12 @@ def test_the_four_cases_of_section_4():
 def test_registry_order_puts_the_paper_method_first(monkeypatch):
     got = load_cases()
     assert case_methods(got[1]) == ("lqr",)
-    assert case_methods(got[3]) == ("saturated", "lqr")
-    # adding the bounded optimum is one entry placed first
-    extra = Method("bounded optimum", lambda d, r, dt, lim: simulate(d, r, dt), bounded=True)
-    monkeypatch.setattr(cases, "METHODS", {"optimal": extra, **cases.METHODS})
-    assert case_methods(got[3]) == ("optimal", "saturated", "lqr")
-    assert case_methods(got[1]) == ("lqr",)
+    assert case_methods(got[3]) == ("optimal", "saturated", "mpc", "lqr")
+    # adding a method is one entry
+    extra = Method("plain LQR again", lambda d, r, dt, lim: simulate(d, r, dt), bounded=False)
+    monkeypatch.setattr(cases, "METHODS", {**cases.METHODS, "again": extra})
+    assert case_methods(got[3]) == ("optimal", "saturated", "mpc", "lqr", "again")
+    assert case_methods(got[1]) == ("lqr", "again")
 
 
 def _write(tmp_path, frame):
@@ -65,7 +65,7 @@ def test_load_cases_rejects_missing_columns_and_duplicates(tmp_path):
 def test_run_case_rejects():
     case = load_cases()[1]
     with pytest.raises(ValueError, match="methods"):
-        run_case(case, 0.01, methods=("mpc",))
+        run_case(case, 0.01, methods=("dynamic programming",))
     with pytest.raises(ValueError, match="dt"):
         run_case(case, 0.0)
     with pytest.raises(ValueError, match="case"):
@@ -74,7 +74,8 @@ def test_run_case_rejects():
 
 def test_table2_and_verdicts_from_rows():
     got = load_cases()
-    runs = {n: run_case(got[n], 0.025) for n in (1, 3)}
+    runs = {1: run_case(got[1], 0.025),
+            3: run_case(got[3], 0.025, methods=("saturated", "lqr"))}
     rows = pd.concat([cases.case_rows(got[n], r) for n, r in runs.items()], ignore_index=True)
     assert list(rows.columns) == list(cases.ROW_COLUMNS)
     t2 = cases.table2(runs)

@@ -11,6 +11,8 @@ import pytest
 from r50lib import cli
 from r50lib.cases import load_cases, run_case
 
+# receding horizon (the slowest method, tested in test_bounded.py) is left out here
+FAST_METHODS = ("optimal", "saturated", "lqr")
 FAST_DT = "0.025"   # 40 Hz: the sampled-data loops are still stable (they are not at 25 Hz)
 ROW_COLUMNS = ["case", "method", "mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a",
                "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
@@ -21,7 +23,8 @@ ROW_COLUMNS = ["case", "method", "mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e",
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
     stream = io.StringIO()
-    rows = cli.reproduce(out, dt=float(FAST_DT), progress=False, stream=stream)
+    rows = cli.reproduce(out, dt=float(FAST_DT), progress=False, stream=stream,
+                         methods=FAST_METHODS)
     return out, rows, stream.getvalue()
 
 
@@ -38,12 +41,16 @@ def test_cases_csv_columns_and_row_order(reproduced):
     out, rows, _ = reproduced
     frame = pd.read_csv(out / "cases.csv")
     assert list(frame.columns) == ROW_COLUMNS
-    assert frame["case"].tolist() == [1, 2, 3, 3, 4, 4]
+    assert frame["case"].tolist() == [1, 2, 3, 3, 3, 4, 4, 4]
+    assert frame["method"].tolist()[2:5] == ["bounded optimum (eqs. 49-56)",
+                                             "saturated LQR (eq. 56 with p = Kx)",
+                                             "unbounded LQR (eq. 33)"]
     first = frame.groupby("case")["method"].first()
     assert first[1] == first[2] == "unbounded LQR (eq. 33)"
-    assert first[3] == first[4] == "saturated LQR (eq. 56 with p = Kx)"
-    # the saturated rows respect the limits of eqs. (45)-(48)
-    sat = frame[frame["method"].str.startswith("saturated")]
+    assert first[3] == first[4] == "bounded optimum (eqs. 49-56)"
+    # the bounded rows respect the limits of eqs. (45)-(48), and the optimum is stable
+    sat = frame[frame["case"] >= 3].iloc[[0, 1, 3, 4]]
+    assert frame[frame["method"].str.startswith("bounded")]["stable"].all()
     limits = {"lat": 5, "lon": 5, "ped": 22, "col": 10}
     for name, limit in limits.items():
         assert (sat[f"max_abs_{name}_deg"] <= limit * (1 + 1e-9)).all()
@@ -85,7 +92,7 @@ def test_refuses_a_non_empty_folder_without_force(tmp_path, capsys):
 def test_force_writes_into_a_non_empty_folder(tmp_path):
     (tmp_path / "keep.txt").write_text("mine")
     assert cli.main(["reproduce", "--out", str(tmp_path), "--dt", FAST_DT, "--force",
-                     "--no-progress"]) == 0
+                     "--no-progress", "--methods", "lqr", "saturated"]) == 0
     assert (tmp_path / "keep.txt").read_text() == "mine"
     assert (tmp_path / "cases.csv").is_file()
 
@@ -109,3 +116,12 @@ def test_module_entry_point():
     done = subprocess.run([sys.executable, "-m", "r50lib", "reproduce", "--help"],
                           capture_output=True, text=True, check=True)
     assert "--force" in done.stdout and "--dt" in done.stdout
+
+
+def test_rejects_methods_that_leave_a_case_empty(tmp_path):
+    out = tmp_path / "new"
+    with pytest.raises(ValueError, match="methods"):
+        cli.reproduce(out, methods=("mpc",), progress=False)
+    with pytest.raises(ValueError, match="methods"):
+        cli.reproduce(out, methods=("lqr", "simplex"), progress=False)
+    assert not out.exists()
