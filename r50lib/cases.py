@@ -50,11 +50,13 @@ __all__ = [
     "verdict",
 ]
 
-#: Columns of ``cases.csv`` written by ``python -m r50lib reproduce``.
+#: Columns of ``cases.csv`` written by ``python -m r50lib reproduce``: the measures of
+#: :func:`r50lib.metrics.summary` and the sample period ``dt`` (s) of the run (receding
+#: horizon runs on a coarser grid than the others; costs compare best on one grid).
 ROW_COLUMNS = (
     "case", "method", "mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a",
     "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
-    "saturated_fraction", "cost", "stable",
+    "saturated_fraction", "cost", "stable", "dt",
 )
 #: The MSE columns of Table 2, in the paper's order (Vx, Vy, Vz, N, E, A).
 TABLE2_PAPER_COLUMNS = ("mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a")
@@ -245,8 +247,8 @@ def run_case(case: Case, dt=0.01, *, limits=None, methods=None) -> dict[str, Sim
 
 def case_rows(case: Case, runs: dict[str, Simulation]) -> pd.DataFrame:
     """The ``cases.csv`` rows of one case: one per method, columns :data:`ROW_COLUMNS`."""
-    rows = [{"case": case.number, "method": METHODS[key].label, **metrics.summary(sim)}
-            for key, sim in runs.items()]
+    rows = [{"case": case.number, "method": METHODS[key].label, **metrics.summary(sim),
+             "dt": sim.dt} for key, sim in runs.items()]
     return pd.DataFrame(rows, columns=list(ROW_COLUMNS))
 
 
@@ -266,12 +268,13 @@ def table2(runs: dict[int, dict[str, Simulation]], paper: pd.DataFrame | None = 
            ) -> pd.DataFrame:
     """Table 2, the paper's and ours side by side.
 
-    Our rows are the first (the paper's) method of each case, twice: with the MSE in
-    the local horizon frame of eq. (58) as the paper reports it, and in the
-    body-integrated frame the controller itself tracks in (eqs. 38-39,
-    :func:`r50lib.metrics.tracking_mse`). They differ when the attitude, above all
-    the heading psi, departs from zero, because eq. (58) rotates the integrated
-    position by the current attitude.
+    Our rows are the first (the paper's) method of each case, in each frame of
+    :func:`r50lib.metrics.tracking_mse`: the local horizon frame of eq. (58) as the
+    paper reports it, the body-integrated frame the controller itself tracks
+    (eqs. 38-39) and the inertial flight path (the local velocity integrated). They
+    differ when the attitude, above all the heading psi, departs from zero: eq. (58)
+    then rotates the integrated position by the current attitude, and only the
+    inertial path is where the helicopter actually is.
 
     Parameters
     ----------
@@ -285,7 +288,7 @@ def table2(runs: dict[int, dict[str, Simulation]], paper: pd.DataFrame | None = 
     pandas.DataFrame
         Columns ``case, source, method, frame`` and :data:`TABLE2_PAPER_COLUMNS`; per
         case the paper's row (source ``"paper"``, where Table 2 has one) then ours
-        (source ``"r50lib"``, frames ``"local"`` and ``"body"``).
+        (source ``"r50lib"``, frames ``"local"``, ``"body"`` and ``"inertial"``).
     """
     paper = paper_table2() if paper is None else paper
     out = []
@@ -295,7 +298,7 @@ def table2(runs: dict[int, dict[str, Simulation]], paper: pd.DataFrame | None = 
                         "frame": "local",
                         **paper.loc[number, list(TABLE2_PAPER_COLUMNS)].to_dict()})
         key, sim = next(iter(runs[number].items()))
-        for frame in ("local", "body"):
+        for frame in metrics.FRAMES:
             mse = metrics.tracking_mse(sim, frame=frame).to_numpy()
             out.append({"case": number, "source": "r50lib", "method": METHODS[key].label,
                         "frame": frame, **dict(zip(TABLE2_PAPER_COLUMNS, mse, strict=True))})
@@ -313,22 +316,27 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
     """One line on how the case's paper method did, and against the paper where possible.
 
     Reports stability (divergence, sampled-data spectral radius), the RMS position
-    error per axis (local frame of eq. 58 and body-integrated frame), whether the
-    inputs stayed within the limits, the peak attitude (the linear model and the
-    frame change of eq. 58 assume it small) and, for cases
-    in Table 2, our MSE over the paper's per axis.
+    error per axis (local frame of eq. 58, body-integrated frame and inertial flight
+    path), whether the inputs stayed within the limits, the peak attitude (the
+    linear model and the frame change of eq. 58 assume it small) and, for cases in
+    Table 2, our MSE over the paper's per axis.
     """
     paper = paper_table2() if paper is None else paper
     key, sim = next(iter(runs.items()))
     head = f"Case {case.number} [{METHODS[key].label}]:"
     if sim.diverged:
-        return (f"{head} DIVERGES (|state| > {DIVERGENCE_THRESHOLD:.0e} from "
-                f"t = {_divergence_time(sim):.1f} s) "
-                f"although its linear sampled-data loop has spectral radius "
-                f"{sim.spectral_radius:.4f}; the paper reports good bounded tracking.")
+        line = (f"{head} DIVERGES (|state| > {DIVERGENCE_THRESHOLD:.0e} from "
+                f"t = {_divergence_time(sim):.1f} s)")
+        if np.isfinite(sim.spectral_radius):
+            cause = ("although" if sim.spectral_radius < 1.0 else "and") + " its linear"
+            line += f" {cause} sampled-data loop has spectral radius {sim.spectral_radius:.4f}"
+        if case.bounded:
+            line += "; the paper reports good bounded tracking"
+        return line + "."
     summary = metrics.summary(sim)
     rms = np.sqrt([summary[c] for c in ("mse_n", "mse_e", "mse_a")])
-    body = np.sqrt(metrics.tracking_mse(sim, frame="body")[["N", "E", "A"]].to_numpy())
+    body, inertial = (np.sqrt(metrics.tracking_mse(sim, frame=f)[["N", "E", "A"]].to_numpy())
+                      for f in ("body", "inertial"))
     peak = metrics.peak_input_deg(sim).to_numpy()
     worst = float(np.max(peak / np.rad2deg(sim.upper)))
     inputs = ("inputs within the limits" if worst <= 1.0 + 1e-9
@@ -339,7 +347,9 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
             else "no fixed feedback gain")
     line = (f"{head} {'stable' if sim.stable else 'UNSTABLE'} ({loop}), RMS position error N/E/A = "
             f"{rms[0]:.1f}/{rms[1]:.1f}/{rms[2]:.1f} ft (eq. 58; body frame "
-            f"{body[0]:.1f}/{body[1]:.1f}/{body[2]:.1f} ft), {inputs}, peak |phi|/|theta|/|psi| = "
+            f"{body[0]:.1f}/{body[1]:.1f}/{body[2]:.1f} ft; inertial path "
+            f"{inertial[0]:.1f}/{inertial[1]:.1f}/{inertial[2]:.1f} ft), {inputs}, "
+            f"peak |phi|/|theta|/|psi| = "
             f"{attitude[0]:.0f}/{attitude[1]:.0f}/{attitude[2]:.0f} deg")
     if case.number in paper.index:
         ratio = [summary[c] / float(paper.loc[case.number, c]) for c in TABLE2_PAPER_COLUMNS]

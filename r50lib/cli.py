@@ -10,7 +10,8 @@
 - ``figures/fig02.png`` ... ``figures/fig13.png``: our analogs of Figs. 2-13.
 
 It prints the Table 2 comparison and one verdict line per case. Everything is
-checked, then computed, and only then written, so a failure leaves DIR untouched.
+checked, then computed and drawn, and only then written, so a failure in the
+computation leaves DIR untouched.
 
 ``sweep`` evaluates a grid of weights ``(eta, q, r)`` on one reference
 (:func:`r50lib.sweep.run`) and writes the table to FILE (``.csv`` or ``.parquet``,
@@ -130,11 +131,8 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     t2 = table2(runs, paper)
     lines = [verdict(cases[n], r, paper) for n, r in runs.items()]
 
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    t2.to_csv(out / "table2.csv", index=False)
-    rows.to_csv(out / "cases.csv", index=False)
     kinds = (plots.trajectory, plots.velocity, plots.controls)
+    drawn = {}
     with tqdm(total=3 * len(cases), desc="drawing figures", unit="fig", disable=not progress,
               file=sys.stderr) as bar:
         for number, case in cases.items():
@@ -142,8 +140,15 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
             label = rows.loc[rows["case"] == number, "method"].iloc[0]
             for kind, fig_no, caption in zip(kinds, case.figures, case.captions, strict=True):
                 title = f"Fig. {fig_no} (r50lib): {caption}, {case.weights}\n{label}"
-                kind(sim, title=title).savefig(figures / f"fig{fig_no:02d}.png", dpi=110)
+                drawn[f"fig{fig_no:02d}.png"] = kind(sim, title=title)
                 bar.update()
+
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    t2.to_csv(out / "table2.csv", index=False)
+    rows.to_csv(out / "cases.csv", index=False)
+    for name, fig in drawn.items():
+        fig.savefig(figures / name, dpi=110)
 
     print("Table 2: tracking error (MSE; velocities (ft/s)^2, positions ft^2)", file=stream)
     with pd.option_context("display.width", 200, "display.max_colwidth", 40):
@@ -183,7 +188,11 @@ def _executor(stack: ExitStack, workers: int, scheduler: str | None):
         except ImportError:
             raise ValueError("--scheduler needs dask.distributed: pip install "
                              "'r50lib[dask]'") from None
-        return stack.enter_context(distributed.Client(scheduler)).get_executor()
+        try:
+            client = distributed.Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise ValueError(f"--scheduler: cannot connect to {scheduler!r} ({exc})") from None
+        return stack.enter_context(client).get_executor()
     if workers > 1:
         return stack.enter_context(ProcessPoolExecutor(max_workers=workers))
     return None
@@ -216,8 +225,9 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     chunk_size : int
         Distinct loops per chunk.
     figure : str or path-like, optional
-        Where the Pareto figure goes (``.png``, ``.pdf`` or ``.svg``; replaced if it
-        exists); default ``out`` with the suffix ``.pareto.png``.
+        Where the Pareto figure goes (``.png``, ``.pdf`` or ``.svg``); default ``out``
+        with the suffix ``.pareto.png``. An existing figure is replaced only when
+        ``out`` exists too (rerunning the same sweep); otherwise it is refused.
     progress : bool
         Show a progress bar (on stderr).
     stream : file-like, optional
@@ -242,6 +252,10 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
     reference = _sweep_reference(trajectory)
+    _sweep.grid(eta, q, r)  # checked here, before a cluster is contacted
+    if figure.exists() and not out.exists():
+        raise ValueError(f"--figure: {str(figure)!r} exists and is not from this sweep; "
+                         f"remove it or choose another path")
     stream = sys.stdout if stream is None else stream
     with ExitStack() as stack:
         table = _sweep.run(model.r50("cruise"), reference, eta, q, r, dt=dt, bounds=bounds,

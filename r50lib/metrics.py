@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "TABLE2_COLUMNS",
+    "FRAMES",
     "tracking_mse",
     "control_energy",
     "peak_input_deg",
@@ -30,6 +31,8 @@ __all__ = [
 
 #: Table 2's columns: velocity MSE in (ft/s)^2, then position MSE in ft^2.
 TABLE2_COLUMNS = ("Vx", "Vy", "Vz", "N", "E", "A")
+#: Frames in which :func:`tracking_mse` measures the flown path.
+FRAMES = ("local", "body", "inertial")
 
 
 def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
@@ -45,12 +48,14 @@ def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
     Parameters
     ----------
     sim : Simulation
-    frame : {"local", "body"}, optional
+    frame : {"local", "body", "inertial"}, optional
         ``"local"`` (Table 2, the default): the flown position and velocity mapped to
         the local horizon frame by eq. (58) (erratum 8). ``"body"``: the
         body-integrated position (x, y, -z) and velocity (u, v, -w) that the
-        controller itself compares with the reference (eqs. 38-39); the two agree
-        while the attitude stays small.
+        controller itself compares with the reference (eqs. 38-39). ``"inertial"``:
+        the physical flight path, the local velocity of eq. (58) integrated in time
+        (:attr:`Simulation.inertial_position`), with the local velocity. The three
+        agree while the attitude, above all the heading, stays small.
 
     Returns
     -------
@@ -58,9 +63,11 @@ def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
         Indexed by :data:`TABLE2_COLUMNS` (``Vx = V_N``, ``Vy = V_E``,
         ``Vz = V_A`` the climb rate).
     """
-    as_choice(frame, "frame", ("local", "body"))
+    as_choice(frame, "frame", FRAMES)
     if frame == "local":
         position, velocity = sim.local_position, sim.local_velocity
+    elif frame == "inertial":
+        position, velocity = sim.inertial_position, sim.local_velocity
     else:
         position, velocity = sim.body_position, sim.body_velocity
     vel = np.mean((velocity - sim.reference.velocity) ** 2, axis=0)

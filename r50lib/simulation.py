@@ -285,6 +285,22 @@ class Simulation:
         return self.position * _UP
 
     @property
+    def inertial_position(self) -> np.ndarray:
+        """Where the helicopter physically flies: N, E, A in ft, shape (N + 1, 3).
+
+        The local velocity of eq. (58), ``T^T [u, v, w]`` (which is right at any
+        attitude), integrated in time by the trapezoidal rule from the starting point.
+        Eq. (58) applied to the *position* rotates the body-integrated position by the
+        current attitude, which is only a position while the heading stays near zero;
+        the controller itself tracks the body-integrated position (eqs. 38-39). All
+        three agree while the attitude is small.
+        """
+        v = self.local_velocity
+        steps = 0.5 * np.diff(self.t)[:, None] * (v[1:] + v[:-1])
+        start = self.body_position[0]
+        return np.vstack([start, start + np.cumsum(steps, axis=0)])
+
+    @property
     def body_velocity(self) -> np.ndarray:
         """The body velocity as (u, v, -w), ft/s, shape (N + 1, 3); equal to
         :attr:`local_velocity` at zero attitude."""

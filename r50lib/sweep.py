@@ -55,6 +55,7 @@ from .simulation import BOUNDS, DIVERGENCE_THRESHOLD
 from .trajectories import Reference
 
 __all__ = [
+    "grid",
     "COLUMNS",
     "MSE_COLUMNS",
     "DEFAULT_CHUNK_SIZE",
@@ -325,11 +326,28 @@ def _positive_values(value, name: str) -> np.ndarray:
     return arr
 
 
+def grid(eta, Q, R) -> list[tuple[float, float, float]]:
+    """Every combination ``(eta, q, r)`` of the grid axes, in the row order of :func:`run`.
+
+    Parameters
+    ----------
+    eta, Q, R : float or 1-D sequence of float
+        Finite values > 0: the tracking weight of eq. (37) and the scale factors of
+        ``Q = q I_17`` and ``R = r I_4``.
+
+    Raises
+    ------
+    ValueError
+        Naming the axis that is empty, not 1-D, not finite or not > 0.
+    """
+    axes = [_positive_values(v, n) for v, n in ((eta, "eta"), (Q, "Q"), (R, "R"))]
+    return [tuple(float(v) for v in t) for t in itertools.product(*axes)]
+
+
 def _items(plant, eta, Q, R, designs) -> list:
     """The designs of the sweep, as (eta, q, r) triples or :class:`_Gain` objects."""
     if designs is None:
-        grid = [_positive_values(v, n) for v, n in ((eta, "eta"), (Q, "Q"), (R, "R"))]
-        return [tuple(float(v) for v in t) for t in itertools.product(*grid)]
+        return grid(eta, Q, R)
     if any(v is not None for v in (eta, Q, R)):
         raise ValueError("designs: give either the grid (eta, Q, R) or designs, not both")
     if isinstance(designs, tracking.TrackingDesign) or not isinstance(designs, Sequence):

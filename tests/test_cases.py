@@ -79,8 +79,8 @@ def test_table2_and_verdicts_from_rows():
     rows = pd.concat([cases.case_rows(got[n], r) for n, r in runs.items()], ignore_index=True)
     assert list(rows.columns) == list(cases.ROW_COLUMNS)
     t2 = cases.table2(runs)
-    assert t2["source"].tolist() == ["paper", "r50lib", "r50lib"] * 2
-    assert t2["frame"].tolist() == ["local", "local", "body"] * 2
+    assert t2["source"].tolist() == ["paper", "r50lib", "r50lib", "r50lib"] * 2
+    assert t2["frame"].tolist() == ["local", "local", "body", "inertial"] * 2
     ours = t2[t2["source"] == "r50lib"]
     np.testing.assert_allclose(ours.iloc[0][list(cases.TABLE2_PAPER_COLUMNS)].to_numpy(float),
                                runs[1]["lqr"].mse().to_numpy())

@@ -16,7 +16,7 @@ FAST_METHODS = ("optimal", "saturated", "lqr")
 FAST_DT = "0.025"   # 40 Hz: the sampled-data loops are still stable (they are not at 25 Hz)
 ROW_COLUMNS = ["case", "method", "mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a",
                "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
-               "saturated_fraction", "cost", "stable"]
+               "saturated_fraction", "cost", "stable", "dt"]
 
 
 @pytest.fixture(scope="module")
@@ -72,9 +72,11 @@ def test_table2_has_the_paper_and_ours(reproduced):
                                 "mse_vz", "mse_n", "mse_e", "mse_a"]
     assert list(zip(t2["case"], t2["source"], t2["frame"], strict=True)) == [
         (1, "paper", "local"), (1, "r50lib", "local"), (1, "r50lib", "body"),
-        (2, "r50lib", "local"), (2, "r50lib", "body"),
+        (1, "r50lib", "inertial"),
+        (2, "r50lib", "local"), (2, "r50lib", "body"), (2, "r50lib", "inertial"),
         (3, "paper", "local"), (3, "r50lib", "local"), (3, "r50lib", "body"),
-        (4, "r50lib", "local"), (4, "r50lib", "body")]
+        (3, "r50lib", "inertial"),
+        (4, "r50lib", "local"), (4, "r50lib", "body"), (4, "r50lib", "inertial")]
     paper1 = t2[(t2["case"] == 1) & (t2["source"] == "paper")].iloc[0]
     assert paper1["mse_e"] == 2043 and paper1["mse_a"] == 771
     assert "Table 2" in text

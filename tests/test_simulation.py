@@ -145,6 +145,30 @@ def test_result_frame_and_shapes(designs, short_ref):
     np.testing.assert_array_equal(frame["V_E_ref"], sim.reference.velocity[:, 1])
 
 
+def test_inertial_path_at_a_right_angle_heading(designs):
+    # Flying forward at u = 10 ft/s with the heading held at 90 degrees (east): the
+    # body-integrated position runs north, eq. (58) rotates it east, but only the
+    # integrated local velocity is the path actually flown (10 ft/s east from the start).
+    t = np.linspace(0.0, 4.0, 41)
+    ref = trajectories.Reference(t, np.zeros((41, 3)), np.zeros((41, 3)))
+    z = np.zeros((41, 17))
+    z[:, 3 + model.STATE_NAMES.index("u")] = 10.0
+    z[:, 3 + model.STATE_NAMES.index("psi")] = np.pi / 2
+    z[:, 0] = 10.0 * t
+    z[20:, 3 + model.STATE_NAMES.index("psi")] = 0.0      # turn north at t = 2 s
+    sim = simulation.Simulation.from_states(designs["high"], ref, z, np.zeros((40, 4)))
+    np.testing.assert_allclose(sim.body_position[:, 0], 10.0 * t)
+    # trapezoidal rule: the turn is between samples 19 and 20
+    expected_e = np.minimum(10.0 * t, 10.0 * 1.9 + 0.5)
+    expected_n = np.maximum(0.0, 10.0 * (t - 1.9) - 0.5)
+    np.testing.assert_allclose(sim.inertial_position[:, 1], expected_e, atol=1e-12)
+    np.testing.assert_allclose(sim.inertial_position[:, 0], expected_n, atol=1e-12)
+    np.testing.assert_allclose(sim.local_position[19], [0.0, 19.0, 0.0], atol=1e-12)
+    mse = sim.mse("inertial")
+    assert mse["E"] == pytest.approx(np.mean(expected_e ** 2))
+    assert mse["Vx"] == pytest.approx(np.mean(np.r_[np.zeros(20), np.full(21, 100.0)]))
+
+
 def test_from_states_keeps_a_diverged_run(designs, short_ref):
     ref = short_ref.resample(0.1)
     z = np.zeros((ref.t.size, 17))

@@ -53,6 +53,7 @@ def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
     (["--dt", "0.5"], "dt must be in"),
     (["--workers", "0"], "--workers must be an integer"),
     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers and --scheduler"),
+    (["--eta", "0", "--scheduler", "tcp://127.0.0.1:1"], "eta must be > 0"),
     (["--trajectory", "no-such-file.csv"], "--trajectory must be one of"),
 ])
 def test_sweep_command_rejects_bad_arguments(tmp_path, reference_csv, capsys, monkeypatch,
@@ -61,6 +62,22 @@ def test_sweep_command_rejects_bad_arguments(tmp_path, reference_csv, capsys, mo
     assert cli.main(_argv(tmp_path / "s.csv", reference_csv, *extra)) == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_command_keeps_a_users_figure(tmp_path, reference_csv, capsys):
+    mine = tmp_path / "s.pareto.png"
+    mine.write_text("my own figure")
+    assert cli.main(_argv(tmp_path / "s.csv", reference_csv)) == 2
+    assert "--figure" in capsys.readouterr().err
+    assert mine.read_text() == "my own figure"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.pareto.png"]
+
+
+def test_sweep_command_reports_an_unreachable_scheduler(tmp_path, reference_csv, capsys):
+    pytest.importorskip("distributed")
+    assert cli.main(_argv(tmp_path / "s.csv", reference_csv, "--scheduler",
+                          "tcp://127.0.0.1:9")) == 2
+    assert "--scheduler: cannot connect" in capsys.readouterr().err
 
 
 def test_sweep_on_a_dask_scheduler(tmp_path, reference_csv):
