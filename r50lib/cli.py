@@ -163,6 +163,8 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
 
 #: Default grid of ``sweep``: the paper's values (Cases 1-4) and a few between.
 SWEEP_DEFAULTS = {"eta": (0.01, 0.1, 1.0, 5.0), "q": (0.01, 0.1, 1.0), "r": (0.01, 0.1, 1.0)}
+#: How long ``sweep --scheduler`` waits for the cluster before giving up.
+SCHEDULER_TIMEOUT = "10s"
 #: Figure formats ``sweep`` writes.
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -189,7 +191,7 @@ def _executor(stack: ExitStack, workers: int, scheduler: str | None):
             raise ValueError("--scheduler needs dask.distributed: pip install "
                              "'r50lib[dask]'") from None
         try:
-            client = distributed.Client(scheduler, timeout="10s")
+            client = distributed.Client(scheduler, timeout=SCHEDULER_TIMEOUT)
         except OSError as exc:
             raise ValueError(f"--scheduler: cannot connect to {scheduler!r} ({exc})") from None
         return stack.enter_context(client).get_executor()

@@ -73,8 +73,10 @@ def test_sweep_command_keeps_a_users_figure(tmp_path, reference_csv, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.pareto.png"]
 
 
-def test_sweep_command_reports_an_unreachable_scheduler(tmp_path, reference_csv, capsys):
+def test_sweep_command_reports_an_unreachable_scheduler(tmp_path, reference_csv, capsys,
+                                                        monkeypatch):
     pytest.importorskip("distributed")
+    monkeypatch.setattr(cli, "SCHEDULER_TIMEOUT", "1s")
     assert cli.main(_argv(tmp_path / "s.csv", reference_csv, "--scheduler",
                           "tcp://127.0.0.1:9")) == 2
     assert "--scheduler: cannot connect" in capsys.readouterr().err
