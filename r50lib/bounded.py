@@ -81,8 +81,12 @@ from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
-__all__ = ["TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc", "compare"]
+__all__ = ["COMPARE_HORIZON", "TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc",
+           "compare"]
 
+#: Receding-horizon preview (s) of :func:`compare` and of ``reproduce``: a 2 s window
+#: loses Cases 3-4, 5 s comes within 0.1 % of the bounded optimum's cost.
+COMPARE_HORIZON = 5.0
 #: Accepted ``terminal`` values of :func:`mpc`.
 TERMINAL_COSTS = ("lqr", None)
 
@@ -181,6 +185,16 @@ def _check(design, reference, dt, limits, tol, initial):
     n = len(AUG_STATE_NAMES)
     z0 = np.zeros(n) if initial is None else as_finite_array(initial, "initial", shape=(n,))
     return dt, lower, upper, tol, z0
+
+
+def _window(horizon, dt: float) -> int:
+    """The MPC window in steps, ``round(horizon / dt) >= 2``, or ValueError."""
+    horizon = as_finite_float(horizon, "horizon", positive=True)
+    window = int(round(horizon / dt))
+    if window < 2:
+        raise ValueError(f"horizon must be at least two steps (>= {2 * dt:g} s at dt = {dt:g}), "
+                         f"got {horizon:g} s")
+    return window
 
 
 class _Setup:
@@ -357,11 +371,7 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     measures both).
     """
     dt, lower, upper, tol, z0 = _check(design, reference, dt, limits, tol, initial)
-    horizon = as_finite_float(horizon, "horizon", positive=True)
-    window = int(round(horizon / dt))
-    if window < 2:
-        raise ValueError(f"horizon must be at least two steps (>= {2 * dt:g} s at dt = {dt:g}), "
-                         f"got {horizon:g} s")
+    window = _window(horizon, dt)
     as_choice(terminal, "terminal", TERMINAL_COSTS)
     ref = reference.resample(dt)
     setup = _Setup(design, ref, dt, lower, upper)
@@ -415,8 +425,8 @@ def _shift(sol: _qp.BoxLQSolution, setup: _Setup, grow: bool) -> _qp.BoxLQSoluti
                              converged=sol.converged, residual=sol.residual, solve_time=0.0)
 
 
-def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, horizon=2.0,
-            tol=1e-6) -> pd.DataFrame:
+def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None,
+            horizon=COMPARE_HORIZON, tol=1e-6) -> pd.DataFrame:
     """The three bounded methods side by side on one reference (Cases 3-4).
 
     Runs :func:`saturated`, :func:`optimal` and :func:`mpc` on the same ZOH grid and
@@ -433,14 +443,16 @@ def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     design, reference, dt, limits, tol
         As in :func:`optimal` (``tol`` is not used by :func:`saturated`).
     horizon : float, optional
-        MPC preview window in s (see :func:`mpc`).
+        MPC preview window in s (see :func:`mpc`); default :data:`COMPARE_HORIZON`,
+        long enough for Cases 3-4 (the 2 s default of :func:`mpc` loses them).
 
     Returns
     -------
     pandas.DataFrame
         Indexed by method: ``saturated``, ``optimal``, ``mpc``.
     """
-    _check(design, reference, dt, limits, tol, None)
+    dt = _check(design, reference, dt, limits, tol, None)[0]
+    _window(horizon, dt)
     runs = {
         "saturated": saturated(design, reference, dt=dt, limits=limits),
         "optimal": optimal(design, reference, dt=dt, limits=limits, tol=tol),

@@ -140,10 +140,9 @@ def _optimal(design, reference, dt, limits) -> Simulation:
     return bounded.optimal(design, reference, dt=dt, limits=limits)
 
 
-#: Receding horizon settings of ``reproduce``: a 5 s preview on a grid no finer than
-#: 0.05 s. A 2 s preview (the default of :func:`r50lib.bounded.mpc`) diverges on
-#: Cases 3-4 (see notebook 06); 5 s comes within 0.1 % of the bounded optimum's cost.
-MPC_HORIZON = 5.0
+#: Receding horizon in ``reproduce``: :data:`r50lib.bounded.COMPARE_HORIZON` of preview
+#: on a grid no finer than 0.05 s (one solve per step; 0.01 s would take minutes).
+MPC_HORIZON = bounded.COMPARE_HORIZON
 MPC_MIN_DT = 0.05
 
 

@@ -309,3 +309,12 @@ def test_compare_tabulates_the_three_methods(case3, short_ref):
     assert {"mse_n", "mse_n_body", "saturated_fraction", "stable"} <= set(table.columns)
     with pytest.raises(ValueError, match="dt"):
         bounded.compare(case3, short_ref, dt=-1.0)
+
+
+def test_compare_checks_the_horizon_before_any_work(case3, short_ref, monkeypatch):
+    def fail(*args, **kwargs):
+        raise AssertionError("work started before the arguments were checked")
+
+    monkeypatch.setattr(bounded, "saturated", fail)
+    with pytest.raises(ValueError, match="horizon"):
+        bounded.compare(case3, short_ref, dt=0.1, horizon=0.1)
