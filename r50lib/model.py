@@ -98,7 +98,13 @@ def _read_table(path) -> pd.DataFrame:
             raise ValueError(f"path {str(path)!r}: column {col!r} has non-numeric values "
                              f"for {bad}")
         table[col] = values
-    return table.set_index("name")
+    table = table.set_index("name")
+    for col in CONDITIONS:
+        n_ped, n_rfb = table.loc["N_ped", col], table.loc["N_rfb", col]
+        if abs(n_rfb + n_ped) > 1e-12 * max(1.0, abs(n_ped)):
+            raise ValueError(f"path {str(path)!r}: column {col!r} has N_rfb = {n_rfb:g} but "
+                             f"eq. (6) requires N_rfb = -N_ped = {-n_ped:g}")
+    return table
 
 
 def parameters(condition: str = "cruise", path=None) -> pd.DataFrame:

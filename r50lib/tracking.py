@@ -205,7 +205,10 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
     Qm = as_weight(Q, n, "Q", definite=False)
     Rm = as_weight(R, m, "R", definite=True)
     as_choice(method, "method", riccati.METHODS)
-    bad = uncontrollable_modes(A, B)
+    # Stabilizability does not depend on eta > 0 (e = -eta position + const is a change
+    # of coordinates), so test the eta-free position-augmented pair: for a tiny eta the
+    # -eta entries would otherwise fall below the PBH tolerance.
+    bad = uncontrollable_modes(*position_augmented(plant))
     if bad.size:
         raise ValueError(f"the augmented system is not stabilizable: eigenvalue(s) "
                          f"{np.round(bad, 6).tolist()} cannot be moved by the inputs")

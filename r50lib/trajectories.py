@@ -319,7 +319,11 @@ def from_csv(path) -> Reference:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"path: no such file {str(path)!r}")
-    frame = pd.read_csv(path)
+    try:
+        frame = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"{path}: the file is empty; a trajectory needs the columns "
+                         f"{list(_CSV_POSITION)} and at least two rows") from None
     missing = [c for c in _CSV_POSITION if c not in frame.columns]
     if missing:
         raise ValueError(f"{path}: missing column(s) {missing}; a trajectory needs "

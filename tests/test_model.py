@@ -174,6 +174,15 @@ def test_non_numeric_value(tmp_path):
         model.r50("cruise", path=bad)
 
 
+def test_n_rfb_must_follow_n_ped(tmp_path):
+    bad = tmp_path / "p.csv"
+    table = pd.read_csv(CSV)
+    table.loc[table["name"] == "N_ped", "hover"] = 30.0     # N_rfb left at -33.1
+    table.to_csv(bad, index=False)
+    with pytest.raises(ValueError, match="N_rfb"):
+        model.r50("cruise", path=bad)
+
+
 def test_user_file_replaces_a_value(tmp_path):
     own = tmp_path / "p.csv"
     table = pd.read_csv(CSV)

@@ -93,6 +93,11 @@ def test_random_diagonal_weights_are_stable(eta, q, r):
     assert d.riccati_residual <= 1e-9
 
 
+def test_tiny_eta_is_still_a_valid_design(plant):
+    d = tracking.design(plant, 1e-7, 1.0, 1.0)
+    assert d.is_stable and d.riccati_residual <= 1e-9
+
+
 def test_error_states_need_weight(plant):
     Q = np.ones(17)
     Q[:3] = 0.0

@@ -130,6 +130,7 @@ def test_csv_without_velocity_differentiates_position(tmp_path):
     ("t,N,E,A\n0,0,0,0\n1,,1,1\n", "column 'N', data row 2"),
     ("t,N,E,A\n0,0,0,0\n1,x,1,1\n", "not a finite number"),
     ("t,N,E,A\n0,0,0,0\n1,1,1,1\n1,2,2,2\n", "strictly increasing; data row 3"),
+    ("", "the file is empty"),
 ])
 def test_from_csv_errors(tmp_path, text, match):
     path = tmp_path / "bad.csv"
