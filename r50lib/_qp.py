@@ -353,8 +353,12 @@ def projected_residual(problem: BoxLQ, u: np.ndarray, lam: np.ndarray) -> float:
     ``H_u^-1`` scaling is not).
     """
     grad = u @ problem.Hu + lam[1:] @ problem.Gamma
-    step = grad / np.diag(problem.Hu)
-    return float(np.max(np.abs(u - np.clip(u - step, problem.lower, problem.upper)), initial=0.0))
+    return box_residual(u, grad, np.diag(problem.Hu), problem.lower, problem.upper)
+
+
+def box_residual(u: np.ndarray, grad: np.ndarray, scale: np.ndarray, lower, upper) -> float:
+    """``max |u - clamp(u - grad / scale, lower, upper)|``: zero exactly at a box optimum."""
+    return float(np.max(np.abs(u - np.clip(u - grad / scale, lower, upper)), initial=0.0))
 
 
 #: Cold start: the initial inputs keep this fraction of the box width from each bound.

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["as_finite_float", "as_finite_array", "as_weight", "as_choice"]
+__all__ = ["as_finite_float", "as_finite_array", "as_system", "as_weight", "as_choice"]
 
 
 def as_finite_float(value, name: str, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -31,10 +31,12 @@ def as_finite_float(value, name: str, *, positive: bool = False, nonnegative: bo
 
 
 def as_finite_array(value, name: str, *, ndim: int | None = None,
-                    shape: tuple[int | None, ...] | None = None) -> np.ndarray:
-    """Return ``value`` as a finite float array of the given ``ndim``/``shape``.
+                    shape: tuple[int | None, ...] | None = None,
+                    finite: bool = True) -> np.ndarray:
+    """Return ``value`` as a float array of the given ``ndim``/``shape``.
 
-    ``None`` entries of ``shape`` match any length.
+    ``None`` entries of ``shape`` match any length. With ``finite=False`` NaN and inf
+    pass (e.g. the states of a diverged run, which are a result, not an error).
     """
     try:
         arr = np.array(value, dtype=float)
@@ -48,9 +50,21 @@ def as_finite_array(value, name: str, *, ndim: int | None = None,
         ):
             want = "x".join("n" if s is None else str(s) for s in shape)
             raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must contain only finite values (no NaN or inf)")
     return arr
+
+
+def as_system(A, B) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(A, B)`` as finite arrays with A square (n x n) and B n x m."""
+    A = as_finite_array(A, "A", ndim=2)
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    B = as_finite_array(B, "B", ndim=2)
+    if B.shape[0] != n:
+        raise ValueError(f"B must have {n} rows (as many as A), got shape {B.shape}")
+    return A, B
 
 
 def as_weight(value, n: int, name: str, *, definite: bool) -> np.ndarray:

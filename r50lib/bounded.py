@@ -251,8 +251,7 @@ class _Setup:
         R = self.design.R
         B = self.M @ self.Gamma / self.dt                     # Gamma_aug / dt
         grad = u @ R + costate_next @ B
-        step = grad / np.diag(R)
-        return float(np.max(np.abs(u - np.clip(u - step, self.lower, self.upper)), initial=0.0))
+        return _qp.box_residual(u, grad, np.diag(R), self.lower, self.upper)
 
     def result(self, method, z, u, costate, iterations, times, converged, limits):
         sim = Simulation.from_states(self.design, self.ref, z, u, bounds=method, limits=limits)

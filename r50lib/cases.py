@@ -132,10 +132,6 @@ def _lqr(design, reference, dt, limits) -> Simulation:
     return simulate(design, reference, dt, limits=limits)
 
 
-def _saturated(design, reference, dt, limits) -> Simulation:
-    return simulate(design, reference, dt, bounds="saturate", limits=limits)
-
-
 def _optimal(design, reference, dt, limits) -> Simulation:
     return bounded.optimal(design, reference, dt=dt, limits=limits)
 
@@ -154,7 +150,7 @@ def _mpc(design, reference, dt, limits) -> Simulation:
 #: Registry of methods, in row order (see the module docstring).
 METHODS: dict[str, Method] = {
     "optimal": Method("bounded optimum (eqs. 49-56)", _optimal, bounded=True),
-    "saturated": Method("saturated LQR (eq. 56 with p = Kx)", _saturated, bounded=True),
+    "saturated": Method("saturated LQR (eq. 56 with p = Kx)", bounded.saturated, bounded=True),
     "mpc": Method(f"receding horizon ({MPC_HORIZON:g} s preview)", _mpc, bounded=True),
     "lqr": Method("unbounded LQR (eq. 33)", _lqr, bounded=False),
 }

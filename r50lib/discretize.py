@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from ._validation import as_finite_array, as_finite_float
+from ._validation import as_finite_float, as_system
 
 __all__ = ["zoh"]
 
@@ -36,15 +36,9 @@ def zoh(A, B, dt) -> tuple[np.ndarray, np.ndarray]:
     Gamma : (n, m) numpy.ndarray
         ``int_0^dt expm(A s) ds B``.
     """
-    A = as_finite_array(A, "A", ndim=2)
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise ValueError(f"A must be square, got shape {A.shape}")
-    B = as_finite_array(B, "B", ndim=2)
-    if B.shape[0] != n:
-        raise ValueError(f"B must have {n} rows, got shape {B.shape}")
+    A, B = as_system(A, B)
     dt = as_finite_float(dt, "dt", positive=True)
-    m = B.shape[1]
+    n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
     block[:n, n:] = B

@@ -44,18 +44,6 @@ def _angles(phi, theta, psi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise ValueError(f"phi, theta and psi must have broadcastable shapes, got {shapes}") from None
 
 
-def _as_array(value, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    """A float array of the given shape; NaN and inf pass (a diverged run stays readable)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of real numbers") from None
-    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
-        want = "x".join("n" if s is None else str(s) for s in shape)
-        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    return arr
-
-
 def local_to_body(phi, theta, psi) -> np.ndarray:
     """Direction cosine matrix :math:`T_l^b` of eq. (57), as printed.
 
@@ -128,9 +116,10 @@ def to_local(vectors, phi, theta, psi) -> np.ndarray:
         North, East and **up** components: the third column is altitude
         :math:`A = -D` for a position, climb rate :math:`V_A = -V_D` for a velocity.
     """
-    vec = _as_array(vectors, "vectors", (None, 3))
+    vec = as_finite_array(vectors, "vectors", shape=(None, 3), finite=False)
     n = vec.shape[0]
-    angles = [_as_array(v, name, (n,)) for v, name in ((phi, "phi"), (theta, "theta"), (psi, "psi"))]
+    angles = [as_finite_array(v, name, shape=(n,), finite=False)
+              for v, name in ((phi, "phi"), (theta, "theta"), (psi, "psi"))]
     ned = np.einsum("kij,kj->ki", _dcm(*angles).swapaxes(-1, -2), vec)
     ned[:, 2] *= -1.0
     return ned

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 __all__ = [
     "TABLE2_COLUMNS",
     "FRAMES",
+    "SATURATION_RTOL",
     "tracking_mse",
     "control_energy",
     "peak_input_deg",
@@ -31,6 +32,8 @@ __all__ = [
 
 #: Table 2's columns: velocity MSE in (ft/s)^2, then position MSE in ft^2.
 TABLE2_COLUMNS = ("Vx", "Vy", "Vz", "N", "E", "A")
+#: An input within this fraction of its range from a bound counts as on it.
+SATURATION_RTOL = 1e-9
 #: Frames in which :func:`tracking_mse` measures the flown path.
 FRAMES = ("local", "body", "inertial")
 
@@ -100,7 +103,7 @@ def peak_input_deg(sim: Simulation) -> pd.Series:
                      name="peak_deg")
 
 
-def saturated_fraction(sim: Simulation, rtol=1e-9) -> float:
+def saturated_fraction(sim: Simulation, rtol=SATURATION_RTOL) -> float:
     """Fraction of the steps at which at least one input is at or beyond its bound.
 
     For a bounded run this is the time spent on a limit; for an unbounded run it is

@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from ._validation import as_choice, as_finite_array, as_finite_float, as_weight
+from ._validation import as_choice, as_finite_array, as_finite_float, as_system, as_weight
 
 __all__ = ["care", "care_schur", "residual", "riccati_ode", "RiccatiSolution", "METHODS"]
 
@@ -40,14 +40,8 @@ METHODS = ("scipy", "schur")
 
 
 def _check_system(A, B, Q, R):
-    A = as_finite_array(A, "A", ndim=2)
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise ValueError(f"A must be square, got shape {A.shape}")
-    B = as_finite_array(B, "B", ndim=2)
-    if B.shape[0] != n:
-        raise ValueError(f"B must have {n} rows (as many as A), got shape {B.shape}")
-    m = B.shape[1]
+    A, B = as_system(A, B)
+    n, m = B.shape
     Q = as_weight(Q, n, "Q", definite=False)
     R = as_weight(R, m, "R", definite=True)
     return A, B, Q, R

@@ -46,7 +46,7 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
-from . import frames, tracking
+from . import frames, metrics, tracking
 from ._validation import as_choice, as_finite_array, as_finite_float
 from .discretize import zoh
 from .limits import to_bounds, to_radians
@@ -82,9 +82,6 @@ DEFAULT_CHUNK_SIZE = 100
 _MAX_IN_FLIGHT = 256
 #: Time steps integrated between two metric updates (memory: block x designs x 17).
 _BLOCK = 128
-#: An input within this fraction of its range from a bound counts as saturated, as in
-#: :func:`r50lib.metrics.saturated_fraction`.
-_SATURATION_RTOL = 1e-9
 #: Version of the on-disk layout written with ``out``.
 _STORE_VERSION = 1
 
@@ -200,7 +197,7 @@ def _accumulate_inputs(u, problem, acc) -> None:
     (:func:`r50lib.metrics.control_energy`, ``peak_input_deg``, ``saturated_fraction``)."""
     acc["energy"] += np.einsum("bdi,bdi->d", u, u) * problem.dt
     np.maximum(acc["peak"], np.abs(u).max(axis=0), out=acc["peak"])
-    margin = _SATURATION_RTOL * (problem.upper - problem.lower)
+    margin = metrics.SATURATION_RTOL * (problem.upper - problem.lower)
     hit = (u <= problem.lower + margin) | (u >= problem.upper - margin)
     any_hit = hit[..., 0].copy()
     for i in range(1, hit.shape[2]):
