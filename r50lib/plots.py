@@ -29,6 +29,7 @@ __all__ = ["trajectory", "velocity", "controls"]
 
 _FLOWN = {"color": "C0", "lw": 1.4, "label": "flown (eq. 58)"}
 _BODY = {"color": "C1", "lw": 1.2, "ls": ":", "label": "flown, body-integrated (eqs. 38-39)"}
+_INERTIAL = {"color": "C2", "lw": 1.2, "ls": "-.", "label": "flown, inertial path"}
 _REFERENCE = {"color": "k", "lw": 1.0, "ls": "--", "label": "reference"}
 #: The flown signal is drawn while it stays within the reference's range widened on
 #: every side by this many times the reference's largest span (a diverging run would
@@ -48,7 +49,8 @@ def _in_view(sim: Simulation, flown: np.ndarray, ref: np.ndarray) -> tuple[int, 
     return cut, note + (" (the run diverges)" if sim.diverged else "")
 
 
-def trajectory(sim: Simulation, *, title: str | None = None, body: bool = True) -> Figure:
+def trajectory(sim: Simulation, *, title: str | None = None, body: bool = True,
+               inertial: bool = True) -> Figure:
     """Trajectory tracking: the flown path and the reference in 3-D and in plan view.
 
     Parameters
@@ -61,6 +63,10 @@ def trajectory(sim: Simulation, *, title: str | None = None, body: bool = True) 
         Also draw (dotted) the body-integrated position (x, y, -z) that the controller
         tracks (eqs. 38-39). It differs from the eq. (58) path when the attitude, in
         particular the heading, is large.
+    inertial : bool, optional
+        Also draw (dash-dotted) the inertial path, the local velocity integrated
+        (:attr:`r50lib.simulation.Simulation.inertial_position`): where the helicopter
+        actually flies when the heading is far from zero.
 
     Returns
     -------
@@ -68,7 +74,8 @@ def trajectory(sim: Simulation, *, title: str | None = None, body: bool = True) 
     """
     fig = Figure(figsize=(11, 4.8), layout="constrained")
     ref = sim.reference.position
-    paths = [(sim.local_position, _FLOWN)] + ([(sim.body_position, _BODY)] if body else [])
+    paths = ([(sim.local_position, _FLOWN)] + ([(sim.body_position, _BODY)] if body else [])
+             + ([(sim.inertial_position, _INERTIAL)] if inertial else []))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax = fig.add_subplot(1, 2, 2)
     ax3.plot(ref[:, 1], ref[:, 0], ref[:, 2], **_REFERENCE)

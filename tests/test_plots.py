@@ -27,7 +27,10 @@ def test_trajectory_has_3d_and_plan_view(sim):
     body_line = plan.get_lines()[2]
     np.testing.assert_array_equal(body_line.get_xdata(), sim.position[:, 1])
     np.testing.assert_array_equal(body_line.get_ydata(), sim.position[:, 0])
-    assert len(plots.trajectory(sim, body=False).axes[1].get_lines()) == 3   # ref, flown, start
+    inertial_line = plan.get_lines()[3]
+    np.testing.assert_array_equal(inertial_line.get_ydata(), sim.inertial_position[:, 0])
+    # ref, flown, start
+    assert len(plots.trajectory(sim, body=False, inertial=False).axes[1].get_lines()) == 3
 
 
 def test_velocity_panels(sim):
