@@ -95,3 +95,17 @@ def test_table2_and_verdicts_from_rows():
     line3 = cases.verdict(got[3], runs[3])
     sat = runs[3]["saturated"]
     assert ("DIVERGES" in line3) == sat.diverged
+
+
+def test_case3_bounded_optimum_beats_case1_tenfold_in_the_frame_it_tracks():
+    # Issue 4's expected shape, measured where the controller measures it (eqs. 38-39):
+    # the bounded optimum of Case 3 stays inside every limit with position MSE at least
+    # ten times below Case 1's. (In the local frame of eq. 58 and on the inertial path
+    # this fails: the heading swings far from zero; see notebook 06.)
+    got = load_cases()
+    case1 = run_case(got[1], 0.025)["lqr"]
+    case3 = run_case(got[3], 0.05, methods=("optimal",))["optimal"]
+    ratio = case1.mse("body")[["N", "E", "A"]] / case3.mse("body")[["N", "E", "A"]]
+    assert (ratio >= 10).all()
+    assert np.all(case3.u >= case3.lower - 1e-12) and np.all(case3.u <= case3.upper + 1e-12)
+    assert case3.stable
