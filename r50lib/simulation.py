@@ -40,7 +40,7 @@ from .tracking import ERROR_NAMES, VELOCITY_INDEX, TrackingDesign, position_augm
 from .trajectories import Reference
 
 __all__ = ["BOUNDS", "DIVERGENCE_THRESHOLD", "Simulation", "closed_loop", "loop_matrices",
-           "simulate"]
+           "simulate", "spectral_radius"]
 
 #: Accepted values of ``bounds`` in :func:`simulate`: no limit, or eq. (56) with p = K x.
 BOUNDS = (None, "saturate")
@@ -145,6 +145,20 @@ def loop_matrices(design: TrackingDesign, dt) -> tuple[np.ndarray, np.ndarray, n
     M = np.eye(A_p.shape[0])
     M[:3, :3] *= -design.eta
     return Phi, Gamma, M
+
+
+def _radius(Phi, Gamma, K, M) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(Phi - Gamma @ K @ M))))
+
+
+def spectral_radius(design: TrackingDesign, dt) -> float:
+    """Spectral radius of the sampled-data closed loop ``Phi - Gamma K M`` at step ``dt``.
+
+    Below 1 the loop of :func:`simulate` (unbounded) is stable at this sample period;
+    an aggressive continuous design can be unstable once sampled.
+    """
+    Phi, Gamma, M = loop_matrices(design, dt)
+    return _radius(Phi, Gamma, design.K, M)
 
 
 @dataclass(frozen=True)
@@ -374,6 +388,5 @@ def simulate(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None,
     offsets[:, :3] = design.eta * ref.xyz[:-1]
     clamp = {"lower": lower, "upper": upper} if bounds == "saturate" else {}
     z, u = closed_loop(Phi, Gamma, design.K, M, offsets, **clamp)
-    radius = float(np.max(np.abs(np.linalg.eigvals(Phi - Gamma @ design.K @ M))))
     return Simulation.from_states(design, ref, z, u, bounds=bounds, limits=limits,
-                                  spectral_radius=radius)
+                                  spectral_radius=_radius(Phi, Gamma, design.K, M))

@@ -122,6 +122,7 @@ def test_spectral_radius_is_exp_of_the_slowest_pole_for_small_dt(designs):
         sim = simulate(d, ref, 0.001)
         expected = np.exp(0.001 * d.closed_loop_poles.real.max())
         assert sim.spectral_radius == pytest.approx(expected, rel=1e-6)
+        assert simulation.spectral_radius(d, 0.001) == sim.spectral_radius
         assert sim.stable and not sim.diverged
 
 
