@@ -301,12 +301,6 @@ def table2(runs: dict[int, dict[str, Simulation]], paper: pd.DataFrame | None = 
                                       *TABLE2_PAPER_COLUMNS])
 
 
-def _divergence_time(sim: Simulation) -> float:
-    z = np.abs(np.hstack([sim.position, sim.x]))
-    beyond = ~np.all(z <= DIVERGENCE_THRESHOLD, axis=1)
-    return float(sim.t[int(np.argmax(beyond))])
-
-
 def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None = None) -> str:
     """One line on how the case's paper method did, and against the paper where possible.
 
@@ -321,7 +315,7 @@ def verdict(case: Case, runs: dict[str, Simulation], paper: pd.DataFrame | None 
     head = f"Case {case.number} [{METHODS[key].label}]:"
     if sim.diverged:
         line = (f"{head} DIVERGES (|state| > {DIVERGENCE_THRESHOLD:.0e} from "
-                f"t = {_divergence_time(sim):.1f} s)")
+                f"t = {sim.divergence_time:.1f} s)")
         if np.isfinite(sim.spectral_radius):
             cause = ("although" if sim.spectral_radius < 1.0 else "and") + " its linear"
             line += f" {cause} sampled-data loop has spectral radius {sim.spectral_radius:.4f}"

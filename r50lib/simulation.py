@@ -274,10 +274,17 @@ class Simulation:
         return float(self.t[1] - self.t[0])
 
     @property
+    def divergence_time(self) -> float:
+        """First time in s at which a state is non-finite or exceeds
+        :data:`DIVERGENCE_THRESHOLD`; NaN when the run never does."""
+        z = np.hstack([self.position, self.x])
+        beyond = ~np.all(np.abs(z) <= DIVERGENCE_THRESHOLD, axis=1)
+        return float(self.t[int(np.argmax(beyond))]) if beyond.any() else float("nan")
+
+    @property
     def diverged(self) -> bool:
         """True when a state is non-finite or exceeds :data:`DIVERGENCE_THRESHOLD`."""
-        z = np.hstack([self.position, self.x])
-        return bool(not np.all(np.abs(z) <= DIVERGENCE_THRESHOLD))
+        return not np.isnan(self.divergence_time)
 
     @property
     def stable(self) -> bool:

@@ -176,6 +176,10 @@ def test_from_states_keeps_a_diverged_run(designs, short_ref):
     z[-1, 0] = np.inf
     sim = simulation.Simulation.from_states(designs["low"], ref, z, np.zeros((ref.t.size - 1, 4)))
     assert sim.diverged and not sim.stable and np.isnan(sim.spectral_radius)
+    assert sim.divergence_time == ref.t[-1]
+    calm = simulation.Simulation.from_states(designs["low"], ref, np.zeros_like(z),
+                                             np.zeros((ref.t.size - 1, 4)))
+    assert not calm.diverged and np.isnan(calm.divergence_time)
     with pytest.raises(ValueError, match="z must have shape"):
         simulation.Simulation.from_states(designs["low"], ref, z[:-1], np.zeros((1, 4)))
 
