@@ -67,9 +67,7 @@ def local_to_body(phi, theta, psi) -> np.ndarray:
 
 
 def _dcm(phi, theta, psi) -> np.ndarray:
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
+    cf, sf, ct, st, cp, sp = _sines_cosines(phi, theta, psi)
     T = np.empty(np.shape(phi) + (3, 3))
     T[..., 0, 0] = ct * cp
     T[..., 0, 1] = ct * sp
@@ -120,6 +118,26 @@ def to_local(vectors, phi, theta, psi) -> np.ndarray:
     n = vec.shape[0]
     angles = [as_finite_array(v, name, shape=(n,), finite=False)
               for v, name in ((phi, "phi"), (theta, "theta"), (psi, "psi"))]
-    ned = np.einsum("kij,kj->ki", _dcm(*angles).swapaxes(-1, -2), vec)
-    ned[:, 2] *= -1.0
-    return ned
+    with np.errstate(invalid="ignore", over="ignore"):  # a diverged run holds inf
+        return np.stack(_north_east_up(vec.T, _sines_cosines(*angles)), axis=-1)
+
+
+def _sines_cosines(phi, theta, psi) -> tuple[np.ndarray, ...]:
+    """``(cos phi, sin phi, cos theta, sin theta, cos psi, sin psi)``."""
+    return np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+
+
+def _north_east_up(xyz, trig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(N, E, -D) = (T_l^b)' [x, y, z]`` of eq. (58) (erratum 8), component-wise.
+
+    ``xyz`` is a sequence of the three body components and ``trig`` the output of
+    :func:`_sines_cosines`, all arrays of one (broadcastable) shape. The product
+    with the matrix of eq. (57) is factored into the three elementary rotations
+    (roll, pitch, yaw), which shares the work between the rows.
+    """
+    x, y, z = xyz
+    cf, sf, ct, st, cp, sp = trig
+    h = sf * y + cf * z          # roll: the body z component in the pitch plane
+    g = cf * y - sf * z          # roll: the lateral component
+    f = ct * x + st * h          # pitch: the horizontal forward component
+    return cp * f - sp * g, sp * f + cp * g, st * x - ct * h

@@ -20,7 +20,9 @@ and ``K(t)`` for the time-varying solution, as in the paper.
 
 Two ARE solvers are provided: SciPy's generalized-Schur solver (the default) and an
 independent implementation of the Hamiltonian-matrix Schur method of Laub (1979)
-followed by Newton-Kleinman refinement, used to cross-check it.
+followed by Newton-Kleinman refinement, used to cross-check it. For many small
+problems at once (a weight sweep) :func:`care_eig` solves a whole stack from the
+eigenvectors of the Hamiltonian matrices and reports each solution's residual.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from scipy.integrate import solve_ivp
 
 from ._validation import as_choice, as_finite_array, as_finite_float, as_system, as_weight
 
-__all__ = ["care", "care_schur", "residual", "riccati_ode", "RiccatiSolution", "METHODS"]
+__all__ = ["care", "care_schur", "care_eig", "residual", "riccati_ode", "RiccatiSolution", "METHODS"]
 
 #: ARE solvers accepted by :func:`care`.
 METHODS = ("scipy", "schur")
@@ -57,11 +59,17 @@ def residual(A, B, Q, R, P) -> float:
     """
     A, B, Q, R = _check_system(A, B, Q, R)
     P = as_finite_array(P, "P", shape=A.shape)
+    return float(_relative_residual(A, B, Q, R, P))
+
+
+def _relative_residual(A, B, Q, R, P) -> np.ndarray:
+    """:func:`residual` of stacked problems (leading axes broadcast), unchecked."""
     PA = P @ A
-    PBRBP = P @ B @ np.linalg.solve(R, B.T @ P)
-    res = Q + PA + PA.T - PBRBP
-    scale = np.linalg.norm(Q) + 2 * np.linalg.norm(PA) + np.linalg.norm(PBRBP)
-    return float(np.linalg.norm(res) / scale) if scale > 0 else float(np.linalg.norm(res))
+    PBRBP = P @ B @ np.linalg.solve(R, np.swapaxes(B, -1, -2) @ P)
+    res = Q + PA + np.swapaxes(PA, -1, -2) - PBRBP
+    norm = lambda X: np.linalg.norm(X, axis=(-2, -1))  # noqa: E731
+    scale = norm(Q) + 2 * norm(PA) + norm(PBRBP)
+    return np.where(scale > 0, norm(res) / np.where(scale > 0, scale, 1.0), norm(res))
 
 
 def care_schur(A, B, Q, R, *, newton_steps: int = 2) -> np.ndarray:
@@ -110,6 +118,83 @@ def care_schur(A, B, Q, R, *, newton_steps: int = 2) -> np.ndarray:
         P = sla.solve_continuous_lyapunov(Acl.T, -(Q + K.T @ R @ K))
         P = 0.5 * (P + P.T)
     return P
+
+
+def care_eig(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stabilizing ARE solutions (eq. 32) of a stack of problems, from eigenvectors.
+
+    Each problem's Hamiltonian matrix ``Z = [[A, -B R^-1 B'], [-Q, -A']]`` (as in
+    :func:`care_schur`) is diagonalized, all problems in one vectorized call. When
+    ``Z`` has exactly ``n`` eigenvalues with negative real part, their eigenvectors
+    ``[X1; X2]`` span the stable invariant subspace and ``P = Re(X2 X1^-1)``; those
+    eigenvalues are the closed-loop poles of ``A - B R^-1 B' P``. For many small
+    problems this is several times cheaper than a Schur method per problem, but an
+    eigenvector basis is ill-conditioned near repeated eigenvalues: use the
+    returned residual (:func:`residual`) to accept a solution or to solve that
+    problem again with :func:`care`.
+
+    Parameters
+    ----------
+    A : (k, n, n) array_like
+    B : (n, m) or (k, n, m) array_like
+    Q : (k, n, n) array_like
+        Positive semi-definite state weights.
+    R : (k, m, m) array_like
+        Positive definite input weights.
+
+    Returns
+    -------
+    P : (k, n, n) numpy.ndarray
+        Symmetric solutions; NaN where the eigenvalues do not split n / n.
+    poles : (k, n) numpy.ndarray
+        The stable eigenvalues of each ``Z`` (complex); NaN where they do not split.
+    residual : (k,) numpy.ndarray
+        :func:`residual` of each ``P``; NaN where they do not split.
+
+    Examples
+    --------
+    The double integrator with ``Q = I``, ``R = 1`` (``P = [[sqrt 3, 1], [1, sqrt 3]]``):
+
+    >>> P, poles, res = care_eig([[[0, 1], [0, 0]]], [[0], [1]], [np.eye(2)], [[[1]]])
+    >>> np.round(P[0], 6).tolist(), bool(res[0] < 1e-14)
+    ([[1.732051, 1.0], [1.0, 1.732051]], True)
+    """
+    A = as_finite_array(A, "A", ndim=3)
+    k, n = A.shape[:2]
+    if A.shape != (k, n, n):
+        raise ValueError(f"A must have shape k x n x n, got {A.shape}")
+    B = as_finite_array(B, "B")
+    if B.ndim == 2:
+        B = np.broadcast_to(B, (k,) + B.shape)
+    if B.ndim != 3 or B.shape[:2] != (k, n):
+        raise ValueError(f"B must have shape {n} x m or {k} x {n} x m, got {B.shape}")
+    m = B.shape[2]
+    Q = as_finite_array(Q, "Q", shape=(k, n, n))
+    R = as_finite_array(R, "R", shape=(k, m, m))
+    Bt = np.swapaxes(B, -1, -2)
+    Z = np.empty((k, 2 * n, 2 * n))
+    Z[:, :n, :n] = A
+    Z[:, :n, n:] = -B @ np.linalg.solve(R, Bt)
+    Z[:, n:, :n] = -Q
+    Z[:, n:, n:] = -np.swapaxes(A, -1, -2)
+    w, V = np.linalg.eig(Z)
+    order = np.argsort(w.real, axis=1)[:, :n]
+    split = (w.real < 0).sum(axis=1) == n
+    poles = np.take_along_axis(w, order, axis=1)
+    X = np.take_along_axis(V, order[:, None, :], axis=2)
+    X1t, X2t = np.swapaxes(X[:, :n], -1, -2), np.swapaxes(X[:, n:], -1, -2)
+    with np.errstate(all="ignore"):
+        invertible = np.linalg.cond(X1t) < 1e14
+        ok = split & invertible
+        P = np.full((k, n, n), np.nan)
+        if ok.any():
+            Pk = np.swapaxes(np.linalg.solve(X1t[ok], X2t[ok]), -1, -2).real
+            P[ok] = 0.5 * (Pk + np.swapaxes(Pk, -1, -2))
+    poles[~ok] = np.nan
+    res = np.full(k, np.nan)
+    if ok.any():
+        res[ok] = _relative_residual(A[ok], B[ok], Q[ok], R[ok], P[ok])
+    return P, poles, res
 
 
 def care(A, B, Q, R, method: str = "scipy") -> np.ndarray:

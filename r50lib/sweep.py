@@ -16,13 +16,15 @@ Every design of a sweep shares the plant and the sample period, so the plant
 Gamma u_k``. With ``x_aug = M z + c``, ``M = blockdiag(-eta I_3, I_14)``,
 ``c = [eta r_k, 0]`` (the error state of eq. 37 for a moving reference point), the
 control ``u_k = -K x_aug`` is ``u_k = -K M z_k - eta K_e r_k`` where ``K_e`` are the
-first three columns of K. The designs are integrated **together**: the state of D
-designs is a ``(D, 17)`` array and each step is one batched product, while the
-metrics are accumulated block by block, so memory is O(designs x states) and no
-trajectory is kept. The per-step semantics are those of
-:func:`r50lib.simulation.simulate`, so each row equals a single simulation. The gain
-depends on q and r only through q / r (scaling eq. 32 by r), so grid points with the
-same eta and q / r share one simulated loop.
+first three columns of K. The designs are integrated **together**: the states of
+D designs are the columns of a ``(17, D)`` array and each step is two products (the
+D feedback laws, then the shared plant for all D at once), while the metrics are
+accumulated block by block, so memory is O(designs x states) and no trajectory is
+kept. The per-step semantics are those of :func:`r50lib.simulation.simulate`, so
+each row equals a single simulation. The gain depends on q and r only through q / r
+(scaling eq. 32 by r), so grid points with the same eta and q / r share one
+simulated loop, and the AREs (eq. 32) of a chunk's grid points are solved together
+(:func:`r50lib.riccati.care_eig`), each checked by its residual.
 
 Designs are grouped in chunks that are independent of each other: a chunk can run
 in another process or on a cluster (``executor``), and a finished chunk can be
@@ -46,11 +48,11 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
-from . import frames, metrics, tracking
+from . import frames, metrics, riccati, tracking
 from ._validation import as_choice, as_finite_array, as_finite_float
 from .discretize import zoh
 from .limits import to_bounds, to_radians
-from .model import INPUT_NAMES, STATE_NAMES
+from .model import INPUT_NAMES, STATE_NAMES, uncontrollable_modes
 from .simulation import BOUNDS, DIVERGENCE_THRESHOLD
 from .trajectories import Reference
 
@@ -82,6 +84,9 @@ DEFAULT_CHUNK_SIZE = 100
 _MAX_IN_FLIGHT = 256
 #: Time steps integrated between two metric updates (memory: block x designs x 17).
 _BLOCK = 128
+#: Largest relative ARE residual (:func:`r50lib.riccati.residual`) at which a batched
+#: solution is kept; a design above it is solved again by ``tracking.design``.
+_ARE_RESIDUAL = 1e-11
 #: Version of the on-disk layout written with ``out``.
 _STORE_VERSION = 1
 
@@ -123,86 +128,87 @@ def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
     ``z_{k+1} = Phi z_k + Gamma u_k`` from ``z_0 = 0`` for k = 0..N-1; the state
     metrics over k = 0..N. These are the semantics of
     :func:`r50lib.simulation.simulate`.
+
+    The designs are the last (contiguous) axis. Each sample is one column
+    ``s_k = [z_k; r_k; u_k]`` (24 rows) per design, so a step is two products:
+    ``u_k = -[Kz, G] [z_k; r_k]`` for every design, then ``z_{k+1} = [Phi, 0, Gamma] s_k``
+    for all designs at once.
     """
     n_designs = Kz.shape[0]
     n_steps = problem.xyz.shape[0] - 1
-    phi_t = np.ascontiguousarray(problem.phi.T)
-    gamma_t = np.ascontiguousarray(problem.gamma.T)
-    neg_kz = np.ascontiguousarray(-Kz)
-    neg_g = np.ascontiguousarray(-G)
-    z = np.zeros((_BLOCK + 1, n_designs, _N_AUG))
-    u = np.empty((_BLOCK, n_designs, len(INPUT_NAMES)))
-    u_fb = np.empty((n_designs, len(INPUT_NAMES)))
-    step = np.empty((n_designs, _N_AUG))
+    nz, nr = _N_AUG, problem.xyz.shape[1]
+    nu = len(INPUT_NAMES)
+    u_rows = slice(nz + nr, nz + nr + nu)
+    gain = np.ascontiguousarray(-np.concatenate([Kz, G], axis=2).transpose(1, 2, 0))
+    step = np.zeros((nz, nz + nr + nu))
+    step[:, :nz], step[:, u_rows] = problem.phi, problem.gamma
+    lower, upper = problem.lower[:, None], problem.upper[:, None]
+    s = np.zeros((_BLOCK + 1, nz + nr + nu, n_designs))
     acc = {
-        "sq": np.zeros((n_designs, len(MSE_COLUMNS))),
+        "sq": np.zeros((len(MSE_COLUMNS), n_designs)),
         "energy": np.zeros(n_designs),
-        "peak": np.zeros((n_designs, len(INPUT_NAMES))),
+        "peak": np.zeros((nu, n_designs)),
         "n_saturated": np.zeros(n_designs),
         "diverged_at": np.full(n_designs, np.nan),
     }
     with np.errstate(over="ignore", invalid="ignore"):
         for k0 in range(0, n_steps, _BLOCK):
             nb = min(_BLOCK, n_steps - k0)
-            # the reference term -eta K_e r_k of the whole block at once
-            np.einsum("dij,bj->bdi", neg_g, problem.xyz[k0:k0 + nb], out=u[:nb])
+            s[:nb, nz:nz + nr] = problem.xyz[k0:k0 + nb, :, None]
             for b in range(nb):
-                np.einsum("dij,dj->di", neg_kz, z[b], out=u_fb)
-                u[b] += u_fb
+                np.einsum("ijd,jd->id", gain, s[b, :nz + nr], out=s[b, u_rows])
                 if problem.saturate:
-                    np.clip(u[b], problem.lower, problem.upper, out=u[b])
-                np.matmul(z[b], phi_t, out=z[b + 1])
-                np.matmul(u[b], gamma_t, out=step)
-                z[b + 1] += step
-            _stop_diverged(z, u, nb, k0, neg_kz, neg_g, problem, acc)
-            _accumulate_states(z[:nb], problem, k0, acc)
-            _accumulate_inputs(u[:nb], problem, acc)
-            z[0] = z[nb]
-        _accumulate_states(z[:1], problem, n_steps, acc)
+                    np.clip(s[b, u_rows], lower, upper, out=s[b, u_rows])
+                np.dot(step, s[b], out=s[b + 1, :nz])
+            _stop_diverged(s, nb, k0, gain, problem, acc)
+            _accumulate_states(s[:nb, :nz], problem, k0, acc)
+            _accumulate_inputs(s[:nb, u_rows], problem, acc)
+            s[0] = s[nb]
+        _accumulate_states(s[:1, :nz], problem, n_steps, acc)
     return acc
 
 
-def _stop_diverged(z, u, nb, k0, neg_kz, neg_g, problem, acc) -> None:
+def _stop_diverged(s, nb, k0, gain, problem, acc) -> None:
     """Mark the designs whose state left ``DIVERGENCE_THRESHOLD`` in this block and
     freeze them at zero (their metrics are discarded)."""
-    states = z[1:nb + 1]
-    low, high = states.min(axis=0), states.max(axis=0)  # NaN propagates, and is bad
-    bad = ~((high <= DIVERGENCE_THRESHOLD) & (low >= -DIVERGENCE_THRESHOLD)).all(axis=1)
+    states = s[1:nb + 1, :_N_AUG]
+    low, high = states.min(axis=(0, 1)), states.max(axis=(0, 1))  # NaN propagates: bad
+    bad = ~((high <= DIVERGENCE_THRESHOLD) & (low >= -DIVERGENCE_THRESHOLD))
     if not bad.any():
         return
-    inside = np.abs(states[:, bad]).max(axis=2) <= DIVERGENCE_THRESHOLD
+    inside = np.abs(states[..., bad]).max(axis=1) <= DIVERGENCE_THRESHOLD
     first = np.argmin(inside, axis=0)
     acc["diverged_at"][bad] = problem.t0 + (k0 + 1 + first) * problem.dt
-    neg_kz[bad] = 0.0
-    neg_g[bad] = 0.0
-    z[:, bad] = 0.0
-    u[:, bad] = 0.0
+    gain[..., bad] = 0.0
+    s[..., bad] = 0.0
 
 
 def _accumulate_states(zs, problem, k0, acc) -> None:
-    """Add the squared local-frame errors (eqs. 57-58, erratum 8) of states k0.. ."""
+    """Add the squared local-frame errors (eqs. 57-58, erratum 8) of states k0.. .
+
+    ``zs`` is (samples, 17, designs); the rotation is :func:`r50lib.frames.to_local`'s,
+    with its sines and cosines shared by the velocity and the position.
+    """
     m = zs.shape[0]
-    rot = frames.body_to_local(zs[..., _PHI], zs[..., _THETA], zs[..., _PSI])
-    # columns: body velocity (u, v, w) and body-integrated position (x, y, z)
-    local = rot @ np.stack([zs[..., _VEL], zs[..., :3]], axis=-1)
-    local[..., 2, :] *= -1.0  # V_A = -V_D, A = -D
-    ref = np.stack([problem.velocity[k0:k0 + m], problem.position[k0:k0 + m]], axis=-1)
-    sq = ((local - ref[:, None]) ** 2).sum(axis=0)  # (D, 3, 2)
-    acc["sq"][:, :3] += sq[..., 0]
-    acc["sq"][:, 3:] += sq[..., 1]
+    trig = frames._sines_cosines(zs[:, _PHI], zs[:, _THETA], zs[:, _PSI])
+    for body, ref, cols in ((zs[:, _VEL], problem.velocity, slice(0, 3)),
+                            (zs[:, :3], problem.position, slice(3, 6))):
+        local = frames._north_east_up(body.transpose(1, 0, 2), trig)
+        target = ref[k0:k0 + m].T[:, :, None]
+        acc["sq"][cols] += [((c - t) ** 2).sum(axis=0) for c, t in zip(local, target,
+                                                                          strict=True)]
 
 
 def _accumulate_inputs(u, problem, acc) -> None:
-    """Add the control energy, peak inputs and saturated steps of one block
-    (:func:`r50lib.metrics.control_energy`, ``peak_input_deg``, ``saturated_fraction``)."""
-    acc["energy"] += np.einsum("bdi,bdi->d", u, u) * problem.dt
+    """Add the control energy, peak inputs and saturated steps of one block of inputs
+    ``u`` (samples, 4, designs): :func:`r50lib.metrics.control_energy`,
+    ``peak_input_deg`` and ``saturated_fraction``."""
+    acc["energy"] += np.einsum("bid,bid->d", u, u) * problem.dt
     np.maximum(acc["peak"], np.abs(u).max(axis=0), out=acc["peak"])
     margin = metrics.SATURATION_RTOL * (problem.upper - problem.lower)
-    hit = (u <= problem.lower + margin) | (u >= problem.upper - margin)
-    any_hit = hit[..., 0].copy()
-    for i in range(1, hit.shape[2]):
-        any_hit |= hit[..., i]
-    acc["n_saturated"] += any_hit.sum(axis=0)
+    hit = ((u <= (problem.lower + margin)[:, None])
+           | (u >= (problem.upper - margin)[:, None])).any(axis=1)
+    acc["n_saturated"] += hit.sum(axis=0)
 
 
 @dataclass(frozen=True)
@@ -227,15 +233,39 @@ def _identity_scale(matrix: np.ndarray) -> float:
     return s if np.array_equal(matrix, s * np.eye(matrix.shape[0])) else float("nan")
 
 
+def _grid_gains(plant, triples: Sequence) -> list:
+    """The designs ``(eta, q, r)`` of :func:`r50lib.tracking.design`, solved together.
+
+    With ``Q = q I`` (positive definite, so every mode is detectable) and a plant whose
+    position-augmented pair is stabilizable (tested once, as ``design`` does), the
+    AREs of all triples are solved in one stack by :func:`r50lib.riccati.care_eig`.
+    A solution is kept when its relative residual is at most :data:`_ARE_RESIDUAL`,
+    so the gains agree with ``design``'s to about 1e-11; ``None`` is returned for the
+    others, which the caller designs one by one (and whose error it records).
+    """
+    if not triples or uncontrollable_modes(*tracking.position_augmented(plant)).size:
+        return [None] * len(triples)
+    eta, q, r = np.array(triples, dtype=float).T
+    A = np.stack([tracking.augment(plant, e)[0] for e in eta])
+    B = tracking.augment(plant, 1.0)[1]
+    n, m = B.shape
+    P, poles, res = riccati.care_eig(A, B, q[:, None, None] * np.eye(n),
+                                     r[:, None, None] * np.eye(m))
+    K = np.einsum("ji,djk->dik", B, P) / r[:, None, None]
+    return [_Gain(eta=e, q=qi, r=ri, K=Ki, max_real_pole=float(p.real.max()))
+            if rs <= _ARE_RESIDUAL else None
+            for e, qi, ri, Ki, p, rs in zip(eta, q, r, K, poles, res, strict=True)]
+
+
 def _run_chunk(problem: _Problem, items: Sequence) -> pd.DataFrame:
     """Design (if needed), simulate and tabulate one chunk of designs.
 
-    ``items`` are ``(eta, q, r)`` triples, designed here by
-    :func:`r50lib.tracking.design`, or :class:`_Gain` objects. A failing Riccati design
-    is recorded in its row, never raised. BLAS runs single-threaded: for 17 x 17
-    matrices its threads cost more than they give (a Riccati solve takes ~16 ms with
-    two OpenBLAS threads, ~3 ms with one), and parallelism comes from running chunks
-    side by side.
+    ``items`` are ``(eta, q, r)`` triples, designed here (:func:`_grid_gains`, or
+    :func:`r50lib.tracking.design` one by one where the batch is not accepted), or
+    :class:`_Gain` objects. A failing Riccati design is recorded in its row, never
+    raised. BLAS runs single-threaded: for 17 x 17 matrices its threads cost more
+    than they give (a single Riccati solve took ~16 ms with two OpenBLAS threads,
+    ~3 ms with one), and parallelism comes from running chunks side by side.
     """
     with threadpool_limits(limits=1, user_api="blas"):
         return _tabulate(problem, items)
@@ -251,14 +281,17 @@ def _tabulate(problem: _Problem, items: Sequence) -> pd.DataFrame:
     designed = np.zeros(n, dtype=bool)
     nx, nu = problem.B.shape
     plant = control.ss(problem.A, problem.B, np.eye(nx), np.zeros((nx, nu)))
+    solved = _grid_gains(plant, [item for item in items if not isinstance(item, _Gain)])
     for i, item in enumerate(items):
         if not isinstance(item, _Gain):
-            try:
-                item = _Gain.of(tracking.design(plant, *item))
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                table["eta"][i], table["q"][i], table["r"][i] = item
-                errors[i] = f"design failed: {exc}"
-                continue
+            triple, item = item, solved.pop(0)
+            if item is None:
+                try:
+                    item = _Gain.of(tracking.design(plant, *triple))
+                except (ValueError, np.linalg.LinAlgError) as exc:
+                    table["eta"][i], table["q"][i], table["r"][i] = triple
+                    errors[i] = f"design failed: {exc}"
+                    continue
         table["eta"][i], table["q"][i], table["r"][i] = item.eta, item.q, item.r
         gains[i] = item.K
         max_real[i] = item.max_real_pole
@@ -276,10 +309,10 @@ def _tabulate(problem: _Problem, items: Sequence) -> pd.DataFrame:
     diverged = ~np.isnan(acc["diverged_at"])
     good = ~diverged
     metrics = {
-        **dict(zip(MSE_COLUMNS, (acc["sq"] / (n_steps + 1)).T, strict=True)),
+        **dict(zip(MSE_COLUMNS, acc["sq"] / (n_steps + 1), strict=True)),
         "energy": acc["energy"],
         **{f"max_abs_{name[len('delta_'):]}_deg": col
-           for name, col in zip(INPUT_NAMES, np.rad2deg(acc["peak"]).T, strict=True)},
+           for name, col in zip(INPUT_NAMES, np.rad2deg(acc["peak"]), strict=True)},
         "saturated_fraction": acc["n_saturated"] / n_steps,
     }
     rows = np.flatnonzero(designed)

@@ -61,3 +61,11 @@ def test_broadcasting_and_shapes():
         frames.to_local(np.zeros((4, 3)), np.zeros(4), np.zeros(4), np.zeros(3))
     with pytest.raises(ValueError, match="phi"):
         frames.local_to_body(np.nan, 0.0, 0.0)
+
+
+@given(angle, angle, angle, st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3))
+def test_to_local_is_the_transposed_matrix_of_eq57(phi, theta, psi, vector):
+    # to_local factors the rotation; it must equal (T_l^b)' v with A = -D (erratum 8)
+    expected = frames.body_to_local(phi, theta, psi) @ np.array(vector) * [1.0, 1.0, -1.0]
+    got = frames.to_local([vector], [phi], [theta], [psi])[0]
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)

@@ -117,3 +117,58 @@ def test_bad_ode_arguments():
         riccati.riccati_ode(A2, B2, 1.0, 1.0, 0.0, 1.0, t_eval=[0.0, 2.0])
     with pytest.raises(ValueError, match="H"):
         riccati.riccati_ode(A2, B2, 1.0, 1.0, -1.0, 1.0)
+
+
+def test_care_eig_matches_closed_form_and_scipy_on_a_stack():
+    # the double integrator at three weightings, and the R-50 tracking problem at the
+    # paper's Case 1 and Case 3 weights (eta 0.01 and 5), solved as two stacks
+    weights = [(1.0, 1.0, 1.0), (4.0, 0.5, 0.1), (0.01, 2.0, 10.0)]
+    P, poles, res = riccati.care_eig(np.broadcast_to(A2, (3, 2, 2)), B2,
+                                     [np.diag([q1, q2]) for q1, q2, _ in weights],
+                                     [[[r]] for *_, r in weights])
+    for i, (q1, q2, r) in enumerate(weights):
+        expected_P, expected_K = closed_form(q1, q2, r)
+        np.testing.assert_allclose(P[i], expected_P, rtol=1e-12)
+        np.testing.assert_allclose(np.sort_complex(poles[i]),
+                                   np.sort_complex(np.linalg.eigvals(A2 - B2 @ expected_K)),
+                                   rtol=1e-10)
+    assert np.all(res < 1e-14)
+    cases = [(0.01, 0.01, 0.01), (5.0, 1.0, 1.0)]
+    A = np.stack([tracking.augment(model.r50("cruise"), eta)[0] for eta, _, _ in cases])
+    B = tracking.augment(model.r50("cruise"), 1.0)[1]
+    Q = np.stack([q * np.eye(17) for _, q, _ in cases])
+    R = np.stack([r * np.eye(4) for *_, r in cases])
+    P, poles, res = riccati.care_eig(A, B, Q, R)
+    for i in range(len(cases)):
+        expected = riccati.care(A[i], B, Q[i], R[i])
+        assert np.linalg.norm(P[i] - expected) <= 1e-10 * np.linalg.norm(expected)
+        assert res[i] == pytest.approx(riccati.residual(A[i], B, Q[i], R[i], P[i]), rel=1e-12)
+        assert res[i] < 1e-12
+        K = np.linalg.solve(R[i], B.T @ P[i])
+        np.testing.assert_allclose(np.sort_complex(poles[i]),
+                                   np.sort_complex(np.linalg.eigvals(A[i] - B @ K)),
+                                   rtol=1e-8, atol=1e-10)
+        np.testing.assert_array_equal(P[i], P[i].T)
+
+
+def test_care_eig_marks_problems_without_a_stabilizing_solution():
+    # an uncontrolled, unweighted integrator: the Hamiltonian has a double eigenvalue 0
+    A = np.stack([A2, np.zeros((2, 2))])
+    P, poles, res = riccati.care_eig(A, B2, [np.eye(2), np.zeros((2, 2))], np.ones((2, 1, 1)))
+    assert np.all(np.isfinite(P[0])) and res[0] < 1e-14
+    assert np.isnan(P[1]).all() and np.isnan(poles[1]).all() and np.isnan(res[1])
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"A": np.eye(2)}, "A must be 3-dimensional"),
+    ({"A": np.ones((1, 2, 3))}, "A must have shape k x n x n"),
+    ({"B": np.ones((3, 1))}, "B must have shape 2 x m"),
+    ({"Q": np.eye(2)}, "Q must have shape 1x2x2"),
+    ({"R": np.ones((1, 2, 2))}, "R must have shape 1x1x1"),
+    ({"Q": np.full((1, 2, 2), np.nan)}, "Q must contain only finite"),
+])
+def test_care_eig_bad_shapes(kwargs, match):
+    args = {"A": A2[None], "B": B2, "Q": np.eye(2)[None], "R": np.ones((1, 1, 1))}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        riccati.care_eig(**args)

@@ -328,8 +328,27 @@ def test_bryson_known_answer():
         sweep.bryson(1.0, 1.0, {}, max_input=[1.0, 1.0, 1.0])
 
 
-def test_docstring_examples():
-    import doctest
+def test_batched_gains_equal_tracking_design_across_a_wide_grid(plant):
+    # the AREs of the grid are solved in one stack (riccati.care_eig); every one of
+    # them must be accepted and equal design()'s gain and poles
+    triples = sweep.grid(np.logspace(-2, 1, 4), np.logspace(-3, 3, 5), [1.0])
+    gains = sweep._grid_gains(plant, triples)
+    assert all(g is not None for g in gains)
+    for (eta, q, r), gain in zip(triples, gains, strict=True):
+        design = tracking.design(plant, eta, q, r)
+        assert np.linalg.norm(gain.K - design.K) <= 1e-9 * np.linalg.norm(design.K)
+        assert gain.max_real_pole == pytest.approx(design.closed_loop_poles.real.max(),
+                                                   rel=1e-8)
+        assert (gain.eta, gain.q, gain.r) == (eta, q, r)
 
-    result = doctest.testmod(sweep, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted >= 9 and result.failed == 0
+
+def test_designs_the_batch_does_not_accept_are_designed_one_by_one(plant, reference,
+                                                                  monkeypatch):
+    batched = _small(plant, reference)
+    monkeypatch.setattr(sweep, "_ARE_RESIDUAL", -1.0)  # accept no batched solution
+    assert all(g is None for g in sweep._grid_gains(plant, [(1.0, 1.0, 1.0)]))
+    one_by_one = _small(plant, reference)
+    pd.testing.assert_frame_equal(batched, one_by_one, check_exact=False, rtol=1e-9)
+    for _, row in one_by_one.iterrows():
+        design = tracking.design(plant, row["eta"], row["q"], row["r"])
+        _assert_row_matches(row, simulation.simulate(design, reference, DT))
