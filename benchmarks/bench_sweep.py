@@ -25,6 +25,15 @@ Run from the repository root::
    are checked against :func:`r50lib.simulation.simulate` (same states to 1e-6 ft).
    Best of ``repeat`` runs. Throughput is compared per design per simulated second.
    Goal: >= 2,000x.
+3. A floor for this design of the engine, in this process with one BLAS thread, for
+   every distinct loop of the sweep: the two NumPy products of each time step alone
+   (the feedback laws of a chunk, ``einsum``, and the shared plant, ``dot``, with
+   the engine's array shapes), and the six sines and cosines per loop and step that
+   the local-frame MSE needs (of the Case 3 loop's Euler angles, block by block), and
+   the AREs of the distinct loops solved in one stack (``riccati.care_eig``, the
+   cheapest solver we have for many); no other metrics, no bookkeeping. Divided by
+   the number of workers it bounds from below the wall time of any sweep that steps
+   its loops this way, and so bounds the ratio of step 2 from above.
 """
 
 from __future__ import annotations
@@ -36,8 +45,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import control
 import numpy as np
+from threadpoolctl import threadpool_limits
 
-from r50lib import model, simulation, sweep, tracking, trajectories
+from r50lib import model, riccati, simulation, sweep, tracking, trajectories
 
 DT = 0.01
 GOAL_WALL_S = 10.0
@@ -80,9 +90,9 @@ def time_sweep(plant, reference, per_axis: int, workers: int, chunk_size: int,
     parent = _peak_rss_mb(resource.RUSAGE_SELF)
     child = _peak_rss_mb(resource.RUSAGE_CHILDREN) if workers > 1 else 0.0
     grid = list(table[["eta", "q", "r"]].itertuples(index=False, name=None))
-    loops = len(sweep._distinct(grid)[0])  # the loops the sweep simulated
-    return {"designs": len(table), "loops": loops, "wall_s": min(walls), "walls": walls,
-            "cpu_s": min(cpus),
+    loops = sweep._distinct(grid)[0]  # the loops the sweep simulated
+    return {"designs": len(table), "loops": len(loops), "loop_list": loops,
+            "wall_s": min(walls), "walls": walls, "cpu_s": min(cpus),
             "stable": int(table["stable"].sum()), "parent_mb": parent, "worker_mb": child,
             "memory_mb": parent + workers * child}
 
@@ -109,8 +119,9 @@ def _closed_loop_interconnect(design, Phi, Gamma, M) -> control.InterconnectedSy
     return control.interconnect([plant, law], inplist=r_names, outlist=z_names, dt=DT)
 
 
-def time_python_control(plant, reference, repeat: int) -> list[dict]:
-    """Best seconds per simulated second of ``input_output_response`` on the Case 3 loop."""
+def time_python_control(plant, reference, repeat: int) -> tuple[list[dict], np.ndarray]:
+    """Best seconds per simulated second of ``input_output_response`` on the Case 3 loop,
+    and that loop's Euler angles (for :func:`time_floor`)."""
     design = tracking.design(plant, 5.0, 1.0, 1.0)
     sim = simulation.simulate(design, reference, DT)
     Phi, Gamma, M = simulation.loop_matrices(design, DT)
@@ -133,7 +144,47 @@ def time_python_control(plant, reference, repeat: int) -> list[dict]:
             raise RuntimeError(f"{label}: not the same loop as simulate (max diff {diff:.3g})")
         rows.append({"label": label, "seconds": seconds,
                      "per_simulated_s": seconds / simulated, "max_diff": diff})
-    return rows
+    angles = sim.x[:, [model.STATE_NAMES.index(a) for a in ("phi", "theta", "psi")]]
+    return rows, angles
+
+
+def time_floor(plant, loops: list, angles: np.ndarray, chunk_size: int, repeat: int) -> dict:
+    """Best seconds of the per-step products, of the local-frame sines and cosines along
+    ``angles`` ((N + 1, 3) phi, theta, psi) and of the AREs, for the (eta, q, r)
+    ``loops`` (see 3.)."""
+    rng = np.random.default_rng(0)
+    n_z, n_r, n_u = 17, 3, 4
+    n_steps = angles.shape[0] - 1
+    sizes = [min(chunk_size, len(loops) - i) for i in range(0, len(loops), chunk_size)]
+    eta, q, r = np.array(loops).T
+    A = np.stack([tracking.augment(plant, e)[0] for e in eta])
+    B = tracking.augment(plant, 1.0)[1]
+    Q, R = q[:, None, None] * np.eye(B.shape[0]), r[:, None, None] * np.eye(B.shape[1])
+    best = {"products": np.inf, "trig": np.inf, "riccati": np.inf}
+    with threadpool_limits(limits=1, user_api="blas"):
+        for _ in range(repeat):
+            start = time.perf_counter()
+            riccati.care_eig(A, B, Q, R)
+            seconds = {"products": 0.0, "trig": 0.0, "riccati": time.perf_counter() - start}
+            for d in sizes:
+                gain = rng.standard_normal((n_u, n_z + n_r, d)) * 1e-3
+                step = rng.standard_normal((n_z, n_z + n_r + n_u)) * 1e-2
+                s = np.zeros((2, n_z + n_r + n_u, d))
+                start = time.perf_counter()
+                for k in range(n_steps):
+                    now, nxt = s[k % 2], s[(k + 1) % 2]
+                    np.einsum("ijd,jd->id", gain, now[:n_z + n_r], out=now[n_z + n_r:])
+                    np.dot(step, now, out=nxt[:n_z])
+                seconds["products"] += time.perf_counter() - start
+                block = np.repeat(angles[:sweep._BLOCK, :, None], d, axis=2)
+                start = time.perf_counter()
+                for k0 in range(0, n_steps + 1, sweep._BLOCK):
+                    nb = min(sweep._BLOCK, n_steps + 1 - k0)
+                    block[:nb] = angles[k0:k0 + nb, :, None]
+                    np.cos(block[:nb]), np.sin(block[:nb])
+                seconds["trig"] += time.perf_counter() - start
+            best = {key: min(best[key], seconds[key]) for key in best}
+    return best
 
 
 def main(argv=None) -> int:
@@ -153,7 +204,11 @@ def main(argv=None) -> int:
     result = time_sweep(plant, reference, args.per_axis, args.workers, args.chunk_size,
                         args.repeat, args.distinct)
     ours = result["wall_s"] / (result["designs"] * simulated)
-    theirs = time_python_control(plant, reference, args.repeat)
+    theirs, angles = time_python_control(plant, reference, args.repeat)
+    parts = time_floor(plant, result["loop_list"], angles, args.chunk_size, args.repeat)
+    floor = sum(parts.values())
+    floor_wall = floor / max(args.workers, 1)
+    floor_per = floor_wall / (result["designs"] * simulated)
 
     print(f"sweep: {result['designs']} designs ({result['loops']} distinct loops) x "
           f"{simulated:g} s of the rectangle at dt = {DT} s, {args.workers} worker(s), "
@@ -179,6 +234,13 @@ def main(argv=None) -> int:
               f"(states match simulate to {row['max_diff']:.1e}); sweep is {ratio:.0f}x faster "
               f"(goal >= {GOAL_RATIO:g}x) -> {'ok' if ratio >= GOAL_RATIO else 'MISSED'}; "
               f"per distinct loop {row['per_simulated_s'] / per_loop:.0f}x")
+    print(f"floor, {result['loops']} loops x {angles.shape[0] - 1} steps in one process: "
+          f"products {parts['products']:.3f} s + sines and cosines {parts['trig']:.3f} s + "
+          f"AREs {parts['riccati']:.3f} s = "
+          f"{floor:.3f} s, so >= {floor_wall:.3f} s on {args.workers} worker(s) (the sweep "
+          f"takes {result['wall_s'] / floor_wall:.1f}x that); "
+          "at most " + ", ".join(f"{row['per_simulated_s'] / floor_per:.0f}x" for row in theirs)
+          + " against the peers above")
     return 0 if ok_wall and ok_mem and ok_ratio else 1
 
 

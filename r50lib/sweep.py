@@ -144,6 +144,8 @@ def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
     step[:, :nz], step[:, u_rows] = problem.phi, problem.gamma
     lower, upper = problem.lower[:, None], problem.upper[:, None]
     s = np.zeros((_BLOCK + 1, nz + nr + nu, n_designs))
+    # the views a step reads and writes, made once: [z; r] and u of sample b, z of b + 1
+    fed = [(s[b, :nz + nr], s[b, u_rows], s[b], s[b + 1, :nz]) for b in range(_BLOCK)]
     acc = {
         "sq": np.zeros((len(MSE_COLUMNS), n_designs)),
         "energy": np.zeros(n_designs),
@@ -155,11 +157,11 @@ def _simulate_batch(problem: _Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
         for k0 in range(0, n_steps, _BLOCK):
             nb = min(_BLOCK, n_steps - k0)
             s[:nb, nz:nz + nr] = problem.xyz[k0:k0 + nb, :, None]
-            for b in range(nb):
-                np.einsum("ijd,jd->id", gain, s[b, :nz + nr], out=s[b, u_rows])
+            for zr, u, sample, z_next in fed[:nb]:
+                np.einsum("ijd,jd->id", gain, zr, out=u)
                 if problem.saturate:
-                    np.clip(s[b, u_rows], lower, upper, out=s[b, u_rows])
-                np.dot(step, s[b], out=s[b + 1, :nz])
+                    np.clip(u, lower, upper, out=u)
+                np.dot(step, sample, out=z_next)
             _stop_diverged(s, nb, k0, gain, problem, acc)
             _accumulate_states(s[:nb, :nz], problem, k0, acc)
             _accumulate_inputs(s[:nb, u_rows], problem, acc)
