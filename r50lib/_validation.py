@@ -12,7 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["as_finite_float", "as_finite_array", "as_system", "as_weight", "as_choice"]
+__all__ = ["as_finite_float", "as_finite_array", "as_system", "as_weight", "as_weight_stack",
+           "as_choice"]
 
 
 def as_finite_float(value, name: str, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -98,17 +99,42 @@ def as_weight(value, n: int, name: str, *, definite: bool) -> np.ndarray:
     else:
         raise ValueError(f"{name} must be a scalar, a length-{n} diagonal or {n}x{n}, "
                          f"got shape {arr.shape}")
-    scale = max(1.0, float(np.max(np.abs(mat))))
-    if not np.allclose(mat, mat.T, rtol=0.0, atol=1e-12 * scale):
-        raise ValueError(f"{name} must be symmetric")
-    mat = 0.5 * (mat + mat.T)
-    eig_min = float(np.linalg.eigvalsh(mat).min())
+    return _checked_weights(mat, name, definite=definite)
+
+
+def as_weight_stack(value, k: int, n: int, name: str, *, definite: bool) -> np.ndarray:
+    """Return ``value`` as ``k`` symmetric ``n x n`` weights, checked as by :func:`as_weight`.
+
+    Raises ValueError naming ``name`` and the index of the first bad matrix.
+    """
+    arr = as_finite_array(value, name, shape=(k, n, n))
+    return _checked_weights(arr, name, definite=definite)
+
+
+def _checked_weights(mats: np.ndarray, name: str, *, definite: bool) -> np.ndarray:
+    """Symmetrize a (..., n, n) stack of weights after checking symmetry and definiteness.
+
+    Tolerances scale with the largest entry (at least 1) of each matrix and with n:
+    asymmetry up to ``1e-12 * scale``, eigenvalues down to ``-1e-12 * scale * n`` (and,
+    for a definite weight, above ``+1e-12 * scale * n``).
+    """
+    n = mats.shape[-1]
+    stack = mats.reshape((-1, n, n))
+    scale = np.maximum(1.0, np.abs(stack).max(axis=(1, 2), initial=0.0))
+    asym = np.abs(stack - np.swapaxes(stack, -1, -2)).max(axis=(1, 2), initial=0.0)
+    where = "" if mats.ndim == 2 else " [{}]"
+    bad = np.flatnonzero(asym > 1e-12 * scale)
+    if bad.size:
+        raise ValueError(f"{name}{where.format(bad[0])} must be symmetric")
+    sym = 0.5 * (stack + np.swapaxes(stack, -1, -2))
+    eig_min = np.linalg.eigvalsh(sym).min(axis=1)
     tol = 1e-12 * scale * n
-    if definite and not eig_min > tol:
-        raise ValueError(f"{name} must be positive definite (smallest eigenvalue {eig_min:.3g})")
-    if not definite and eig_min < -tol:
-        raise ValueError(f"{name} must be positive semi-definite (smallest eigenvalue {eig_min:.3g})")
-    return mat
+    bad = np.flatnonzero(~(eig_min > tol) if definite else eig_min < -tol)
+    if bad.size:
+        kind = "positive definite" if definite else "positive semi-definite"
+        raise ValueError(f"{name}{where.format(bad[0])} must be {kind} "
+                         f"(smallest eigenvalue {eig_min[bad[0]]:.3g})")
+    return sym.reshape(mats.shape)
 
 
 def as_choice(value, name: str, choices: Sequence[str]) -> str:

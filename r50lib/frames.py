@@ -128,7 +128,8 @@ def _sines_cosines(phi, theta, psi) -> tuple[np.ndarray, ...]:
 
 
 def _north_east_up(xyz, trig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(N, E, -D) = (T_l^b)' [x, y, z]`` of eq. (58) (erratum 8), component-wise.
+    """``(N, E, A)`` of eq. (58) (erratum 8), component-wise: ``[N, E, D] =
+    (T_l^b)' [x, y, z]`` and ``A = -D``.
 
     ``xyz`` is a sequence of the three body components and ``trig`` the output of
     :func:`_sines_cosines`, all arrays of one (broadcastable) shape. The product

@@ -33,7 +33,14 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from ._validation import as_choice, as_finite_array, as_finite_float, as_system, as_weight
+from ._validation import (
+    as_choice,
+    as_finite_array,
+    as_finite_float,
+    as_system,
+    as_weight,
+    as_weight_stack,
+)
 
 __all__ = ["care", "care_schur", "care_eig", "residual", "riccati_ode", "RiccatiSolution", "METHODS"]
 
@@ -125,31 +132,42 @@ def care_eig(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     Each problem's Hamiltonian matrix ``Z = [[A, -B R^-1 B'], [-Q, -A']]`` (as in
     :func:`care_schur`) is diagonalized, all problems in one vectorized call. When
-    ``Z`` has exactly ``n`` eigenvalues with negative real part, their eigenvectors
-    ``[X1; X2]`` span the stable invariant subspace and ``P = Re(X2 X1^-1)``; those
-    eigenvalues are the closed-loop poles of ``A - B R^-1 B' P``. For many small
-    problems this is several times cheaper than a Schur method per problem, but an
-    eigenvector basis is ill-conditioned near repeated eigenvalues: use the
-    returned residual (:func:`residual`) to accept a solution or to solve that
-    problem again with :func:`care`.
+    ``Z`` has ``n`` eigenvalues clearly left of the imaginary axis and ``n`` clearly
+    right of it (by more than ``1e-12`` times its largest eigenvalue modulus), the
+    eigenvectors ``[X1; X2]`` of the left ones span the stable invariant subspace and
+    ``P = Re(X2 X1^-1)``; those eigenvalues are the closed-loop poles of
+    ``A - B R^-1 B' P``. For many small problems this is several times cheaper than a
+    Schur method per problem, but an eigenvector basis is ill-conditioned near
+    repeated eigenvalues, so a finite ``P`` is only as good as its residual: accept
+    it by the returned residual (:func:`residual`) or solve that problem again with
+    :func:`care`.
 
     Parameters
     ----------
     A : (k, n, n) array_like
     B : (n, m) or (k, n, m) array_like
     Q : (k, n, n) array_like
-        Positive semi-definite state weights.
+        Symmetric positive semi-definite state weights.
     R : (k, m, m) array_like
-        Positive definite input weights.
+        Symmetric positive definite input weights.
 
     Returns
     -------
     P : (k, n, n) numpy.ndarray
-        Symmetric solutions; NaN where the eigenvalues do not split n / n.
+        Symmetric solutions. NaN where ``Z`` is not finite (``B R^-1 B'`` overflows),
+        where its eigenvalues do not split n / n, or where ``X1`` is singular
+        (condition number >= 1e14).
     poles : (k, n) numpy.ndarray
-        The stable eigenvalues of each ``Z`` (complex); NaN where they do not split.
+        The stable eigenvalues of each ``Z`` (complex); NaN where ``P`` is.
     residual : (k,) numpy.ndarray
-        :func:`residual` of each ``P``; NaN where they do not split.
+        :func:`residual` of each ``P``; NaN where ``P`` is.
+
+    Raises
+    ------
+    ValueError
+        For a wrong shape, a non-finite entry, or a weight that is not symmetric or
+        not (semi-)definite (checked as by :func:`care`), naming the argument and the
+        index of the problem.
 
     Examples
     --------
@@ -169,31 +187,35 @@ def care_eig(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if B.ndim != 3 or B.shape[:2] != (k, n):
         raise ValueError(f"B must have shape {n} x m or {k} x {n} x m, got {B.shape}")
     m = B.shape[2]
-    Q = as_finite_array(Q, "Q", shape=(k, n, n))
-    R = as_finite_array(R, "R", shape=(k, m, m))
-    Bt = np.swapaxes(B, -1, -2)
+    Q = as_weight_stack(Q, k, n, "Q", definite=False)
+    R = as_weight_stack(R, k, m, "R", definite=True)
+    P = np.full((k, n, n), np.nan)
+    poles = np.full((k, n), np.nan, dtype=complex)
+    res = np.full(k, np.nan)
     Z = np.empty((k, 2 * n, 2 * n))
     Z[:, :n, :n] = A
-    Z[:, :n, n:] = -B @ np.linalg.solve(R, Bt)
+    with np.errstate(over="ignore", invalid="ignore"):
+        Z[:, :n, n:] = -B @ np.linalg.solve(R, np.swapaxes(B, -1, -2))
     Z[:, n:, :n] = -Q
     Z[:, n:, n:] = -np.swapaxes(A, -1, -2)
-    w, V = np.linalg.eig(Z)
+    finite = np.flatnonzero(np.isfinite(Z).all(axis=(1, 2)))
+    if finite.size == 0:
+        return P, poles, res
+    w, V = np.linalg.eig(Z[finite])
+    margin = 1e-12 * np.abs(w).max(axis=1, keepdims=True)
+    split = (((w.real < -margin).sum(axis=1) == n) & ((w.real > margin).sum(axis=1) == n))
     order = np.argsort(w.real, axis=1)[:, :n]
-    split = (w.real < 0).sum(axis=1) == n
-    poles = np.take_along_axis(w, order, axis=1)
     X = np.take_along_axis(V, order[:, None, :], axis=2)
     X1t, X2t = np.swapaxes(X[:, :n], -1, -2), np.swapaxes(X[:, n:], -1, -2)
     with np.errstate(all="ignore"):
-        invertible = np.linalg.cond(X1t) < 1e14
-        ok = split & invertible
-        P = np.full((k, n, n), np.nan)
-        if ok.any():
-            Pk = np.swapaxes(np.linalg.solve(X1t[ok], X2t[ok]), -1, -2).real
-            P[ok] = 0.5 * (Pk + np.swapaxes(Pk, -1, -2))
-    poles[~ok] = np.nan
-    res = np.full(k, np.nan)
-    if ok.any():
-        res[ok] = _relative_residual(A[ok], B[ok], Q[ok], R[ok], P[ok])
+        ok = split & (np.linalg.cond(X1t) < 1e14)
+    if not ok.any():
+        return P, poles, res
+    rows = finite[ok]
+    Pk = np.swapaxes(np.linalg.solve(X1t[ok], X2t[ok]), -1, -2).real
+    P[rows] = 0.5 * (Pk + np.swapaxes(Pk, -1, -2))
+    poles[rows] = np.take_along_axis(w[ok], order[ok], axis=1)
+    res[rows] = _relative_residual(A[rows], B[rows], Q[rows], R[rows], P[rows])
     return P, poles, res
 
 

@@ -49,7 +49,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from . import frames, metrics, riccati, tracking
-from ._validation import as_choice, as_finite_array, as_finite_float
+from ._validation import as_choice, as_finite_array, as_finite_float, as_weight
 from .discretize import zoh
 from .limits import to_bounds, to_radians
 from .model import INPUT_NAMES, STATE_NAMES, uncontrollable_modes
@@ -82,7 +82,7 @@ DEFAULT_CHUNK_SIZE = 100
 #: Chunks submitted to an executor at a time: each carries the reference, so a sweep of
 #: many chunks on a cluster should not send them all at once.
 _MAX_IN_FLIGHT = 256
-#: Time steps integrated between two metric updates (memory: block x designs x 17).
+#: Time steps integrated between two metric updates (memory: block x designs x 24).
 _BLOCK = 128
 #: Largest relative ARE residual (:func:`r50lib.riccati.residual`) at which a batched
 #: solution is kept; a design above it is solved again by ``tracking.design``.
@@ -240,23 +240,50 @@ def _grid_gains(plant, triples: Sequence) -> list:
 
     With ``Q = q I`` (positive definite, so every mode is detectable) and a plant whose
     position-augmented pair is stabilizable (tested once, as ``design`` does), the
-    AREs of all triples are solved in one stack by :func:`r50lib.riccati.care_eig`.
-    A solution is kept when its relative residual is at most :data:`_ARE_RESIDUAL`,
-    so the gains agree with ``design``'s to about 1e-11; ``None`` is returned for the
-    others, which the caller designs one by one (and whose error it records).
+    AREs of all triples whose weights ``design`` accepts are solved in one stack by
+    :func:`r50lib.riccati.care_eig`. A solution is kept when its relative residual is
+    at most :data:`_ARE_RESIDUAL`, so the gains agree with ``design``'s to about 1e-10;
+    ``None`` is returned for the others, which the caller designs one by one (and
+    whose error it records).
     """
-    if not triples or uncontrollable_modes(*tracking.position_augmented(plant)).size:
-        return [None] * len(triples)
-    eta, q, r = np.array(triples, dtype=float).T
+    gains = [None] * len(triples)
+    batch = np.flatnonzero(_designable(triples))
+    if not batch.size or uncontrollable_modes(*tracking.position_augmented(plant)).size:
+        return gains
+    eta, q, r = np.array([triples[i] for i in batch], dtype=float).T
     A = np.stack([tracking.augment(plant, e)[0] for e in eta])
     B = tracking.augment(plant, 1.0)[1]
     n, m = B.shape
-    P, poles, res = riccati.care_eig(A, B, q[:, None, None] * np.eye(n),
-                                     r[:, None, None] * np.eye(m))
+    try:
+        P, poles, res = riccati.care_eig(A, B, q[:, None, None] * np.eye(n),
+                                         r[:, None, None] * np.eye(m))
+    except np.linalg.LinAlgError:
+        return gains
     K = np.einsum("ji,djk->dik", B, P) / r[:, None, None]
-    return [_Gain(eta=e, q=qi, r=ri, K=Ki, max_real_pole=float(p.real.max()))
-            if rs <= _ARE_RESIDUAL else None
-            for e, qi, ri, Ki, p, rs in zip(eta, q, r, K, poles, res, strict=True)]
+    for j, i in enumerate(batch):
+        if res[j] <= _ARE_RESIDUAL:
+            gains[i] = _Gain(eta=eta[j], q=q[j], r=r[j], K=K[j],
+                             max_real_pole=float(poles[j].real.max()))
+    return gains
+
+
+def _designable(triples: Sequence) -> np.ndarray:
+    """For each ``(eta, q, r)``: whether ``tracking.design`` accepts the weights
+    ``Q = q I_17`` and ``R = r I_4`` (its checks, :func:`r50lib._validation.as_weight`,
+    whose tolerances are absolute: ``R = r I`` with ``r <= 4e-12`` is refused)."""
+    accepted: dict = {}
+
+    def accepts(value, n, name, definite) -> bool:
+        if (value, name) not in accepted:
+            try:
+                as_weight(value, n, name, definite=definite)
+                accepted[value, name] = True
+            except ValueError:
+                accepted[value, name] = False
+        return accepted[value, name]
+
+    return np.array([accepts(q, _N_AUG, "Q", False) and accepts(r, len(INPUT_NAMES), "R", True)
+                     for _, q, r in triples], dtype=bool)
 
 
 def _run_chunk(problem: _Problem, items: Sequence) -> pd.DataFrame:
@@ -409,9 +436,11 @@ def _distinct(items: list) -> tuple[list, np.ndarray]:
     """
     index: dict = {}
     inverse = np.empty(len(items), dtype=int)
+    triples = [i for i, item in enumerate(items) if not isinstance(item, _Gain)]
+    designable = dict(zip(triples, _designable([items[i] for i in triples]), strict=True))
     for i, item in enumerate(items):
-        if isinstance(item, _Gain):
-            key = ("design", i)
+        if not designable.get(i, False):
+            key = ("own", i)
         else:
             eta, q, r = item
             key = (eta, round(float(np.log(q / r)), 9))
@@ -563,7 +592,11 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, execut
     along ``reference`` from rest with the control of eq. (33) (or, with
     ``bounds="saturate"``, that control clamped to the limits as in eq. 56). The
     designs of a chunk are integrated together (see the module docstring); every
-    row equals ``simulation.simulate(design, reference, dt, bounds, limits)``.
+    row equals ``simulation.simulate(design, reference, dt, bounds, limits)`` (to
+    about 1e-9 relative: the grid's AREs are solved by a different method than
+    ``design``'s). One exception: a clamped loop whose linear sampled loop is
+    unstable (``error`` says so) is held bounded by the clamp but chaotic, so its
+    metrics depend on rounding and agree with a single run only roughly.
 
     Parameters
     ----------

@@ -152,11 +152,18 @@ def test_care_eig_matches_closed_form_and_scipy_on_a_stack():
 
 
 def test_care_eig_marks_problems_without_a_stabilizing_solution():
-    # an uncontrolled, unweighted integrator: the Hamiltonian has a double eigenvalue 0
-    A = np.stack([A2, np.zeros((2, 2))])
-    P, poles, res = riccati.care_eig(A, B2, [np.eye(2), np.zeros((2, 2))], np.ones((2, 1, 1)))
+    # 0: the double integrator (solvable); 1: an uncontrolled, unweighted integrator
+    # (double eigenvalue 0); 2: an uncontrolled undamped oscillator (double eigenvalues
+    # +-i, computed ~1e-8 off the axis: a finite P that only its residual exposes);
+    # 3: B R^-1 B' overflows
+    A = np.stack([A2, np.zeros((2, 2)), [[0.0, 1.0], [-1.0, 0.0]], A2])
+    B = np.stack([B2, np.zeros((2, 1)), np.zeros((2, 1)), 1e200 * B2])
+    Q = [np.eye(2), np.zeros((2, 2)), np.eye(2), np.eye(2)]
+    P, poles, res = riccati.care_eig(A, B, Q, np.ones((4, 1, 1)))
     assert np.all(np.isfinite(P[0])) and res[0] < 1e-14
-    assert np.isnan(P[1]).all() and np.isnan(poles[1]).all() and np.isnan(res[1])
+    for i in (1, 3):
+        assert np.isnan(P[i]).all() and np.isnan(poles[i]).all() and np.isnan(res[i]), i
+    assert res[2] > 1e-10
 
 
 @pytest.mark.parametrize("kwargs,match", [
@@ -166,6 +173,10 @@ def test_care_eig_marks_problems_without_a_stabilizing_solution():
     ({"Q": np.eye(2)}, "Q must have shape 1x2x2"),
     ({"R": np.ones((1, 2, 2))}, "R must have shape 1x1x1"),
     ({"Q": np.full((1, 2, 2), np.nan)}, "Q must contain only finite"),
+    ({"Q": np.array([[[1.0, 2.0], [0.0, 1.0]]])}, r"Q \[0\] must be symmetric"),
+    ({"Q": -np.eye(2)[None]}, r"Q \[0\] must be positive semi-definite"),
+    ({"R": -np.ones((1, 1, 1))}, r"R \[0\] must be positive definite"),
+    ({"R": np.full((1, 1, 1), 1e-300)}, r"R \[0\] must be positive definite"),
 ])
 def test_care_eig_bad_shapes(kwargs, match):
     args = {"A": A2[None], "B": B2, "Q": np.eye(2)[None], "R": np.ones((1, 1, 1))}

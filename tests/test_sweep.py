@@ -352,3 +352,24 @@ def test_designs_the_batch_does_not_accept_are_designed_one_by_one(plant, refere
     for _, row in one_by_one.iterrows():
         design = tracking.design(plant, row["eta"], row["q"], row["r"])
         _assert_row_matches(row, simulation.simulate(design, reference, DT))
+
+
+def test_weights_design_refuses_fail_in_their_own_rows_only(plant, reference):
+    # design() refuses R = r I for r <= 4e-12 (absolute tolerance); such grid points
+    # must record that error, must not share a loop with a valid point of the same
+    # q / r, and must not stop the sweep (1e-308 would overflow a batched ARE)
+    table = sweep.run(plant, reference, eta=[1.0], Q=[1e-12, 1.0], R=[1e-308, 1e-12, 1.0],
+                      dt=DT, progress=False)
+    refused = table["r"] < 1e-11
+    assert table.loc[refused, "error"].str.startswith(
+        "design failed: R must be positive definite").all()
+    assert not table.loc[refused, "stable"].any()
+    assert table.loc[refused, list(sweep.MSE_COLUMNS)].isna().all().all()
+    ok = table.loc[(table["q"] == 1.0) & (table["r"] == 1.0)].iloc[0]
+    assert ok["stable"] and ok["error"] == ""
+    design = tracking.design(plant, 1.0, 1.0, 1.0)
+    _assert_row_matches(ok, simulation.simulate(design, reference, DT))
+    for q, r in ((1e-12, 1.0), (1.0, 1.0)):
+        with pytest.raises(ValueError, match="R must be positive definite"):
+            tracking.design(plant, 1.0, q, 1e-12)
+        assert not pd.isna(table.loc[(table["q"] == q) & (table["r"] == r), "mse_n"]).any()
