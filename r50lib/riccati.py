@@ -74,9 +74,9 @@ def _relative_residual(A, B, Q, R, P) -> np.ndarray:
     PA = P @ A
     PBRBP = P @ B @ np.linalg.solve(R, np.swapaxes(B, -1, -2) @ P)
     res = Q + PA + np.swapaxes(PA, -1, -2) - PBRBP
-    norm = lambda X: np.linalg.norm(X, axis=(-2, -1))  # noqa: E731
-    scale = norm(Q) + 2 * norm(PA) + norm(PBRBP)
-    return np.where(scale > 0, norm(res) / np.where(scale > 0, scale, 1.0), norm(res))
+    size = [np.linalg.norm(X, axis=(-2, -1)) for X in (res, Q, PA, PBRBP)]
+    scale = size[1] + 2 * size[2] + size[3]
+    return np.where(scale > 0, size[0] / np.where(scale > 0, scale, 1.0), size[0])
 
 
 def care_schur(A, B, Q, R, *, newton_steps: int = 2) -> np.ndarray:
