@@ -10,6 +10,8 @@ import r50lib
 
 MODULES = sorted(m.name for m in pkgutil.iter_modules(r50lib.__path__, "r50lib.")
                  if m.name != "r50lib.__main__")
+#: Examples each of these modules has at least (so a test that finds none fails).
+MIN_EXAMPLES = {"r50lib.sweep": 9, "r50lib.riccati": 2, "r50lib.tracking": 1}
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -17,10 +19,8 @@ def test_docstring_examples(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
+    assert result.attempted >= MIN_EXAMPLES.get(name, 0)
 
 
 def test_the_modules_with_examples_are_found():
-    attempted = {name: doctest.testmod(importlib.import_module(name)).attempted
-                 for name in ("r50lib.sweep", "r50lib.riccati", "r50lib.tracking")}
-    assert attempted["r50lib.sweep"] >= 9 and attempted["r50lib.riccati"] >= 2
-    assert attempted["r50lib.tracking"] >= 1
+    assert set(MIN_EXAMPLES) <= set(MODULES)
