@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import flight, metrics
+from . import display, flight, metrics
 from ._validation import as_instance
 from .cases import METHODS, Case, paper_method, paper_table2
 from .nonlinear import R50
@@ -317,21 +317,22 @@ _END = 0.25
 
 
 def _g(value: float) -> str:
-    """3 significant digits, without an exponent below 10^5: ``2,043``, ``0.0142``."""
-    return f"{value:,.0f}" if 1e3 <= abs(value) < 1e5 else f"{value:.3g}"
+    """A derived number to 3 significant digits (:mod:`r50lib.display`): ``0.0142``, ``9.69e-05``."""
+    return display.number(value, 3)
 
 
-def _listed(values, axes=_POSITION_AXES) -> str:
-    return ", ".join(f"{a} {_g(v)}" for a, v in zip(axes, values, strict=True))
+def _given(value: float) -> str:
+    """A number of the paper's, as printed: ``2,043``, ``0.77``."""
+    return f"{value:,g}"
+
+
+def _listed(values, axes=_POSITION_AXES, shown=_g) -> str:
+    return ", ".join(f"{a} {shown(v)}" for a, v in zip(axes, values, strict=True))
 
 
 def _times(ratio: float) -> str:
-    """A ratio that says which way it points: ``"245x"``, ``"1,000x"``, ``"1/46"``."""
-    if not np.isfinite(ratio) or ratio <= 0:
-        return _g(ratio)
-    if ratio >= 1:
-        return f"{ratio:,.0f}x" if ratio >= 100 else f"{ratio:.2g}x"
-    return f"1/{1 / ratio:,.0f}" if ratio <= 0.01 else f"1/{1 / ratio:.2g}"
+    """A ratio that says which way it points: ``"245x"``, ``"206,000,000x"``, ``"1/46.6"``."""
+    return display.ratio(ratio)
 
 
 def _over(a, b) -> np.ndarray:
@@ -419,7 +420,7 @@ def _reproduces(number: int) -> Callable[[Mapping[int, Flight], pd.DataFrame], F
 def _paper_row(number: int) -> Callable[[pd.DataFrame], str]:
     def paper(table: pd.DataFrame) -> str:
         row = table.loc[number, list(metrics.MSE_COLUMNS)].to_numpy(float)
-        return _listed(row, metrics.TABLE2_COLUMNS) + " (Table 2)"
+        return _listed(row, metrics.TABLE2_COLUMNS, _given) + " (Table 2)"
     return paper
 
 

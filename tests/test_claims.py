@@ -64,7 +64,7 @@ def test_table2_reproduces_within_a_factor_of_ten(case3):
     flight = {3: Flight(_hover((3, 3, 3), design=case3), "body", "test")}
     finding = claims.CLAIMS[-1].judge(flight, PAPER)
     assert claims.CLAIMS[-1].key == "table2_case3"
-    assert finding.text.endswith("N 1/1.1, E 1/3.2, A 50x the paper's")
+    assert finding.text.endswith("N 1/1.07, E 1/3.22, A 50x the paper's")
     assert finding.holds is False                       # A is 50x the paper's
     assert finding.text.startswith("Vx 0, Vy 0, Vz 0,")   # hovering: no velocity error
 

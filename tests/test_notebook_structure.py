@@ -2,6 +2,7 @@
 closing with a summary, executed top to bottom with its outputs stored (so that a reader
 sees every result without running anything, and nbval can compare them)."""
 
+import re
 from pathlib import Path
 
 import nbformat
@@ -38,3 +39,34 @@ def test_readme_maps_every_chapter():
     text = (NOTEBOOKS / "README.md").read_text()
     for name in CHAPTERS:
         assert f"({name}.ipynb)" in text
+
+
+#: The number policy of :mod:`r50lib.display`: derived numbers are shown to 4 significant
+#: digits. Data shown as given (g = 32.174 ft/s^2) may have one more; a sixth digit is
+#: one that another CPU, BLAS kernel or patch release can change.
+MAX_SIGNIFICANT = 5
+_NUMBER = re.compile(r"(?<![\w.])\d[\d,]*(?:\.\d+)?")
+
+
+def _significant_digits(token: str) -> int:
+    return len(token.replace(",", "").replace(".", "").strip("0"))
+
+
+def test_significant_digits_are_counted_as_a_reader_reads_them():
+    counted = {t: _significant_digits(t) for t in ("36224.075", "36,220", "0.000233", "32.1740", "1000")}
+    assert counted == {"36224.075": 8, "36,220": 4, "0.000233": 3, "32.1740": 5, "1000": 1}
+
+
+@pytest.mark.parametrize("name", CHAPTERS)
+def test_stored_outputs_show_only_digits_that_survive_another_machine(name):
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    long = []
+    for cell in nb.cells:
+        # Timings, the one output that is inherently variable, are not compared by nbval.
+        if cell.cell_type != "code" or "NBVAL_IGNORE_OUTPUT" in cell.source:
+            continue
+        for output in cell.outputs:
+            data = output.get("data", {})
+            text = "".join([output.get("text", "")] + [data.get(k, "") for k in ("text/plain", "text/html")])
+            long += [t for t in _NUMBER.findall(text) if _significant_digits(t) > MAX_SIGNIFICANT]
+    assert not long, f"numbers with more than {MAX_SIGNIFICANT} significant digits: {long[:8]}"

@@ -1,0 +1,117 @@
+"""The number policy: how many digits a number keeps when a person reads it.
+
+A computed number's last digits depend on the machine: another CPU or BLAS kernel, another
+thread count or a patch release of NumPy or SciPy changes the order of floating-point
+operations, and with it the last bits of an eigenvalue, a Riccati solution or the mean
+square error of a flight. A well-conditioned result keeps about 12 of its 16 digits; the
+flights that diverge, or that end far from where they started, keep fewer. So everything
+this project shows a person (notebook outputs, the command line's report, the CSV files
+of ``reproduce``, the claims) follows one rule:
+
+- a derived quantity is shown to :data:`SIGNIFICANT` (4) significant digits;
+- a ratio to :data:`RATIO` (3) significant digits (``"206,000,000x"``, ``"1/46.6"``);
+- a residual or an error that should vanish as a bound (``"< 1e-12"``), never its digits.
+
+Numbers that are data rather than results (the paper's Table 3 and Table 2, a parameter
+file's values, the weights a user typed) are shown as given. Machine-readable result
+tables that a later run reads back (the sweep's and the Monte Carlo's chunks) keep full
+precision: they are data for the next computation, not text for a reader.
+
+``tests/test_notebook_structure.py`` scans every stored notebook output and fails on a
+number with more significant digits than the rule allows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["SIGNIFICANT", "RATIO", "significant", "number", "ratio", "bound", "rounded"]
+
+#: Significant digits of a derived quantity as shown.
+SIGNIFICANT = 4
+#: Significant digits of a ratio as shown.
+RATIO = 3
+
+
+def significant(x, digits: int = SIGNIFICANT):
+    """``x`` rounded to ``digits`` significant digits (arrays element-wise).
+
+    NaN, infinities and zero are returned unchanged. A Python or NumPy scalar gives a
+    Python float; an array gives an array.
+
+    >>> significant(36224.075), significant(0.000233456), significant(-2.0)
+    (36220.0, 0.0002335, -2.0)
+    """
+    if not isinstance(digits, int | np.integer) or digits < 1:
+        raise ValueError(f"digits must be an integer >= 1, got {digits!r}")
+    a = np.asarray(x, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        finite = np.isfinite(a) & (a != 0)
+        exponent = np.floor(np.log10(np.abs(np.where(finite, a, 1.0))))
+        scale = 10.0 ** (digits - 1 - exponent)
+        out = np.where(finite, np.round(a * scale) / scale, a)
+    return float(out) if out.ndim == 0 else out
+
+
+def number(x: float, digits: int = SIGNIFICANT) -> str:
+    """``x`` as text with ``digits`` significant digits, thousands separated, no exponent
+    between 1e-4 and 1e9.
+
+    >>> number(36224.075), number(0.0142), number(206397088.0, 3), number(2.5e-7)
+    ('36,220', '0.0142', '206,000,000', '2.5e-07')
+    """
+    v = significant(x, digits)
+    if not math.isfinite(v) or v == 0:
+        return f"{v:g}"
+    if 1e-4 <= abs(v) < 1e9:
+        decimals = max(0, digits - 1 - math.floor(math.log10(abs(v))))
+        text = f"{v:,.{decimals}f}"
+        return text.rstrip("0").rstrip(".") if "." in text else text
+    return f"{v:.{digits}g}"
+
+
+def ratio(x: float) -> str:
+    """A ratio that says which way it points, to :data:`RATIO` significant digits.
+
+    >>> ratio(245.4), ratio(206397088.0), ratio(1 / 46.62), ratio(1.0)
+    ('245x', '206,000,000x', '1/46.6', '1x')
+    """
+    x = float(x)
+    if not math.isfinite(x) or x <= 0:
+        return number(x, RATIO)
+    return f"{number(x, RATIO)}x" if x >= 1 else f"1/{number(1 / x, RATIO)}"
+
+
+def bound(x: float) -> str:
+    """A small non-negative quantity (a residual, an error) as the power of ten above it.
+
+    >>> bound(3.2e-15), bound(2e-13), bound(0.0)
+    ('< 1e-14', '< 1e-12', '0')
+    """
+    x = float(x)
+    if not math.isfinite(x) or x < 0:
+        raise ValueError(f"bound takes a finite number >= 0, got {x!r}")
+    if x == 0:
+        return "0"
+    return f"< 1e{math.floor(math.log10(x)) + 1:d}"
+
+
+def rounded(table: pd.DataFrame | pd.Series, digits: int = SIGNIFICANT):
+    """A copy of ``table`` with every float column rounded to ``digits`` significant digits.
+
+    Integer, boolean and text columns are left as they are.
+
+    >>> rounded(pd.Series([36224.075, 0.0142])).tolist()
+    [36220.0, 0.0142]
+    """
+    if isinstance(table, pd.Series):
+        if not pd.api.types.is_float_dtype(table.dtype):
+            return table.copy()
+        return pd.Series(significant(table.to_numpy(), digits), index=table.index, name=table.name)
+    out = table.copy()
+    for column in out.columns[[pd.api.types.is_float_dtype(t) for t in out.dtypes]]:
+        out[column] = significant(out[column].to_numpy(), digits)
+    return out
