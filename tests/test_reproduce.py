@@ -3,6 +3,7 @@
 import io
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -64,6 +65,15 @@ def test_writes_every_output(stepwise):
     for name in names:
         assert (out / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert sorted(written) == sorted(p for p in out.rglob("*") if p.is_file())
+
+
+BASELINE = Path(__file__).resolve().parent / "baseline" / "reproduce"
+
+
+@pytest.mark.parametrize("name", FIGURES)
+def test_each_figure_is_the_one_its_baseline_shows(stepwise, figure_baseline, name):
+    out = stepwise[0]
+    figure_baseline(BASELINE / name, (out / "figures" / name).read_bytes())
 
 
 def test_figures_are_titled_by_case_and_method(stepwise):
