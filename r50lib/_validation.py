@@ -11,7 +11,9 @@ helpers keep those messages uniform:
   imaginary part is never dropped), or is out of range, raises :class:`ValueError`
   (every other helper);
 - work whose arrays cannot fit in memory is refused before it starts
-  (:func:`check_memory`, :func:`available_memory`).
+  (:func:`check_memory`, :func:`available_memory`);
+- a file that is read is validated as an argument: an empty or unparsable CSV file
+  raises ValueError naming it (:func:`read_csv`).
 
 :class:`InputTypeError` is also a :class:`ValueError`, as numpy's ``AxisError`` is
 also an ``IndexError``: code written when every bad argument raised ValueError keeps
@@ -25,10 +27,11 @@ import os
 from collections.abc import Sequence
 
 import numpy as np
+import pandas as pd
 
 __all__ = ["InputTypeError", "as_instance", "as_progress", "as_finite_float", "as_finite_array",
            "as_system", "as_weight", "as_weight_stack", "as_choice", "available_memory",
-           "check_memory"]
+           "check_memory", "as_names", "read_csv"]
 
 
 class InputTypeError(TypeError, ValueError):
@@ -274,3 +277,46 @@ def check_memory(nbytes, name: str, step: float, unit: str = "s") -> None:
     raise ValueError(f"{name} = {step:g} {unit} is too small: its arrays would need about "
                      f"{_size(nbytes)} of memory, more than the {have}; {name} must be at "
                      f"least {step * nbytes / available:.2g} {unit}")
+
+
+def as_names(value, name: str, choices: Sequence[str]) -> tuple[str, ...]:
+    """Return ``value``, a sequence of names each one of ``choices``, as a tuple.
+
+    A string is refused (iterating it would give its letters), as is anything that is
+    not a sequence; an unknown name raises as :func:`as_choice`.
+
+    Examples
+    --------
+    >>> as_names(["lqr"], "methods", ("lqr", "optimal"))
+    ('lqr',)
+    >>> as_names("lqr optimal", "methods", ("lqr", "optimal"))
+    Traceback (most recent call last):
+    ...
+    ValueError: methods must be a sequence of names like ['lqr', 'optimal'], got the string 'lqr optimal'
+    """
+    like = list(choices[:2])
+    if isinstance(value, str):
+        raise ValueError(f"{name} must be a sequence of names like {like}, got the string "
+                         f"{value!r}")
+    if not isinstance(value, Sequence | set | frozenset):
+        raise ValueError(f"{name} must be a sequence of names like {like}, got "
+                         f"{type(value).__name__}")
+    return tuple(as_choice(key, name, choices) for key in value)
+
+
+def read_csv(path, what: str, **kwargs):
+    """Read the CSV file ``path`` with :func:`pandas.read_csv` (keywords ``kwargs``).
+
+    An empty file, one that is not a table of comma-separated values, or one that is
+    not text raises ValueError naming ``path`` and saying what it must hold (``what``,
+    e.g. ``"a parameter file (CSV with columns name, hover, cruise, ...)"``), instead of
+    pandas' ``EmptyDataError`` or ``ParserError``.
+    """
+    try:
+        return pd.read_csv(path, **kwargs)
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"path {str(path)!r} is empty; it must be {what}") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"path {str(path)!r} is not a readable CSV table ({reason}); it must "
+                         f"be {what}") from None

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ._paths import DATA_DIR
-from ._validation import as_choice, as_system
+from ._validation import as_choice, as_system, read_csv
 
 __all__ = [
     "STATE_NAMES",
@@ -40,6 +40,7 @@ __all__ = [
     "ERRATA",
     "PARAMETER_FILE",
     "TIME_CONSTANT_RANGE",
+    "PHYSICAL_SIGNS",
     "parameters",
     "matrices",
     "assemble",
@@ -84,6 +85,17 @@ _UNUSED = ("tau_p", "h_cg")
 #: swashplate within a flight.
 TIME_CONSTANT_RANGE = (1e-3, 10.0)
 _TIME_CONSTANTS = ("tau_f", "tau_s", "tau_p")
+#: Parameters whose sign physics fixes (+1: > 0, -1: < 0), and why. The flapping angles
+#: a, b tilt the thrust (of magnitude g in trim) back and to the right; more collective
+#: is more thrust, up (z down); eq. (7)'s yaw-rate feedback filter has its pole at
+#: K_rfb (erratum 5).
+PHYSICAL_SIGNS = {
+    "g": (1, "gravity"),
+    "X_a": (-1, "a rotor tilted back pulls back: X_a = -g"),
+    "Y_b": (1, "a rotor tilted right pulls right: Y_b = g"),
+    "Z_col": (-1, "collective lifts, z is down"),
+    "K_rfb": (-1, "the yaw-rate feedback filter of eq. 7 is stable, erratum 5"),
+}
 
 
 def _read_table(path) -> pd.DataFrame:
@@ -91,7 +103,8 @@ def _read_table(path) -> pd.DataFrame:
     if not path.is_file():
         raise ValueError(f"path {str(path)!r} is not an existing parameter file (CSV with columns "
                          f"{', '.join(_COLUMNS)})")
-    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    table = read_csv(path, f"a parameter file (CSV with columns {', '.join(_COLUMNS)})",
+                     dtype=str, keep_default_na=False)
     missing = [c for c in _COLUMNS if c not in table.columns]
     if missing:
         raise ValueError(f"path {str(path)!r} lacks the column(s) {missing}; "
@@ -121,6 +134,11 @@ def _read_table(path) -> pd.DataFrame:
             if not low <= tau <= high:
                 raise ValueError(f"path {str(path)!r}: column {col!r} has {name} = {tau:g} s; "
                                  f"time constants must be in [{low:g}, {high:g}] s")
+        for name, (sign, why) in PHYSICAL_SIGNS.items():
+            value = table.loc[name, col]
+            if not sign * value > 0:
+                raise ValueError(f"path {str(path)!r}: column {col!r} has {name} = {value:g}; "
+                                 f"{name} must be {'>' if sign > 0 else '<'} 0 ({why})")
         n_ped, n_rfb = table.loc["N_ped", col], table.loc["N_rfb", col]
         if abs(n_rfb + n_ped) > 1e-12 * max(1.0, abs(n_ped)):
             raise ValueError(f"path {str(path)!r}: column {col!r} has N_rfb = {n_rfb:g} but "
@@ -147,6 +165,14 @@ def parameters(condition: str = "cruise", path=None) -> pd.DataFrame:
         "assumption". For cruise, a "recalled" hover stability derivative is an
         assumption (the paper gives no cruise stability derivatives), and is reported
         with basis "assumption".
+
+    Raises
+    ------
+    ValueError
+        For a file that is missing, empty or not a CSV table, lacks a column or a
+        parameter, has an unknown or repeated one, a non-numeric value, a time constant
+        outside :data:`TIME_CONSTANT_RANGE`, a sign other than :data:`PHYSICAL_SIGNS`
+        says, or ``N_rfb != -N_ped`` (eq. 6).
     """
     as_choice(condition, "condition", CONDITIONS)
     table = _read_table(path)

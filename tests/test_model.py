@@ -208,6 +208,35 @@ def test_time_constants_at_the_edges_of_the_range_are_accepted(tmp_path):
     assert A[idx("c"), idx("c")] == -1.0 / model.TIME_CONSTANT_RANGE[1]
 
 
+@pytest.mark.parametrize("name, value", [
+    ("g", 0.0), ("g", -32.174), ("X_a", 32.174), ("Y_b", -32.174), ("Z_col", 45.8),
+    ("K_rfb", 8.26), ("K_rfb", 0.0),
+])
+def test_physically_fixed_signs_are_refused_when_wrong(tmp_path, name, value):
+    bad = tmp_path / "p.csv"
+    table = pd.read_csv(CSV)
+    table.loc[table["name"] == name, "hover"] = value
+    table.to_csv(bad, index=False)
+    with pytest.raises(ValueError, match=rf"column 'hover' has {name} = {value:g}; {name} must "
+                                         rf"be [<>] 0 \("):
+        model.r50("hover", path=bad)
+
+
+@pytest.mark.parametrize("content, match", [
+    ("", "is empty; it must be a parameter file"),
+    ('name,hover\n"g,1\n', "is not a readable CSV table .*; it must be a parameter file"),
+    ("name,hover,cruise\ng,1,1\nX_u,1,2,3,4\n", r"not a readable CSV table \(Error tokenizing"),
+])
+def test_empty_or_unparsable_parameter_file(tmp_path, content, match):
+    bad = tmp_path / "p.csv"
+    bad.write_text(content)
+    with pytest.raises(ValueError, match=match):
+        model.parameters(path=bad)
+    bad.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ValueError, match="not a readable CSV table"):
+        model.parameters(path=bad)
+
+
 def test_unknown_parameter_rows_are_refused(tmp_path):
     bad = tmp_path / "p.csv"
     table = pd.read_csv(CSV)
