@@ -279,11 +279,13 @@ def check_memory(nbytes, name: str, step: float, unit: str = "s") -> None:
                      f"least {step * nbytes / available:.2g} {unit}")
 
 
-def as_names(value, name: str, choices: Sequence[str]) -> tuple[str, ...]:
+def as_names(value, name: str, choices: Sequence[str],
+             like: Sequence[str] | None = None) -> tuple[str, ...]:
     """Return ``value``, a sequence of names each one of ``choices``, as a tuple.
 
     A string is refused (iterating it would give its letters), as is anything that is
-    not a sequence; an unknown name raises as :func:`as_choice`.
+    not a sequence; an unknown name raises as :func:`as_choice`. The messages show
+    ``like`` (default the first two choices) as an example.
 
     Examples
     --------
@@ -294,7 +296,7 @@ def as_names(value, name: str, choices: Sequence[str]) -> tuple[str, ...]:
     ...
     ValueError: methods must be a sequence of names like ['lqr', 'optimal'], got the string 'lqr optimal'
     """
-    like = list(choices[:2])
+    like = list(choices[:2] if like is None else like)
     if isinstance(value, str):
         raise ValueError(f"{name} must be a sequence of names like {like}, got the string "
                          f"{value!r}")
@@ -315,7 +317,7 @@ def read_csv(path, what: str, **kwargs):
     try:
         return pd.read_csv(path, **kwargs)
     except pd.errors.EmptyDataError:
-        raise ValueError(f"path {str(path)!r} is empty; it must be {what}") from None
+        raise ValueError(f"path {str(path)!r}: the file is empty; it must be {what}") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
         reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
         raise ValueError(f"path {str(path)!r} is not a readable CSV table ({reason}); it must "

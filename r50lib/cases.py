@@ -41,7 +41,7 @@ import pandas as pd
 
 from . import bounded, metrics
 from ._paths import DATA_DIR
-from ._validation import as_choice, as_finite_float, as_instance, as_progress
+from ._validation import as_choice, as_finite_float, as_instance, as_names, as_progress, read_csv
 from .model import r50
 from .simulation import FLOATS_PER_SAMPLE, Simulation, simulate
 from .tracking import TrackingDesign, design
@@ -268,13 +268,14 @@ def load_cases(path=None) -> dict[int, Case]:
     Raises
     ------
     ValueError
-        For a missing file or column, an unknown trajectory, a non-positive weight
-        or a ``bounded`` value other than True/False.
+        For a missing, empty or unparsable file, a missing column, an unknown
+        trajectory, a non-positive weight or a ``bounded`` value other than True/False.
     """
     path = DATA_DIR / "cases.csv" if path is None else Path(path)
     if not path.is_file():
         raise ValueError(f"path: no such file {str(path)!r}")
-    frame = pd.read_csv(path, dtype={"bounded": str})
+    frame = read_csv(path, f"a table of cases with the columns {list(_CASE_COLUMNS)}",
+                     dtype={"bounded": str})
     missing = [c for c in _CASE_COLUMNS if c not in frame.columns]
     if missing:
         raise ValueError(f"{path}: missing column(s) {missing}")
@@ -379,9 +380,7 @@ def run_case(case: Case, dt=0.01, *, limits=None, methods=None,
     """
     as_instance(case, "case", Case, "a Case (see load_cases)")
     dt = as_finite_float(dt, "dt", positive=True)
-    keys = case_methods(case) if methods is None else tuple(methods)
-    for key in keys:
-        as_choice(key, "methods", tuple(METHODS))
+    keys = case_methods(case) if methods is None else as_names(methods, "methods", tuple(METHODS))
     as_progress(progress)
     des, ref = case.design(), case.reference()
     return {key: (METHODS[key].fly(des, ref, dt, limits, progress=progress)

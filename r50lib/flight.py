@@ -41,7 +41,7 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from . import frames, metrics
-from ._validation import as_choice, as_finite_array, as_finite_float
+from ._validation import as_finite_array, as_finite_float, as_names
 from .controller import PaperLaw, hover_start, load, paper_law
 from .frames import wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
@@ -528,8 +528,7 @@ def case_flights(case, dt=0.01, *, max_accel=1.0, heli: R50 | None = None,
     dict of str to Flight
         Keyed by ``methods``, in the order of :data:`CASE_METHODS`.
     """
-    for key in methods:
-        as_choice(key, "methods", CASE_METHODS)
+    methods = as_names(methods, "methods", CASE_METHODS)
     heli = R50() if heli is None else heli
     dt = as_finite_float(dt, "dt", positive=True)
     reference = feasible_trajectory(case.trajectory, max_accel=max_accel, dt=dt)

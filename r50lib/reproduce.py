@@ -59,7 +59,7 @@ from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
 from . import claims, flight, metrics, plots
-from ._validation import as_choice, as_instance, check_memory
+from ._validation import as_instance, as_names, check_memory
 from .cases import (
     FIGURE_KINDS,
     METHODS,
@@ -199,8 +199,7 @@ def plan(*, dt=0.01, methods=None) -> Plan:
     cases = load_cases()
     planned = {n: case_methods(c) for n, c in cases.items()}
     if methods is not None:
-        for key in methods:
-            as_choice(key, "methods", tuple(METHODS))
+        methods = as_names(methods, "methods", tuple(METHODS), like=("lqr", "optimal"))
         planned = {n: tuple(k for k in keys if k in methods) for n, keys in planned.items()}
         lacking = {n: paper_method(c) for n, c in cases.items()
                    if paper_method(c) not in planned[n]}

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ._paths import DATA_DIR
-from ._validation import as_choice, as_finite_array, as_finite_float
+from ._validation import as_choice, as_finite_array, as_finite_float, read_csv
 
 __all__ = [
     "Reference",
@@ -32,6 +32,7 @@ __all__ = [
     "PAPER_SPEED",
     "PAPER_RADIUS",
     "feasible_trajectory",
+    "MAX_SAMPLES",
 ]
 
 
@@ -109,12 +110,14 @@ class Reference:
         Parameters
         ----------
         dt : float
-            Sample period in s, with ``0 < dt <= duration``.
+            Sample period in s, with ``0 < dt <= duration`` and at most
+            :data:`MAX_SAMPLES` samples.
         """
         dt = as_finite_float(dt, "dt", positive=True)
         if dt > self.duration:
             raise ValueError(f"dt must be <= the reference duration {self.duration:g} s, "
                              f"got {dt:g}")
+        _check_samples(self.duration, dt)
         steps = int(np.floor(self.duration / dt + 1e-9))
         t = self.t[0] + dt * np.arange(steps + 1)
         if t.size == self.t.size and np.allclose(t, self.t, rtol=0, atol=1e-12):
@@ -149,8 +152,26 @@ _CSV_VELOCITY = ("V_N", "V_E", "V_A")
 _CSV_ACCELERATION = ("A_N", "A_E", "A_A")
 
 
+#: The most samples a built reference may have (10^7: 28 hours at 0.01 s, 800 MB of
+#: arrays); a finer ``dt`` is refused before anything is allocated.
+MAX_SAMPLES = 10_000_000
+
+
+def _check_samples(duration: float, dt: float) -> None:
+    """Refuse a ``dt`` that samples ``duration`` more than :data:`MAX_SAMPLES` times."""
+    if duration / dt + 2.0 > MAX_SAMPLES:
+        raise ValueError(f"dt must be at least {duration / (MAX_SAMPLES - 2):.3g} s (at most "
+                         f"{MAX_SAMPLES} samples over the {duration:g} s of the reference), "
+                         f"got {dt:g}")
+
+
 def _time_grid(duration: float, dt: float) -> np.ndarray:
-    """``0, dt, 2 dt, ...`` up to ``duration``, with ``duration`` itself as the last sample."""
+    """``0, dt, 2 dt, ...`` up to ``duration``, with ``duration`` itself as the last sample.
+
+    Raises ValueError naming ``dt`` and its range when the grid would have more than
+    :data:`MAX_SAMPLES` samples.
+    """
+    _check_samples(duration, dt)
     n = int(np.floor(duration / dt + 1e-9))
     t = dt * np.arange(n + 1)
     if duration - t[-1] > 1e-9 * max(1.0, duration):
@@ -222,8 +243,9 @@ def from_waypoints(waypoints, speed, dt, hold=5.0, *, start=(0.0, 0.0, 0.0),
     speed : float
         Ground speed in ft/s, > 0.
     dt : float
-        Sample interval in s, > 0. The last leg's end and the end of the hold are
-        always samples, so the grid may end with one shorter interval.
+        Sample interval in s, > 0, with at most :data:`MAX_SAMPLES` samples. The last
+        leg's end and the end of the hold are always samples, so the grid may end with
+        one shorter interval.
     hold : float, optional
         Time in s spent hovering at the last waypoint, >= 0 (default 5).
     start : array_like, shape (3,), optional
@@ -324,7 +346,8 @@ def circle(radius, speed, dt, hold=5.0, *, start=(0.0, 0.0, 0.0), heading=0.0,
     speed : float
         Ground speed in ft/s, > 0 (angular rate ``speed / radius``).
     dt : float
-        Sample interval in s, > 0; the end of the circle and of the hold are samples.
+        Sample interval in s, > 0, with at most :data:`MAX_SAMPLES` samples; the end of
+        the circle and of the hold are samples.
     hold : float, optional
         Hover time in s at the end, >= 0 (default 5).
     start : array_like, shape (3,), optional
@@ -458,18 +481,15 @@ def from_csv(path) -> Reference:
     Raises
     ------
     ValueError
-        If the file is missing, a required column is missing, only some velocity
-        or acceleration columns are given, a value is empty or not a finite number, ``t`` is not
-        strictly increasing, or there are fewer than two rows.
+        If the file is missing, empty or not a CSV table, a required column is missing,
+        only some velocity or acceleration columns are given, a value is empty or not a
+        finite number, ``t`` is not strictly increasing, or there are fewer than two rows.
     """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"path: no such file {str(path)!r}")
-    try:
-        frame = pd.read_csv(path)
-    except pd.errors.EmptyDataError:
-        raise ValueError(f"{path}: the file is empty; a trajectory needs the columns "
-                         f"{list(_CSV_POSITION)} and at least two rows") from None
+    frame = read_csv(path, f"a trajectory: a CSV table with a header, the columns "
+                           f"{list(_CSV_POSITION)} and at least two rows")
     missing = [c for c in _CSV_POSITION if c not in frame.columns]
     if missing:
         raise ValueError(f"{path}: missing column(s) {missing}; a trajectory needs "

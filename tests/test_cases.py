@@ -61,12 +61,22 @@ def test_load_cases_rejects_missing_columns_and_duplicates(tmp_path):
         load_cases(_write(tmp_path, pd.concat([frame, frame.iloc[:1]])))
     with pytest.raises(ValueError, match="no such file"):
         load_cases(tmp_path / "none.csv")
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(ValueError, match="empty.csv': the file is empty; it must be a table of "
+                                         "cases with the columns"):
+        load_cases(tmp_path / "empty.csv")
+    (tmp_path / "garbage.csv").write_text('case,eta\n1,2\n"3,4\n')
+    with pytest.raises(ValueError, match="garbage.csv' is not a readable CSV table"):
+        load_cases(tmp_path / "garbage.csv")
 
 
 def test_run_case_rejects():
     case = load_cases()[1]
     with pytest.raises(ValueError, match="methods"):
         run_case(case, 0.01, methods=("dynamic programming",))
+    with pytest.raises(ValueError, match="methods must be a sequence of names like "
+                                         r"\['optimal', 'saturated'\], got the string 'lqr'"):
+        run_case(case, 0.01, methods="lqr")
     with pytest.raises(ValueError, match="dt"):
         run_case(case, 0.0)
     with pytest.raises(TypeError, match="^case must be a Case"):

@@ -437,5 +437,8 @@ def test_case_flights_and_rows():
         flight.case_flights(case, dt=0.05, controller=flight.tracker(HELI, HOP))
     with pytest.raises(ValueError, match="methods"):
         flight.case_flights(case, methods=("optimal",))
+    with pytest.raises(ValueError, match="methods must be a sequence of names like "
+                                         r"\['paper_cruise', 'paper_hover'\], got the string"):
+        flight.case_flights(case, methods="tracker")
     only = flight.case_flights(case, dt=0.05, methods=("paper_hover",))
     assert tuple(only) == ("paper_hover",)

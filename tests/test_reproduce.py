@@ -223,6 +223,9 @@ def test_rejects_methods_that_leave_out_the_paper_method(tmp_path):
         reproduce.reproduce(out, methods=("lqr", "mpc"), progress=False)
     with pytest.raises(ValueError, match="methods"):
         reproduce.reproduce(out, methods=("lqr", "simplex"), progress=False)
+    with pytest.raises(ValueError, match=r"^methods must be a sequence of names like \['lqr', "
+                                         r"'optimal'\], got the string 'lqr optimal'$"):
+        reproduce.reproduce(out, methods="lqr optimal", progress=False)
     assert not out.exists()
 
 

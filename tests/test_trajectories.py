@@ -181,12 +181,37 @@ def test_csv_without_velocity_differentiates_position(tmp_path):
     ("t,N,E,A\n0,0,0,0\n1,x,1,1\n", "not a finite number"),
     ("t,N,E,A\n0,0,0,0\n1,1,1,1\n1,2,2,2\n", "strictly increasing; data row 3"),
     ("", "the file is empty"),
+    ('t,N,E,A\n0,0,0,0\n"1,1\n', r"not a readable CSV table \(.*\); it must be a trajectory"),
+    ("t,N,E,A\n0,0,0,0\n1,1,1,1,7,8,9\n", r"bad.csv' is not a readable CSV table"),
 ])
 def test_from_csv_errors(tmp_path, text, match):
     path = tmp_path / "bad.csv"
     path.write_text(text)
     with pytest.raises(ValueError, match=match):
         tr.from_csv(path)
+
+
+def test_from_csv_refuses_a_binary_file(tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match="bad.csv' is not a readable CSV table"):
+        tr.from_csv(path)
+
+
+@pytest.mark.parametrize("build", [
+    lambda dt: tr.from_waypoints([(100.0, 0.0, 0.0)], 10.0, dt, hold=5.0),
+    lambda dt: tr.from_waypoints([(100.0, 0.0, 0.0)], 10.0, dt, hold=5.0, max_accel=1.0),
+    lambda dt: tr.circle(100.0, 10.0, dt, hold=5.0),
+])
+def test_a_dt_too_small_for_any_reference_is_refused_before_allocating(build):
+    # 1e-12 s over 15 s would be 1.5e13 samples (a MemoryError); the range is named.
+    with pytest.raises(ValueError, match=r"dt must be at least [0-9.e-]+ s \(at most "
+                                         r"10000000 samples over the [0-9.]+ s of the "
+                                         r"reference\), got 1e-12"):
+        build(1e-12)
+    assert build(1e-4).t.size > 1e5            # a fine grid is still built
+    with pytest.raises(ValueError, match="dt must be at least"):
+        build(0.1).resample(1e-12)
 
 
 def test_from_csv_missing_file(tmp_path):
