@@ -129,10 +129,17 @@ def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> Callable | No
                              f"{batch + (3,)}, got {first.shape}")
         dt = float(t[1] - t[0])
 
+        def at(time):
+            value = np.asarray(wind(time), float)
+            if value.shape != first.shape or not np.isfinite(value).all():
+                raise ValueError(f"wind(t) must return finite values of shape {first.shape} "
+                                 f"(N, E, D in ft/s) at every time; at t = {time:.6g} s it "
+                                 f"returned {value.tolist() if value.size <= 3 else value.shape}")
+            return value
+
         def stages(k, j, m):
             t0 = float(t[k]) + dt * j / m
-            return (np.asarray(wind(t0), float), np.asarray(wind(t0 + 0.5 * dt / m), float),
-                    np.asarray(wind(t0 + dt / m), float))
+            return at(t0), at(t0 + 0.5 * dt / m), at(t0 + dt / m)
 
         return stages
     arr = as_finite_array(wind, "wind")
@@ -172,7 +179,9 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
     wind : optional
         None; a constant (3,); an array on the grid, (N + 1, 3) or (S, N + 1, 3) for a
         batch, linearly interpolated in time inside each step; or a callable
-        ``wind(t)`` returning (3,) or (S, 3), evaluated at the RK4 stage times. NED ft/s.
+        ``wind(t)`` returning (3,) or (S, 3), evaluated at the RK4 stage times (a value
+        that is not finite, or of another shape, is a ValueError naming the wind and
+        the time, not a divergence of the flight). NED ft/s.
     substeps : int
         RK4 steps per sample, >= 1.
     observer : callable, optional

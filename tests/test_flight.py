@@ -105,6 +105,19 @@ def test_wind_forms_agree():
     assert first == pytest.approx(-HELI.parameters.loc["X_u", "value"] * 3.0, rel=0.05)
 
 
+def test_a_wind_that_returns_nan_is_refused_not_flown_as_a_divergence():
+    ref = tr.from_waypoints([(5.0, 0.0, 0.0)], 1.0, DT, hold=0.5)
+
+    def gust(t):
+        return np.array([np.nan if t > 1.0 else 1.0, 0.0, 0.0])
+
+    with pytest.raises(ValueError, match=r"wind\(t\) must return finite values of shape \(3,\) "
+                                         r".* at t = 1.005 s it returned \[nan, 0.0, 0.0\]"):
+        flight.fly(HELI, Zero(ref), ref, wind=gust)
+    with pytest.raises(ValueError, match=r"wind\(t\) must return finite values of shape \(3,\)"):
+        flight.fly(HELI, Zero(ref), ref, wind=lambda t: np.zeros(3 if t < 1.0 else 2))
+
+
 def test_batch_flight_is_a_loop_of_flights(hop_tracker):
     t = HOP.resample(DT).t[:201]                  # the first 2 s
     x0 = np.tile(flight.hover_start(HOP), (3, 1))
