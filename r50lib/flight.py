@@ -9,7 +9,8 @@ inertial frame; the controller's design model is a different, linear one.
 sample period ``dt``: at ``t_k = t_0 + k dt`` it reads the 17-state ``x_k`` and returns
 ``u_k``, held over ``[t_k, t_k+1)`` (zero-order hold, as an onboard computer); between
 samples the model is integrated by the classical fourth-order Runge-Kutta method with
-``substeps`` equal steps (:func:`r50lib.sampled.rk4_step`), from :func:`hover_start`
+``substeps`` equal steps (:func:`r50lib.sampled.rk4_step`; by default the fewest whose
+step resolves the truth model's fastest mode, :func:`min_substeps`), from :func:`hover_start`
 (hovering at the reference's first point) unless told otherwise (e.g. :func:`trim_start`,
 in trim on the reference: a flying start). The result is a
 :class:`Flight`, measured by :func:`summary`; :func:`case_flights` and :func:`case_rows`
@@ -32,6 +33,8 @@ is the one place to reach them:
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -69,12 +72,19 @@ from .trajectories import Reference, feasible_trajectory
 __all__ = [
     "HEADINGS", "FEEDFORWARDS", "MAX_STATE", "PLAN_MAXIMA", "REGULATOR_MAXIMA", "INTEGRAL_NAMES",
     "ERROR_LIMIT", "COURSE_MIN_SPEED", "Flight", "PaperLaw", "Tracker", "MPCTracker", "hover_start",
-    "trim_start", "rk4_step", "integrate", "check_controller", "fly", "paper_law",
+    "trim_start", "rk4_step", "RK4_RADIUS", "fastest_mode", "min_substeps", "integrate",
+    "check_controller", "fly", "paper_law",
     "bryson_weights", "linearize_along", "tracker", "mpc_tracker", "load", "summary",
     "CASE_ROW_COLUMNS", "CASE_METHODS", "case_flights", "case_rows",
 ]
 
 _NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
+#: The largest ``|h lambda|`` at which an RK4 step ``h`` resolves a mode ``lambda`` of the
+#: truth model (:func:`min_substeps`): the disc of radius 2.5 lies inside RK4's region of
+#: stability ``|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`` in the left half-plane, whose
+#: boundary is nearest the origin at 2.62 (2.79 on the real axis), with a margin for the
+#: model away from its trim.
+RK4_RADIUS = 2.5
 _VEL = [STATE_NAMES.index(s) for s in ("u", "v", "w")]
 _IPSI = STATE_NAMES.index("psi")
 _POS = slice(14, 17)
@@ -110,6 +120,50 @@ def _truth(heli, wind_given: bool):
         return _LinearTruth(heli)
     raise ValueError(f"heli must be an r50lib.nonlinear.R50 or a 17-state control.StateSpace, "
                      f"got {type(heli).__name__}")
+
+
+@functools.cache
+def _fastest_rate(jacobian: bytes) -> float:
+    """The largest ``|lambda|`` (1/s) of a 17 x 17 Jacobian given by its bytes (cached:
+    one eigenvalue problem per truth model)."""
+    return float(np.abs(np.linalg.eigvals(np.frombuffer(jacobian).reshape(_NX, _NX))).max())
+
+
+def fastest_mode(heli) -> float:
+    """The fastest mode of the truth model, ``max |lambda|`` in 1/s.
+
+    The eigenvalues of its linearization at the hover trim (the origin), computed once
+    per model; for the R-50 about 20.9 1/s, the rotor's flapping coupled with the
+    fuselage (eqs. 8-9 divided by ``tau_f``, erratum 6). Away from the trim they move
+    little (less than 0.01 % up to 20 ft/s).
+
+    Parameters
+    ----------
+    heli : R50 or control.StateSpace
+        As :func:`fly` takes it.
+    """
+    truth = _truth(heli, False)
+    A = (truth._AT.T if isinstance(truth, _LinearTruth)
+         else truth.jacobian(np.zeros(_NX), np.zeros(_NU))[0])
+    return _fastest_rate(np.ascontiguousarray(A, dtype=float).tobytes())
+
+
+def min_substeps(heli, dt) -> int:
+    """The fewest RK4 substeps per sample period ``dt`` whose step resolves the truth model.
+
+    The step ``h = dt / substeps`` must keep ``h |lambda| <= RK4_RADIUS`` for the
+    :func:`fastest_mode`: with a longer step the integration itself diverges (RK4's
+    amplification of that mode exceeds 1), which a flight would report as the
+    controller's divergence.
+
+    Examples
+    --------
+    >>> from r50lib.nonlinear import R50
+    >>> min_substeps(R50(), 0.01), min_substeps(R50(), 0.5)
+    (1, 5)
+    """
+    dt = as_finite_float(dt, "dt", positive=True)
+    return max(1, math.ceil(dt * fastest_mode(heli) / RK4_RADIUS - 1e-9))
 
 
 def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> Callable | None:
@@ -183,7 +237,8 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         that is not finite, or of another shape, is a ValueError naming the wind and
         the time, not a divergence of the flight). NED ft/s.
     substeps : int
-        RK4 steps per sample, >= 1.
+        RK4 steps per sample, >= 1 (not checked against the model's fastest mode here:
+        :func:`fly` does, :func:`min_substeps`).
     observer : callable, optional
         ``observer(k, x_k, u_k)`` for k = 0..N (``u_N`` is None); when given, no history
         is kept (for long batches), and the final state is returned.
@@ -267,6 +322,8 @@ class Flight:
     bounds : str or None
         ``"saturate"`` for the clamped paper law, None otherwise (the tracker clamps
         to ``lower``, ``upper`` always).
+    substeps : int
+        The RK4 steps of the truth model per sample (:func:`fly`).
     """
 
     t: np.ndarray
@@ -279,6 +336,7 @@ class Flight:
     upper: np.ndarray = field(repr=False)
     design: TrackingDesign | None = field(default=None, repr=False)
     bounds: str | None = None
+    substeps: int = 1
 
     @property
     def dt(self) -> float:
@@ -435,7 +493,8 @@ def check_controller(controller, reference, dt) -> Reference:
     return ref
 
 
-def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *, substeps: int = 1) -> Flight:
+def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *,
+        substeps: int | None = None) -> Flight:
     """Fly a controller along a reference on the truth model (fixed-step RK4, inputs held).
 
     Parameters
@@ -454,8 +513,12 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *, substeps: i
         See :func:`integrate`: None, (3,), (N + 1, 3) on the grid, or ``wind(t)``.
     x0 : (17,) array_like, optional
         Default :func:`hover_start` (hovering at the reference's start, heading 0).
-    substeps : int
-        RK4 steps per sample, >= 1.
+    substeps : int, optional
+        RK4 steps per sample, at least :func:`min_substeps` (the step ``dt / substeps``
+        must resolve the truth model's fastest mode, or the integration diverges on its
+        own). Default: that smallest number, recorded as :attr:`Flight.substeps` (1 up to
+        ``dt`` = 0.119 s on the R-50). A number given is never changed: one too small is
+        refused, not raised behind the caller's back.
 
     Returns
     -------
@@ -465,7 +528,8 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *, substeps: i
     ------
     ValueError
         Before any work: a bad argument, a controller with another ``dt`` or planned for
-        a shorter or different time span, a wrongly shaped or non-finite wind.
+        another reference, a wrongly shaped or non-finite wind, ``substeps`` below
+        :func:`min_substeps` (the message names the smallest that works).
     """
     ref = check_controller(controller, reference, dt)
     if isinstance(heli, R50) and heli.batch_shape:
@@ -474,13 +538,24 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *, substeps: i
     x0 = hover_start(ref) if x0 is None else as_finite_array(x0, "x0", shape=(_NX,))
     _truth(heli, wind is not None)
     _wind_schedule(wind, ref.t, ())
+    dt = float(ref.t[1] - ref.t[0])
+    fewest = min_substeps(heli, dt)
+    if substeps is None:
+        substeps = fewest
+    elif isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1 or None, got {substeps!r}")
+    elif substeps < fewest:
+        raise ValueError(f"substeps = {substeps} at dt = {dt:g} s is an RK4 step of "
+                         f"{dt / substeps:.3g} s, too long for the truth model's fastest mode "
+                         f"({fastest_mode(heli):.3g} 1/s): the integration itself would "
+                         f"diverge; substeps must be at least {fewest} (or None: chosen)")
     controller.reset()
     states, inputs = integrate(heli, controller, ref.t, x0, wind=wind, substeps=substeps)
     return Flight(t=ref.t, states=states, u=inputs, reference=ref,
                   heading_reference=np.asarray(controller.heading[:ref.t.size], float),
                   label=controller.label, lower=controller.lower, upper=controller.upper,
                   design=getattr(controller, "design", None),
-                  bounds=getattr(controller, "bounds", None))
+                  bounds=getattr(controller, "bounds", None), substeps=substeps)
 
 # ---------------------------------------------------------------------------------
 # The paper's cases on the truth model (rows for ``reproduce``).
@@ -500,7 +575,7 @@ CASE_METHODS = ("paper_cruise", "paper_hover", "tracker")
 
 def case_flights(case, dt=0.01, *, max_accel=1.0, heli: R50 | None = None,
                  controller: Tracker | None = None, methods=CASE_METHODS,
-                 substeps: int = 1) -> dict[str, Flight]:
+                 substeps: int | None = None) -> dict[str, Flight]:
     """One of the paper's cases flown on the truth model, by the paper's law and the tracker.
 
     All three fly the **feasible** version of the case's trajectory
@@ -529,8 +604,9 @@ def case_flights(case, dt=0.01, *, max_accel=1.0, heli: R50 | None = None,
         by Cases 1 and 3); default: designed here (when ``"tracker"`` is flown).
     methods : sequence of str
         The keys of :data:`CASE_METHODS` to fly (default all).
-    substeps : int
-        RK4 steps of the truth model per sample period (:func:`fly`), >= 1.
+    substeps : int, optional
+        RK4 steps of the truth model per sample period (:func:`fly`: at least
+        :func:`min_substeps`; default that smallest number).
 
     Returns
     -------

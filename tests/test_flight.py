@@ -58,6 +58,26 @@ def test_rk4_on_a_linear_model_equals_the_exact_solution():
     assert 12 < errors[0] / errors[1] < 20          # fourth order: half the step, 1/16 the error
 
 
+def test_a_step_too_long_for_the_truth_model_is_refused_not_flown_as_a_divergence():
+    # At dt = 0.5 s one RK4 step per sample diverges on its own (the rotor-fuselage mode,
+    # 20.9 1/s, needs h <= 2.5 / 20.9 s); five steps fly the same tracker to 0.1 ft.
+    ctl = flight.tracker(HELI, HOP, dt=0.5)
+    assert flight.fastest_mode(HELI) == pytest.approx(20.87, abs=0.01)
+    assert flight.min_substeps(HELI, 0.5) == 5 and flight.min_substeps(HELI, DT) == 1
+    for given in (1, 4):
+        with pytest.raises(ValueError, match=rf"^substeps = {given} at dt = 0.5 s is an RK4 step "
+                                             rf".* fastest mode \(20.9 1/s\).* substeps must be "
+                                             rf"at least 5 \(or None: chosen\)$"):
+            flight.fly(HELI, ctl, HOP, 0.5, substeps=given)
+    chosen = flight.fly(HELI, ctl, HOP, 0.5)
+    given = flight.fly(HELI, ctl, HOP, 0.5, substeps=5)
+    assert chosen.substeps == 5 and chosen.stable and flight.summary(chosen)["max_error"] < 0.15
+    np.testing.assert_array_equal(chosen.states, given.states)
+    assert flight.fly(HELI, Zero(HOP), HOP).substeps == 1
+    # the linear truth model: its own eigenvalues
+    assert flight.fastest_mode(HELI.linearize()) == pytest.approx(flight.fastest_mode(HELI))
+
+
 def test_paper_law_on_the_linear_model_is_simulate():
     # The same system twice: r50("hover") + position through fly (RK4, the law integrating
     # u, v, w by the trapezoidal rule) and simulation.simulate (exact ZOH).
