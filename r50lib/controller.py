@@ -11,6 +11,9 @@ different, linear one.
 - ``heading`` ((steps,) rad): its heading reference (for the heading error).
 - ``lower``, ``upper`` ((4,) rad): the bounds it keeps its inputs within (eqs. 45-48),
   used by the metrics; ``label``: a name for tables and figures.
+- ``reference_position`` ((steps, 3) ft, optional): the reference it is planned for,
+  N, E, A at its samples; :func:`r50lib.flight.fly` refuses to fly it along another
+  (without it, only the time span is compared).
 - ``reset()``: forget the flight so far (integrators, sample counter).
 - ``__call__(t, x) -> u``: ``x`` of shape (17,) or (S, 17) (:data:`r50lib.nonlinear.
   NL_STATE_NAMES`; S flights at once, one integrator per row), ``t`` the next sample
@@ -87,10 +90,11 @@ class Controller:
         if cls.kind:
             _KINDS[cls.kind] = cls
 
-    def __init__(self, dt, t0, steps, heading, lower, upper, label):
+    def __init__(self, dt, t0, heading, lower, upper, label, reference_position):
+        self.reference_position = np.asarray(reference_position, float)
         self.dt = float(dt)
         self.t0 = float(t0)
-        self.steps = int(steps)
+        self.steps = self.reference_position.shape[0]
         self.heading = np.asarray(heading, float)
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
@@ -161,7 +165,7 @@ class PaperLaw(Controller):
 
     def __init__(self, K, eta, xyz, dt, t0, bounds, lower, upper, label, design=None):
         xyz = np.asarray(xyz, float)
-        super().__init__(dt, t0, xyz.shape[0], np.zeros(xyz.shape[0]), lower, upper, label)
+        super().__init__(dt, t0, np.zeros(xyz.shape[0]), lower, upper, label, xyz * _UP)
         self.K = np.asarray(K, float)
         self.eta = float(eta)
         self.xyz = xyz

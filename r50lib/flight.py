@@ -72,8 +72,8 @@ from .trajectories import Reference, feasible_trajectory
 __all__ = [
     "HEADINGS", "FEEDFORWARDS", "MAX_STATE", "PLAN_MAXIMA", "REGULATOR_MAXIMA", "INTEGRAL_NAMES",
     "ERROR_LIMIT", "COURSE_MIN_SPEED", "Flight", "PaperLaw", "Tracker", "MPCTracker", "hover_start",
-    "trim_start", "rk4_step", "RK4_RADIUS", "fastest_mode", "min_substeps", "integrate",
-    "check_controller", "fly", "paper_law",
+    "trim_start", "rk4_step", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode",
+    "min_substeps", "integrate", "check_controller", "fly", "paper_law",
     "bryson_weights", "linearize_along", "tracker", "mpc_tracker", "load", "summary",
     "CASE_ROW_COLUMNS", "CASE_METHODS", "case_flights", "case_rows",
 ]
@@ -463,16 +463,57 @@ def summary(flight: Flight) -> dict[str, float | bool]:
     return out
 
 
+#: How far (relative, absolute in ft and s) the reference flown may be from the one a
+#: controller is planned for (:func:`check_controller`). A controller's own copy is
+#: exact: in memory it is the same array, and a file keeps it bit for bit (JSON writes a
+#: float as its shortest repr, which reads back as the same float). The tolerance admits
+#: only the same reference rebuilt another way, e.g. read back from
+#: :func:`r50lib.trajectories.to_csv` (12 significant digits): a nanometre-scale gap.
+REFERENCE_TOLERANCE = (1e-10, 1e-9)
+
+
+def _describe(t: np.ndarray, position: np.ndarray) -> str:
+    return (f"{t.size} samples, t = {t[0]:g} .. {t[-1]:g} s, (N, E, A) = "
+            f"{np.round(position[0], 6).tolist()} .. {np.round(position[-1], 6).tolist()} ft")
+
+
+def _check_reference(controller, ref: Reference) -> None:
+    """Refuse a reference other than the one ``controller`` is planned for."""
+    planned = np.asarray(controller.reference_position, float)
+    t = float(controller.t0) + float(controller.dt) * np.arange(planned.shape[0])
+    n = min(t.size, ref.t.size)
+    rtol, atol = REFERENCE_TOLERANCE
+    differ = ~(np.isclose(t[:n], ref.t[:n], rtol=rtol, atol=atol)
+               & np.isclose(planned[:n], ref.position[:n], rtol=rtol, atol=atol).all(axis=1))
+    if t.size == ref.t.size and not differ.any():
+        return
+    if differ.any():
+        k = int(np.flatnonzero(differ)[0])
+        where = (f"they first differ at sample {k}: t = {t[k]:g} s at "
+                 f"{np.round(planned[k], 6).tolist()} ft against t = {ref.t[k]:g} s at "
+                 f"{np.round(ref.position[k], 6).tolist()} ft")
+    else:
+        where = f"their first {n} samples agree"
+    raise ValueError(f"controller: planned for another reference ({_describe(t, planned)}) than "
+                     f"the one flown ({_describe(ref.t, ref.position)}); {where}")
+
+
 def check_controller(controller, reference, dt) -> Reference:
     """Check that ``controller`` implements the interface (module docstring) and is planned
     for ``reference`` at ``dt``; return the reference resampled to ``dt``.
+
+    A controller with a ``reference_position`` (those of r50lib) must be planned for
+    this very reference: the same samples, times and positions within
+    :data:`REFERENCE_TOLERANCE`. Without one, its time span must cover the reference's.
 
     Raises
     ------
     ValueError
         For a reference that is not a :class:`r50lib.trajectories.Reference`, a bad
         ``dt``, an object without the interface, a controller with another ``dt``, or one
-        planned for a shorter or different time span.
+        planned for another reference (the message describes both: samples, time span,
+        end points, the first sample that differs), or for a shorter or different time
+        span.
     """
     if not isinstance(reference, Reference):
         raise ValueError(f"reference must be a Reference, got {type(reference).__name__}")
@@ -486,7 +527,9 @@ def check_controller(controller, reference, dt) -> Reference:
     if abs(float(controller.dt) - dt) > 1e-12 * max(1.0, dt):
         raise ValueError(f"controller: its sample period {controller.dt:g} s differs from "
                          f"fly's dt = {dt:g} s")
-    if abs(float(controller.t0) - ref.t[0]) > 1e-9 or controller.steps < ref.t.size:
+    if getattr(controller, "reference_position", None) is not None:
+        _check_reference(controller, ref)
+    elif abs(float(controller.t0) - ref.t[0]) > 1e-9 or controller.steps < ref.t.size:
         raise ValueError(f"controller: planned for t = {controller.t0:g} .. "
                          f"{controller.t0 + (controller.steps - 1) * dt:g} s, but the reference "
                          f"runs from {ref.t[0]:g} to {ref.t[-1]:g} s")

@@ -181,7 +181,8 @@ class MPCTracker(Controller):
                  tol, max_iter, label, x0=None):
         ref = reference.resample(dt)
         steps = ref.t.size
-        super().__init__(dt, ref.t[0], steps, np.full(steps, float(hold)), lower, upper, label)
+        super().__init__(dt, ref.t[0], np.full(steps, float(hold)), lower, upper, label,
+                         ref.position)
         self.heli, self.reference = heli, reference
         self.horizon, self.hold = float(horizon), float(hold)
         self.horizon_steps = int(round(self.horizon / self.dt))

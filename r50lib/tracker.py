@@ -224,9 +224,9 @@ class Tracker(Controller):
 
     def __init__(self, plan_x, plan_u, sigma, heading, grid_forward, grid_right, gains,
                  trims_x, trims_u, dt, t0, lower, upper, label, feedforward, heading_mode,
-                 weights, error_limit):
+                 weights, error_limit, reference_position):
         plan_x = np.asarray(plan_x, float)
-        super().__init__(dt, t0, plan_x.shape[0], heading, lower, upper, label)
+        super().__init__(dt, t0, heading, lower, upper, label, reference_position)
         self.error_limit = np.asarray(error_limit, float)
         self.plan_x = plan_x
         self.plan_u = np.asarray(plan_u, float)
@@ -352,14 +352,15 @@ class Tracker(Controller):
                 "grid_right": self.grid_right.tolist(), "gains": self.gains.tolist(),
                 "trims_x": self.trims_x.tolist(), "trims_u": self.trims_u.tolist(),
                 "weights": {k: v.tolist() for k, v in self.weights.items()},
-                "error_limit": self.error_limit.tolist()}
+                "error_limit": self.error_limit.tolist(),
+                "reference_position": self.reference_position.tolist()}
 
     @classmethod
     def _from_dict(cls, d) -> Tracker:
         return cls(d["plan_x"], d["plan_u"], d["sigma"], d["heading"], d["grid_forward"],
                    d["grid_right"], d["gains"], d["trims_x"], d["trims_u"], d["dt"], d["t0"],
                    d["lower"], d["upper"], d["label"], d["feedforward"], d["heading_mode"],
-                   d["weights"], d["error_limit"])
+                   d["weights"], d["error_limit"], d["reference_position"])
 
 
 def _heading_reference(ref: Reference, mode: str, initial: float) -> np.ndarray:
@@ -596,4 +597,4 @@ def tracker(heli: R50, reference: Reference, dt=0.01, *, heading: str = "hold",
     return Tracker(plan_x, plan_u, sigma, psi, grid_f, grid_r, gains, trims_x, trims_u, dt,
                    ref.t[0], lower, upper, name, feedforward, heading,
                    {f"{name}_{m}": np.diag(w) for name, pair in weights.items()
-                    for m, w in zip("QR", pair, strict=True)}, error_limit)
+                    for m, w in zip("QR", pair, strict=True)}, error_limit, ref.position)

@@ -305,6 +305,31 @@ def test_load_refuses_other_files(tmp_path):
                          HOP).export(tmp_path / "missing" / "a.json")
 
 
+def test_a_controller_flies_only_the_reference_it_is_planned_for(tmp_path, hop_tracker):
+    # Same duration and samples, another path: a climb of 5 ft more from t = 2 s on.
+    other = tr.Reference(t=HOP.t, position=HOP.position + np.outer(HOP.t >= 2.0, [0, 0, 5.0]),
+                         velocity=HOP.velocity)
+    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    loaded = flight.load(hop_tracker.export(tmp_path / "tracker.json"))
+    grid = HOP.resample(DT).t
+    n = grid.size
+    for ctl in (law, hop_tracker, loaded):
+        with pytest.raises(ValueError, match=rf"^controller: planned for another reference \({n} "
+                                             rf"samples, t = 0 .. {grid[-1]:g} s, .* than the "
+                                             rf"one flown \({n} samples, .*; they first differ at "
+                                             rf"sample 200: t = 2 s at \[.*\] ft against t = 2 s"):
+            flight.fly(HELI, ctl, other)
+    # the first part of its reference is another reference too
+    first = tr.Reference(t=HOP.t[:300], position=HOP.position[:300], velocity=HOP.velocity[:300])
+    with pytest.raises(ValueError, match="their first 300 samples agree"):
+        flight.fly(HELI, law, first)
+    # the same reference rebuilt through a CSV file (12 significant digits) flies
+    again = tr.from_csv(tr.to_csv(HOP, tmp_path / "hop.csv"))
+    assert not np.array_equal(again.position, HOP.position)
+    flown = flight.fly(HELI, loaded, again)
+    np.testing.assert_array_equal(flown.u, flight.fly(HELI, hop_tracker, HOP).u)
+
+
 def test_bryson_weights_and_linearize_along():
     Q, R = flight.bryson_weights((0.5, 0.1), 2.0, {"u": 2.0, "psi": 0.1}, [5, 5, 22, 10])
     np.testing.assert_allclose(np.diag(Q)[[0, 13, 14, 15, 16, 17, 19]],

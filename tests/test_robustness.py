@@ -277,6 +277,12 @@ def test_bad_models_controllers_and_references(ctl):
         robustness.monte_carlo(HELI, ctl, HOP.position)
     with pytest.raises(ValueError, match="^controller: planned for"):
         robustness.monte_carlo(HELI, ctl, tr.from_waypoints([(30.0, 0, 0)], 2.0, DT, hold=0.5))
+    # another reference of the same duration and samples: refused, not judged on it
+    mirrored = tr.Reference(t=HOP.t, position=HOP.position * [1.0, -1.0, 1.0],
+                            velocity=HOP.velocity * [1.0, -1.0, 1.0])
+    with pytest.raises(ValueError, match=r"^controller: planned for another reference \(.*\) than "
+                                         r"the one flown \(.*\); they first differ at sample 1"):
+        robustness.monte_carlo(HELI, ctl, mirrored)
     with pytest.raises(ValueError, match="^intensity"):
         robustness.gusts(HOP, "gale")
     with pytest.raises(ValueError, match="^first"):
