@@ -19,7 +19,10 @@ different, linear one.
   NL_STATE_NAMES`; S flights at once, one integrator per row), ``t`` the next sample
   time (k = 0 after ``reset()``, then 1, 2, ...); returns (4,) or (S, 4) in rad.
 - ``export(path, overwrite=False)``: everything it uses, as JSON that :func:`load`
-  (or another program) reads back into a controller with identical outputs.
+  (or another program) reads back into a controller with identical outputs. The file
+  names its ``format`` and :data:`FORMAT_VERSION`; :func:`load` checks every key of it
+  as it would an argument (its presence, shape, finiteness, sign, ordering and
+  choices), so that a controller it returns flies within its own bounds.
 
 :class:`Controller` is the base the controllers of r50lib share (the sample clock,
 the bounds, the JSON file). Each subclass has a ``kind``, written in its file, by which
@@ -46,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
-from ._validation import as_choice, as_finite_float
+from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
 from .discretize import zoh_stack
 from .limits import to_bounds
 from .model import INPUT_NAMES, STATE_NAMES
@@ -54,14 +57,18 @@ from .nonlinear import NL_STATE_NAMES, R50
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
-__all__ = ["Controller", "PaperLaw", "hover_start", "paper_law", "load"]
+__all__ = ["FORMAT_VERSION", "Controller", "PaperLaw", "hover_start", "paper_law", "load"]
 
 _NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
 _VEL = [STATE_NAMES.index(s) for s in ("u", "v", "w")]
 _IPSI = STATE_NAMES.index("psi")
 _POS = slice(14, 17)
 _UP = np.array([1.0, 1.0, -1.0])
-_FORMAT = "r50lib.flight/1"
+_FORMAT = "r50lib.flight"
+#: The version of the controller files :meth:`Controller.export` writes and :func:`load`
+#: reads (version 1, ``"format": "r50lib.flight/1"``, had no ``reference_position`` and no
+#: ``format_version``).
+FORMAT_VERSION = 2
 _UNITS = {"t": "s", "dt": "s", "states": "ft, ft/s, rad, rad/s (N, E, D in ft, D down)",
           "inputs": "rad", "integrals": "ft s", "gain": "rad per state unit"}
 #: The controller classes by ``kind`` (filled by :meth:`Controller.__init_subclass__`).
@@ -80,10 +87,20 @@ class Controller:
     """What the controllers share: the sample clock, bounds, export (module docstring).
 
     A subclass sets ``kind`` (the name :func:`load` reads back, registered here) and
-    implements ``__call__``, ``_to_dict`` and the classmethod ``_from_dict``.
+    ``keys`` (those of its file beyond :data:`COMMON_KEYS`), and implements
+    ``__call__``, ``_to_dict`` and the classmethod ``_from_dict`` (which checks the
+    values of those keys as arguments, after :meth:`_checked_common`).
+
+    ``reference_position`` ((steps, 3) ft): the reference the controller is planned
+    for, N, E, A at its samples ``t0 + k dt``.
     """
 
+    #: The keys of every controller file.
+    COMMON_KEYS = ("format", "format_version", "kind", "label", "dt", "t0", "steps", "units",
+                   "state_names", "input_names", "lower", "upper", "heading")
+
     kind = ""
+    keys: tuple[str, ...] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -105,6 +122,49 @@ class Controller:
         """Back to the state before the first sample."""
         self._next = 0
 
+    @staticmethod
+    def _number(value, name: str, **sign) -> float:
+        """A number of a file (not a string or a flag), finite, with the ``sign`` keywords
+        of :func:`r50lib._validation.as_finite_float`."""
+        as_instance(value, name, (int, float), "a number")
+        return as_finite_float(value, name, **sign)
+
+    @staticmethod
+    def _expect(d: dict, key: str, expected) -> None:
+        """Refuse a value of the file other than the one r50lib writes (names, units)."""
+        if d[key] != expected:
+            raise ValueError(f"{key} must be {expected!r}, got {d[key]!r}")
+
+    @staticmethod
+    def _mapping(d: dict, key: str, keys: tuple[str, ...]) -> dict:
+        """``d[key]``, a mapping with exactly the keys ``keys``."""
+        value = d[key]
+        if not isinstance(value, dict) or sorted(value) != sorted(keys):
+            got = sorted(value) if isinstance(value, dict) else type(value).__name__
+            raise ValueError(f"{key} must be a mapping with the keys {list(keys)}, got {got}")
+        return value
+
+    @classmethod
+    def _checked_common(cls, d: dict) -> dict:
+        """The values of :data:`COMMON_KEYS` of the file ``d``, checked as arguments: names
+        and units as r50lib writes them, ``dt > 0``, ``t0`` finite, ``steps >= 2``, finite
+        bounds (4,) with ``lower < upper``, a finite heading (steps,)."""
+        cls._expect(d, "units", _UNITS)
+        cls._expect(d, "state_names", list(NL_STATE_NAMES))
+        cls._expect(d, "input_names", list(INPUT_NAMES))
+        steps = as_instance(d["steps"], "steps", int, "an integer >= 2")
+        if steps < 2:
+            raise ValueError(f"steps must be an integer >= 2, got {steps}")
+        lower = as_finite_array(d["lower"], "lower", shape=(_NU,))
+        upper = as_finite_array(d["upper"], "upper", shape=(_NU,))
+        if np.any(lower >= upper):
+            raise ValueError(f"lower and upper must have lower < upper for every input (rad), "
+                             f"got lower = {lower.tolist()}, upper = {upper.tolist()}")
+        return {"label": as_instance(d["label"], "label", str, "a string"),
+                "dt": cls._number(d["dt"], "dt", positive=True), "t0": cls._number(d["t0"], "t0"),
+                "steps": steps, "lower": lower, "upper": upper,
+                "heading": as_finite_array(d["heading"], "heading", shape=(steps,))}
+
     def _sample(self, t) -> int:
         k = int(round((float(t) - self.t0) / self.dt))
         if k != self._next or abs(self.t0 + k * self.dt - float(t)) > 1e-6 * self.dt:
@@ -117,7 +177,8 @@ class Controller:
         return k
 
     def _common(self) -> dict:
-        return {"format": _FORMAT, "kind": self.kind, "label": self.label, "dt": self.dt,
+        return {"format": _FORMAT, "format_version": FORMAT_VERSION, "kind": self.kind,
+                "label": self.label, "dt": self.dt,
                 "t0": self.t0, "steps": self.steps, "units": _UNITS,
                 "state_names": list(NL_STATE_NAMES), "input_names": list(INPUT_NAMES),
                 "lower": self.lower.tolist(), "upper": self.upper.tolist(),
@@ -162,6 +223,7 @@ class PaperLaw(Controller):
     """
 
     kind = "paper_law"
+    keys = ("K", "eta", "x_aug_names", "xyz", "bounds", "law")
 
     def __init__(self, K, eta, xyz, dt, t0, bounds, lower, upper, label, design=None):
         xyz = np.asarray(xyz, float)
@@ -242,8 +304,17 @@ class PaperLaw(Controller):
 
     @classmethod
     def _from_dict(cls, d) -> PaperLaw:
-        return cls(d["K"], d["eta"], d["xyz"], d["dt"], d["t0"], d["bounds"], d["lower"],
-                   d["upper"], d["label"])
+        c = cls._checked_common(d)
+        if np.any(c["heading"] != 0.0):
+            raise ValueError("heading must be 0 at every sample (the paper's law regulates "
+                             "psi to 0: its heading reference is 0)")
+        cls._expect(d, "x_aug_names", list(AUG_STATE_NAMES))
+        as_instance(d["law"], "law", str, "a string")
+        return cls(as_finite_array(d["K"], "K", shape=(_NU, len(AUG_STATE_NAMES))),
+                   cls._number(d["eta"], "eta", positive=True),
+                   as_finite_array(d["xyz"], "xyz", shape=(c["steps"], 3)), c["dt"], c["t0"],
+                   as_choice(d["bounds"], "bounds", _PAPER_BOUNDS), c["lower"], c["upper"],
+                   c["label"])
 
 
 _PAPER_BOUNDS = (None, "saturate")
@@ -285,21 +356,82 @@ def paper_law(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None
                     name, design=design)
 
 
+def _format_version(data, where: str) -> None:
+    """Refuse a file of another format, or of a version other than :data:`FORMAT_VERSION`."""
+    fmt = data.get("format") if isinstance(data, dict) else None
+    if not isinstance(fmt, str) or not (fmt == _FORMAT or fmt.startswith(_FORMAT + "/")):
+        raise ValueError(f"path: {where} is not a controller exported by r50lib.flight")
+    if fmt != _FORMAT:          # version 1 wrote its version into the format
+        version = fmt.removeprefix(_FORMAT + "/")
+    elif "format_version" not in data:
+        raise ValueError(f"format_version: {where} has none; r50lib writes and reads controller "
+                         f"files of format_version {FORMAT_VERSION}")
+    else:
+        version = data["format_version"]
+    if isinstance(version, str) and version.isdigit():
+        version = int(version)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise ValueError(f"format_version: {where} has format_version {version!r}; it must be "
+                         f"the integer {FORMAT_VERSION}")
+    if version > FORMAT_VERSION:
+        raise ValueError(f"format_version: {where} was written by a newer r50lib (format_version "
+                         f"{version}); this one reads format_version {FORMAT_VERSION}: update "
+                         f"r50lib to load it")
+    if version < FORMAT_VERSION:
+        raise ValueError(f"format_version: {where} was written by an older r50lib (format_version "
+                         f"{version}); this one reads format_version {FORMAT_VERSION}: design the "
+                         f"controller again and export it")
+
+
 def load(path):
     """A controller written by ``export``, e.g. a :class:`PaperLaw` or a
-    :class:`r50lib.tracker.Tracker` (of any kind registered, module docstring)."""
+    :class:`r50lib.tracker.Tracker` (of any kind registered, module docstring).
+
+    The file is checked as arguments are, before a controller is built: its format and
+    :data:`FORMAT_VERSION`, its kind, that it has every key of its kind and no other,
+    and every value (shape, finiteness, sign, ordering such as ``lower < upper``, the
+    choices such as ``bounds``), so that the controller returned flies within its own
+    bounds.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    Controller
+        Of the class registered for the file's ``kind``.
+
+    Raises
+    ------
+    ValueError
+        Naming the file and the key, and saying what is valid.
+    """
     path = Path(path)
+    where = repr(str(path))
     if not path.is_file():
-        raise ValueError(f"path: no such file {str(path)!r}")
+        raise ValueError(f"path: no such file {where}")
     try:
         data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"path: {str(path)!r} is not JSON ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != _FORMAT:
-        raise ValueError(f"path: {str(path)!r} is not a controller exported by r50lib.flight")
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"path: {where} is not JSON ({exc})") from None
+    _format_version(data, where)
     kind = data.get("kind")
-    if kind not in _KINDS:
-        raise ValueError(f"kind: {str(path)!r} holds a controller of kind {kind!r}; the kinds known "
+    if not isinstance(kind, str) or kind not in _KINDS:
+        raise ValueError(f"kind: {where} holds a controller of kind {kind!r}; the kinds known "
                          f"are {sorted(_KINDS)} (a controller's module registers its kind when it "
                          f"is imported; r50lib.flight imports them all)")
-    return _KINDS[kind]._from_dict(data)
+    cls = _KINDS[kind]
+    keys = Controller.COMMON_KEYS + cls.keys
+    missing = [k for k in keys if k not in data]
+    unknown = [k for k in data if k not in keys]
+    if missing or unknown:
+        wrong = (f"lacks the key(s) {missing}" if missing else "") + (" and " if missing and unknown
+                                                                      else "")
+        wrong += f"has unknown key(s) {unknown}" if unknown else ""
+        raise ValueError(f"path: {where} {wrong}; a {kind} controller file has the keys "
+                         f"{list(keys)}")
+    try:
+        return cls._from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"path: {where}: {exc}") from None

@@ -28,7 +28,8 @@ is the one place to reach them:
 - :func:`mpc_tracker` (:mod:`r50lib.mpc_tracker`): the receding-horizon tracker, the
   bounded problem on the linearization along the reference re-solved at every sample
   (for the paper's sharp-cornered references);
-- :func:`load`: any of them back from its JSON file (``ctl.export(path)``).
+- :func:`load`: any of them back from its JSON file (``ctl.export(path)``, format
+  version :data:`FORMAT_VERSION`), every key checked as an argument.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from threadpoolctl import threadpool_limits
 
 from . import frames, metrics
 from ._validation import as_finite_array, as_finite_float, as_names
-from .controller import PaperLaw, hover_start, load, paper_law
+from .controller import FORMAT_VERSION, PaperLaw, hover_start, load, paper_law
 from .frames import wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
 from .model import INPUT_NAMES, STATE_NAMES
@@ -75,7 +76,7 @@ __all__ = [
     "trim_start", "rk4_step", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode",
     "min_substeps", "integrate", "check_controller", "fly", "paper_law",
     "bryson_weights", "linearize_along", "tracker", "mpc_tracker", "load", "summary",
-    "CASE_ROW_COLUMNS", "CASE_METHODS", "case_flights", "case_rows",
+    "CASE_ROW_COLUMNS", "CASE_METHODS", "case_flights", "case_rows", "FORMAT_VERSION",
 ]
 
 _NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)

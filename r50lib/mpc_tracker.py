@@ -176,6 +176,7 @@ class MPCTracker(Controller):
     """
 
     kind = "mpc_tracker"
+    keys = ("horizon", "hold", "x0", "Q", "R", "tol", "max_iter", "reference", "model", "law")
 
     def __init__(self, heli: R50, reference: Reference, dt, horizon, hold, Q, R, lower, upper,
                  tol, max_iter, label, x0=None):
@@ -311,20 +312,50 @@ class MPCTracker(Controller):
 
     @classmethod
     def _from_dict(cls, d) -> MPCTracker:
-        model = d["model"]
-        heli = R50(model["condition"])
+        c = cls._checked_common(d)
+        as_instance(d["law"], "law", str, "a string")
+        model = cls._mapping(d, "model", ("class", "condition", "parameters"))
+        cls._expect(model, "class", "r50lib.nonlinear.R50")
+        try:
+            heli = R50(model["condition"])
+        except ValueError as exc:
+            raise ValueError(f"model: {exc}") from None
         nominal = heli.parameters["value"].to_dict()
-        differ = sorted(k for k in set(nominal) | set(model["parameters"])
-                        if nominal.get(k) != model["parameters"].get(k))
+        given = model["parameters"] if isinstance(model["parameters"], dict) else {}
+        differ = sorted(k for k in set(nominal) | set(given) if nominal.get(k) != given.get(k))
         if differ:
             raise ValueError(f"model: the controller was designed on an R50 whose parameters differ "
                              f"from R50({model['condition']!r}) in {differ}; load rebuilds it on the "
                              f"nominal model only")
-        r = d["reference"]
-        reference = Reference(t=r["t"], position=r["position"], velocity=r["velocity"],
-                              acceleration=r["acceleration"])
-        return cls(heli, reference, d["dt"], d["horizon"], d["hold"], d["Q"], d["R"], d["lower"],
-                   d["upper"], d["tol"], d["max_iter"], d["label"], d["x0"])
+        r = cls._mapping(d, "reference", ("t", "position", "velocity", "acceleration"))
+        try:
+            reference = Reference(t=r["t"], position=r["position"], velocity=r["velocity"],
+                                  acceleration=r["acceleration"])
+            ref = reference.resample(c["dt"])
+        except ValueError as exc:
+            raise ValueError(f"reference: {exc}") from None
+        if ref.t.size != c["steps"] or ref.t[0] != c["t0"]:
+            raise ValueError(f"steps and t0 must be those of the reference at dt = {c['dt']:g} s "
+                             f"({ref.t.size} samples from t0 = {ref.t[0]:g} s), got "
+                             f"{c['steps']} from {c['t0']:g} s")
+        horizon = cls._number(d["horizon"], "horizon", positive=True)
+        if round(horizon / c["dt"]) < 1 or horizon > reference.duration * (1 + 1e-9):
+            raise ValueError(f"horizon must be in [{c['dt']:g}, {reference.duration:g}] s (a step "
+                             f"to the reference's duration), got {horizon:g}")
+        hold = cls._number(d["hold"], "hold")
+        if np.any(c["heading"] != hold):
+            raise ValueError(f"heading must be the held heading hold = {hold:g} rad at every sample")
+        if np.any(c["lower"] > 0) or np.any(c["upper"] < 0):
+            raise ValueError(f"lower and upper must contain zero input (lower <= 0 <= upper), got "
+                             f"lower = {c['lower'].tolist()}, upper = {c['upper'].tolist()}")
+        tol = checked_box(None, cls._number(d["tol"], "tol"))[2]
+        max_iter = as_instance(d["max_iter"], "max_iter", int, "an integer >= 0")
+        if max_iter < 0:
+            raise ValueError(f"max_iter must be an integer >= 0, got {max_iter}")
+        as_weight(d["Q"], _NX, "Q", definite=False)
+        as_weight(d["R"], _NU, "R", definite=True)
+        return cls(heli, reference, c["dt"], horizon, hold, d["Q"], d["R"], c["lower"], c["upper"],
+                   tol, max_iter, c["label"], as_finite_array(d["x0"], "x0", shape=(_NX,)))
 
 
 def _weights(given: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -75,7 +75,7 @@ import scipy.linalg as sla
 from threadpoolctl import threadpool_limits
 
 from . import metrics
-from ._validation import as_choice, as_finite_array, as_finite_float
+from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
 from .controller import Controller, hover_start
 from .discretize import zoh, zoh_stack
 from .frames import wrap_angle
@@ -123,6 +123,7 @@ ERROR_LIMIT = (1.0, 0.5)
 COURSE_MIN_SPEED = 0.5
 
 _NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
+_WEIGHT_KEYS = ("plan_Q", "plan_R", "regulator_Q", "regulator_R")
 _IPSI = STATE_NAMES.index("psi")
 _POS = slice(14, 17)
 _UP = np.array([1.0, 1.0, -1.0])
@@ -221,6 +222,9 @@ class Tracker(Controller):
     """
 
     kind = "tracker"
+    keys = ("feedforward", "heading_mode", "integral_names", "law", "plan_x", "plan_u", "sigma",
+            "grid_forward", "grid_right", "gains", "trims_x", "trims_u", "weights",
+            "error_limit", "reference_position")
 
     def __init__(self, plan_x, plan_u, sigma, heading, grid_forward, grid_right, gains,
                  trims_x, trims_u, dt, t0, lower, upper, label, feedforward, heading_mode,
@@ -357,10 +361,41 @@ class Tracker(Controller):
 
     @classmethod
     def _from_dict(cls, d) -> Tracker:
-        return cls(d["plan_x"], d["plan_u"], d["sigma"], d["heading"], d["grid_forward"],
-                   d["grid_right"], d["gains"], d["trims_x"], d["trims_u"], d["dt"], d["t0"],
-                   d["lower"], d["upper"], d["label"], d["feedforward"], d["heading_mode"],
-                   d["weights"], d["error_limit"], d["reference_position"])
+        c = cls._checked_common(d)
+        n = c["steps"]
+        cls._expect(d, "integral_names", list(INTEGRAL_NAMES))
+        as_instance(d["law"], "law", str, "a string")
+        grids = {}
+        for key in ("grid_forward", "grid_right"):
+            grid = as_finite_array(d[key], key, ndim=1)
+            if grid.size < 2 or np.any(np.diff(grid) <= 0):
+                raise ValueError(f"{key} must be at least two strictly increasing speeds (ft/s), "
+                                 f"got {grid.tolist()}")
+            grids[key] = grid
+        grid = (grids["grid_forward"].size, grids["grid_right"].size)
+        weights = cls._mapping(d, "weights", _WEIGHT_KEYS)
+        for key, value in weights.items():
+            size = _NU if key.endswith("_R") else _NX + 3
+            diagonal = as_finite_array(value, f"weights[{key!r}]", shape=(size,))
+            if np.any(diagonal < 0) or (key.endswith("_R") and np.any(diagonal == 0)):
+                raise ValueError(f"weights[{key!r}] must be the diagonal of a weight, "
+                                 f"{'> 0' if key.endswith('_R') else '>= 0'}, got "
+                                 f"{diagonal.tolist()}")
+        error_limit = as_finite_array(d["error_limit"], "error_limit", shape=(2,))
+        if np.any(error_limit <= 0):
+            raise ValueError(f"error_limit must be > 0 (horizontal, vertical ft), got "
+                             f"{error_limit.tolist()}")
+        return cls(as_finite_array(d["plan_x"], "plan_x", shape=(n, _NX)),
+                   as_finite_array(d["plan_u"], "plan_u", shape=(n, _NU)),
+                   as_finite_array(d["sigma"], "sigma", shape=(n, 2)), c["heading"],
+                   grids["grid_forward"], grids["grid_right"],
+                   as_finite_array(d["gains"], "gains", shape=grid + (_NU, _NX + 3)),
+                   as_finite_array(d["trims_x"], "trims_x", shape=grid + (_NX,)),
+                   as_finite_array(d["trims_u"], "trims_u", shape=grid + (_NU,)), c["dt"],
+                   c["t0"], c["lower"], c["upper"], c["label"],
+                   as_choice(d["feedforward"], "feedforward", FEEDFORWARDS),
+                   as_choice(d["heading_mode"], "heading_mode", HEADINGS), weights, error_limit,
+                   as_finite_array(d["reference_position"], "reference_position", shape=(n, 3)))
 
 
 def _heading_reference(ref: Reference, mode: str, initial: float) -> np.ndarray:

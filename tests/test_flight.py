@@ -330,6 +330,153 @@ def test_a_controller_flies_only_the_reference_it_is_planned_for(tmp_path, hop_t
     np.testing.assert_array_equal(flown.u, flight.fly(HELI, hop_tracker, HOP).u)
 
 
+def _exported(tmp_path, kind, hop_tracker):
+    if kind == "paper_law":
+        ctl = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP,
+                               bounds="saturate")
+    elif kind == "tracker":
+        ctl = hop_tracker
+    else:
+        ctl = flight.mpc_tracker(HELI, SHORT, 0.05, horizon=1.0)
+    return json.loads(ctl.export(tmp_path / f"{kind}.json").read_text())
+
+
+#: A short reference for an MPC tracker's file.
+SHORT = tr.from_waypoints([(4.0, 0.0, 0.0)], 2.0, 0.05, hold=1.0, max_accel=1.0)
+
+
+def _set(key, value):
+    def tamper(d):
+        d[key] = value
+    return tamper
+
+
+def _swap(d):
+    d["lower"], d["upper"] = d["upper"], d["lower"]
+
+
+def _nan(key, *index):
+    """Set a NaN into ``d[key][index...]``, at the first scalar below it."""
+    def tamper(d):
+        parent, i = d, key
+        for j in index:
+            parent, i = parent[i], j
+        while isinstance(parent[i], list):
+            parent, i = parent[i], 0
+        parent[i] = float("nan")
+    return tamper
+
+
+def _drop(key):
+    return lambda d: d.pop(key)
+
+
+def _nested(key, inner, value):
+    def tamper(d):
+        d[key][inner] = value
+    return tamper
+
+
+TAMPERED = [
+    # the paper's law
+    ("paper_law", _swap, r"lower and upper must have lower < upper for every input \(rad\)"),
+    ("paper_law", _nan("K"), r"K must contain only finite values"),
+    ("paper_law", _nan("xyz"), r"xyz must contain only finite values"),
+    ("paper_law", _set("eta", -5), r"eta must be > 0, got -5"),
+    ("paper_law", _set("bounds", "explode"), r"bounds must be one of None, 'saturate', got "
+                                             r"'explode'"),
+    ("paper_law", _drop("K"), r"lacks the key\(s\) \['K'\]; a paper_law controller file has the "
+                              r"keys \["),
+    ("paper_law", lambda d: d.update(K=[row[:16] for row in d["K"]]),
+     r"K must have shape 4x17, got \(4, 16\)"),
+    ("paper_law", _set("Kx", 1.0), r"has unknown key\(s\) \['Kx'\]; a paper_law controller"),
+    ("paper_law", _set("dt", -0.01), r"dt must be > 0"),
+    ("paper_law", _set("dt", "0.01"), r"dt must be a number, got str"),
+    ("paper_law", _set("steps", 1), r"steps must be an integer >= 2, got 1"),
+    ("paper_law", _set("steps", 12), r"heading must have shape 12, got"),
+    ("paper_law", lambda d: d["heading"].__setitem__(3, 0.5), r"heading must be 0 at every sample"),
+    ("paper_law", lambda d: d["state_names"].reverse(), r"state_names must be \['u', 'v'"),
+    ("paper_law", _set("label", 5), r"label must be a string, got int"),
+    ("paper_law", _set("units", {}), r"units must be \{'t': 's'"),
+    # the flight-worthy tracker
+    ("tracker", _swap, r"lower and upper must have lower < upper for every input"),
+    ("tracker", _nan("gains"), r"gains must contain only finite values"),
+    ("tracker", _nan("plan_u", 500), r"plan_u must contain only finite values"),
+    ("tracker", _nan("plan_x", 7), r"plan_x must contain only finite values"),
+    ("tracker", _set("error_limit", [-1.0, 0.5]), r"error_limit must be > 0 \(horizontal, "
+                                                  r"vertical ft\), got \[-1.0, 0.5\]"),
+    ("tracker", _set("feedforward", "none"), r"feedforward must be one of 'preview', 'trim'"),
+    ("tracker", _set("heading_mode", "north"), r"heading_mode must be one of 'hold', 'course'"),
+    ("tracker", lambda d: d["grid_forward"].reverse(), r"grid_forward must be at least two "
+                                                        r"strictly increasing speeds"),
+    ("tracker", lambda d: d["plan_x"].pop(), r"plan_x must have shape \d+x17, got"),
+    ("tracker", lambda d: d.update(trims_u=d["trims_x"]), r"trims_u must have shape \d+x\d+x4"),
+    ("tracker", _drop("reference_position"), r"lacks the key\(s\) \['reference_position'\]"),
+    ("tracker", _nan("reference_position", 9), r"reference_position must contain only finite"),
+    ("tracker", lambda d: d["weights"].pop("plan_R"), r"weights must be a mapping with the keys "
+                                                      r"\['plan_Q', 'plan_R'"),
+    ("tracker", lambda d: d["weights"]["regulator_R"].__setitem__(0, -1.0),
+     r"weights\['regulator_R'\] must be the diagonal of a weight, > 0"),
+    ("tracker", _set("integral_names", ["x", "y", "z"]), r"integral_names must be \['xi_N'"),
+    ("tracker", _nan("sigma", 3), r"sigma must contain only finite values"),
+    # the receding-horizon tracker
+    ("mpc_tracker", _swap, r"lower and upper must have lower < upper"),
+    ("mpc_tracker", lambda d: d.update(lower=[0.01] * 4), r"lower and upper must contain zero "
+                                                          r"input \(lower <= 0 <= upper\)"),
+    ("mpc_tracker", _nan("Q"), r"Q must contain only finite values"),
+    ("mpc_tracker", _set("R", [[0.0] * 4] * 4), r"R must be positive definite"),
+    ("mpc_tracker", _set("horizon", -1.0), r"horizon must be > 0"),
+    ("mpc_tracker", _set("horizon", 60.0), r"horizon must be in \[0.05, [0-9.]+\] s"),
+    ("mpc_tracker", _set("tol", 1.0), r"tol must be in \[1e-12, 0.01\]"),
+    ("mpc_tracker", _set("max_iter", -1), r"max_iter must be an integer >= 0, got -1"),
+    ("mpc_tracker", _set("max_iter", 2.5), r"max_iter must be an integer >= 0, got float"),
+    ("mpc_tracker", _set("x0", [0.0] * 14), r"x0 must have shape 17"),
+    ("mpc_tracker", _nan("x0"), r"x0 must contain only finite values"),
+    ("mpc_tracker", _set("hold", 0.3), r"heading must be the held heading hold = 0.3 rad"),
+    ("mpc_tracker", _set("t0", 1.0), r"steps and t0 must be those of the reference"),
+    ("mpc_tracker", lambda d: d["reference"]["position"][2].__setitem__(0, float("nan")),
+     r"reference: position must contain only finite values"),
+    ("mpc_tracker", lambda d: d["reference"].pop("velocity"), r"reference must be a mapping with "
+                                                              r"the keys \['t', 'position'"),
+    ("mpc_tracker", _nested("model", "condition", "landing"), r"model: condition must be one of"),
+    ("mpc_tracker", _nested("model", "class", "MyHeli"), r"class must be 'r50lib.nonlinear.R50'"),
+    ("mpc_tracker", _drop("model"), r"lacks the key\(s\) \['model'\]; a mpc_tracker controller"),
+]
+
+
+@pytest.mark.parametrize("kind, tamper, match", TAMPERED,
+                         ids=[f"{k}-{i}" for i, (k, _, _) in enumerate(TAMPERED)])
+def test_a_tampered_controller_file_is_refused_naming_the_key(tmp_path, hop_tracker, kind,
+                                                              tamper, match):
+    data = _exported(tmp_path, kind, hop_tracker)
+    tamper(data)
+    path = tmp_path / "tampered.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match=match) as info:
+        flight.load(path)
+    assert str(info.value).startswith(f"path: {str(path)!r}")
+
+
+def test_a_controller_file_of_another_format_version_is_refused(tmp_path):
+    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    data = json.loads(law.export(tmp_path / "law.json").read_text())
+    assert data["format"] == "r50lib.flight" and data["format_version"] == flight.FORMAT_VERSION == 2
+    for change, match in (
+        (lambda d: d.pop("format_version"), r"format_version: '.*' has none; r50lib writes and "
+                                            r"reads controller files of format_version 2"),
+        (lambda d: d.update(format_version=3), r"written by a newer r50lib \(format_version 3\); "
+                                               r"this one reads format_version 2: update r50lib"),
+        (lambda d: d.update(format="r50lib.flight/1", format_version=None),
+         r"written by an older r50lib \(format_version 1\); this one reads format_version 2"),
+        (lambda d: d.update(format_version="two"), r"format_version 'two'; it must be the integer 2"),
+    ):
+        tampered = dict(data)
+        change(tampered)
+        (tmp_path / "v.json").write_text(json.dumps(tampered))
+        with pytest.raises(ValueError, match=match):
+            flight.load(tmp_path / "v.json")
+
+
 def test_bryson_weights_and_linearize_along():
     Q, R = flight.bryson_weights((0.5, 0.1), 2.0, {"u": 2.0, "psi": 0.1}, [5, 5, 22, 10])
     np.testing.assert_allclose(np.diag(Q)[[0, 13, 14, 15, 16, 17, 19]],
