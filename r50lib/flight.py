@@ -142,6 +142,11 @@ def fastest_mode(heli) -> float:
     ----------
     heli : R50 or control.StateSpace
         As :func:`fly` takes it.
+
+    Returns
+    -------
+    float
+        ``max |lambda|`` over the eigenvalues of the 17 x 17 Jacobian, 1/s.
     """
     truth = _truth(heli, False)
     A = (truth._AT.T if isinstance(truth, _LinearTruth)
@@ -156,6 +161,18 @@ def min_substeps(heli, dt) -> int:
     :func:`fastest_mode`: with a longer step the integration itself diverges (RK4's
     amplification of that mode exceeds 1), which a flight would report as the
     controller's divergence.
+
+    Parameters
+    ----------
+    heli : R50 or control.StateSpace
+        As :func:`fly` takes it.
+    dt : float
+        Sample period in s, > 0.
+
+    Returns
+    -------
+    int
+        ``ceil(dt * fastest_mode(heli) / RK4_RADIUS)``, at least 1.
 
     Examples
     --------
@@ -562,7 +579,7 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *,
         must resolve the truth model's fastest mode, or the integration diverges on its
         own). Default: that smallest number, recorded as :attr:`Flight.substeps` (1 up to
         ``dt`` = 0.119 s on the R-50). A number given is never changed: one too small is
-        refused, not raised behind the caller's back.
+        refused, never increased behind the caller's back.
 
     Returns
     -------
