@@ -402,8 +402,9 @@ def paper_table2(path=None) -> pd.DataFrame:
     path = DATA_DIR / "table2_paper.csv" if path is None else Path(path)
     if not path.is_file():
         raise ValueError(f"path: no such file {str(path)!r}")
-    frame = pd.read_csv(path)
-    missing = [c for c in ("case", *metrics.MSE_COLUMNS, "source") if c not in frame.columns]
+    columns = ("case", *metrics.MSE_COLUMNS, "source")
+    frame = read_csv(path, f"the paper's Table 2 with the columns {list(columns)}")
+    missing = [c for c in columns if c not in frame.columns]
     if missing:
         raise ValueError(f"{path}: missing column(s) {missing}")
     return frame.set_index("case")

@@ -68,6 +68,9 @@ def test_load_cases_rejects_missing_columns_and_duplicates(tmp_path):
     (tmp_path / "garbage.csv").write_text('case,eta\n1,2\n"3,4\n')
     with pytest.raises(ValueError, match="garbage.csv' is not a readable CSV table"):
         load_cases(tmp_path / "garbage.csv")
+    with pytest.raises(ValueError, match="garbage.csv' is not a readable CSV table .*; it must be "
+                                         "the paper's Table 2"):
+        cases.paper_table2(tmp_path / "garbage.csv")
 
 
 def test_run_case_rejects():
