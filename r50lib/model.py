@@ -197,8 +197,8 @@ def assemble(values) -> tuple[np.ndarray, np.ndarray]:
     >>> P = parameters("hover")["value"].to_dict()
     >>> P["X_u"] = np.array([-0.05, -0.06])
     >>> A, B = assemble(P)
-    >>> A.shape, B.shape, A[1, 0, 0]
-    ((2, 14, 14), (2, 14, 4), np.float64(-0.06))
+    >>> A.shape, B.shape, float(A[1, 0, 0])
+    ((2, 14, 14), (2, 14, 4), -0.06)
     """
     absent = [n for n in _REQUIRED if n not in values]
     if absent:

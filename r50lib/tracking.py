@@ -203,8 +203,8 @@ def check_weights(eta, Q, R) -> tuple[float, np.ndarray, np.ndarray]:
     Examples
     --------
     >>> eta, Q, R = check_weights(5, 1, [1, 1, 1, 2])
-    >>> eta, Q.shape, R[3, 3]
-    (5.0, (17, 17), np.float64(2.0))
+    >>> eta, Q.shape, float(R[3, 3])
+    (5.0, (17, 17), 2.0)
     >>> check_weights(1e300, 1, 1)
     Traceback (most recent call last):
     ...

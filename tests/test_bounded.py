@@ -337,11 +337,14 @@ def test_compare_checks_the_horizon_before_any_work(case3, short_ref, monkeypatc
 
 
 def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(case3):
-    # The adversarial case of the review: limits of a few degrees, not symmetric, and
-    # a random initial state. Before, 4 of these 24 runs stopped at the iteration limit
-    # with pmp_residual ~0.1 rad and no warning (an interior start off the dynamics that
-    # the tight box blocked). Each run now converges, or says that it did not.
+    # The adversarial case: limits of a few degrees, not symmetric, and a random initial
+    # state. Before, 4 of these 24 runs stopped at the iteration limit with pmp_residual
+    # ~0.1 rad and no warning (an interior start off the dynamics that the tight box
+    # blocked). Each run now converges, or says that it did not.
     ref = from_waypoints([(100.0, 0.0, 5.0), (100.0, 100.0, 5.0)], speed=10.0, dt=0.05, hold=1.0)
+    _, Gamma, M = loop_matrices(case3, 0.1)
+    B = M @ Gamma / 0.1                                  # Gamma_aug / dt, as pmp_residual uses it
+    r_min = np.diag(case3.R).min()
     converged = 0
     for seed in range(24):
         rng = np.random.default_rng(seed)
@@ -353,7 +356,15 @@ def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(cas
         warned = any(issubclass(w.category, _qp.ConvergenceWarning) for w in caught)
         assert warned != sol.converged
         if sol.converged:
-            assert sol.pmp_residual <= 1e-6
+            # The solver stops when its projected residual is <= tol = 1e-6 (in its own
+            # scaling). pmp_residual evaluates eq. (56) again in the paper's scaling, from
+            # the gradient u R + p' B: a random start makes the costates huge (|p' B| up to
+            # ~3e11 here), so that difference of large terms carries rounding up to
+            # eps |p' B| / r (measured: pmp_residual up to 2.4e-6 where the solver's own
+            # residual is 6.4e-7). A stop far from the optimum (the old failure: ~0.1 rad)
+            # is still caught.
+            floor = np.finfo(float).eps * np.abs(sol.costate[1:] @ B).max() / r_min
+            assert sol.pmp_residual <= 1e-6 + floor
             converged += 1
         assert np.all(sol.u >= sol.lower) and np.all(sol.u <= sol.upper)
     assert converged >= 22                             # measured: 23 of 24

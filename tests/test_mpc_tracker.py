@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from r50lib import _qp, flight, model, tracking
+from r50lib import _qp, flight, model, nonlinear, tracking
 from r50lib import trajectories as tr
 from r50lib.mpc_tracker import MPC_MAXIMA, MPCTracker
 from r50lib.nonlinear import R50
@@ -199,7 +199,11 @@ def test_plan_refuses_a_sample_outside_the_reference():
 def test_trim_start_is_straight_flight_at_the_first_point():
     x0 = flight.trim_start(HELI, CORNER, heading=0.2)
     trim = HELI.trim(CORNER.velocity[0] * [1.0, 1.0, -1.0], 0.2)
-    np.testing.assert_array_equal(x0[:14], trim.x[:14])
+    # trim_start trims the first two samples as one batch, trim this one alone: the two
+    # Newton runs stop at a residual <= TRIM_TOLERANCE / 100 and may round differently
+    # (measured 4e-19 apart); a wrong velocity or heading moves the trim by > 1e-4
+    np.testing.assert_allclose(x0[:14], trim.x[:14], rtol=1e-10, atol=nonlinear.TRIM_TOLERANCE)
+    # the position is the reference's first point with D = -A, copied exactly
     np.testing.assert_array_equal(x0[14:], CORNER.position[0] * [1.0, 1.0, -1.0])
     with pytest.raises(ValueError, match="heading must be a real number"):
         flight.trim_start(HELI, CORNER, heading="north")

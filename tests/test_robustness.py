@@ -176,7 +176,10 @@ def test_a_resumed_run_equals_an_uninterrupted_one(ctl, tmp_path, monkeypatch, s
     assert calls == [2, 4]                                        # only the missing chunks
     pd.testing.assert_frame_equal(resumed, full)
     stored = pd.read_parquet(out) if suffix == ".parquet" else pd.read_csv(out, index_col=0)
-    np.testing.assert_array_equal(stored["rms"].to_numpy(), full["rms"].to_numpy())
+    # to_csv writes the shortest repr of each float, but pandas' default CSV parser before
+    # 3.0 may read it back 1 ulp off (measured 7.6e-17 with pandas 2.1); parquet is exact
+    np.testing.assert_allclose(stored["rms"].to_numpy(), full["rms"].to_numpy(),
+                               rtol=0 if suffix == ".parquet" else 1e-15)
     # another study is refused, the file kept
     before = out.read_bytes()
     with pytest.raises(ValueError, match="out: .* belongs to a different Monte-Carlo study"):
