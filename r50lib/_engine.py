@@ -19,7 +19,9 @@ row equals a single simulation.
 The gain depends on q and r only through q / r (scaling eq. 32 by r), so grid points
 with the same eta and q / r share one simulated loop (:func:`distinct`), and the AREs
 (eq. 32) of a chunk's grid points are solved together
-(:func:`r50lib.riccati.care_eig`), each checked by its residual.
+(:func:`r50lib.riccati.care_eig`), each checked as :func:`r50lib.riccati.care` checks
+its answer (a solution whose closed loop is not stable by a margin above rounding is
+not accepted) and by its residual.
 
 A chunk is plain data (:class:`Problem`, triples, :class:`Gain`) so that it can be
 pickled to another process or a cluster.
@@ -222,10 +224,13 @@ def grid_gains(plant, triples: Sequence) -> list:
     With ``Q = q I`` (positive definite, so every mode is detectable) and a plant whose
     position-augmented pair is stabilizable (tested once, as ``design`` does), the
     AREs of all triples whose weights ``design`` accepts are solved in one stack by
-    :func:`r50lib.riccati.care_eig`. A solution is kept when its relative residual is
-    at most :data:`ARE_RESIDUAL`, so the gains agree with ``design``'s to about 1e-10;
+    :func:`r50lib.riccati.care_eig`. A solution is kept when it passes the check of
+    :func:`r50lib.riccati.care` (else ``care_eig`` returns NaN) and its relative residual
+    is at most :data:`ARE_RESIDUAL`, so the gains agree with ``design``'s to about 1e-10
+    and ``max_real_pole`` is the largest real part of the checked closed-loop poles;
     ``None`` is returned for the others, which the caller designs one by one (and
-    whose error it records).
+    whose error, e.g. the refusal of ``care``, it records: such a design is failed,
+    never stable).
     """
     gains = [None] * len(triples)
     batch = np.flatnonzero(designable(triples))

@@ -78,10 +78,9 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pandas as pd
-from scipy.linalg import solve_discrete_are
 from threadpoolctl import threadpool_limits
 
-from . import _qp, metrics
+from . import _qp, metrics, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, as_progress
 from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
@@ -272,7 +271,7 @@ class _Setup:
         """
         A_d = self.M @ self.Phi @ np.linalg.inv(self.M)
         B_d = self.M @ self.Gamma
-        P = solve_discrete_are(A_d, B_d, self.dt * self.design.Q, self.dt * self.design.R)
+        P = riccati.dare(A_d, B_d, self.dt * self.design.Q, self.dt * self.design.R)
         V = P - self.dt * self.design.Q
         return 0.5 * (V + V.T)
 
@@ -304,7 +303,9 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     Minimizes the discrete cost ``J`` of the module docstring over the whole reference
     (N = floor(duration / dt) held inputs), subject to the dynamics and the box. At the
     solution eq. (56) holds with the bounded problem's own costate
-    (``pmp_residual`` <= ``tol``), which is what distinguishes it from :func:`saturated`.
+    (``pmp_residual`` <= ``tol``, up to the rounding of the gradient ``u R + p' B`` it
+    is evaluated from: about ``eps max|p' B| / r`` when the costates are large, as from
+    a far-off ``initial`` state), which is what distinguishes it from :func:`saturated`.
 
     Parameters
     ----------

@@ -71,10 +71,9 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg as sla
 from threadpoolctl import threadpool_limits
 
-from . import metrics
+from . import metrics, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float
 from .controller import Controller, hover_start
 from .discretize import zoh, zoh_stack
@@ -382,7 +381,7 @@ def _grid(values: np.ndarray, step: float) -> np.ndarray:
 
 
 def _dlqr(Phi, Gamma, Q, R) -> tuple[np.ndarray, np.ndarray]:
-    P = sla.solve_discrete_are(Phi, Gamma, Q, R)
+    P = riccati.dare(Phi, Gamma, Q, R)
     K = np.linalg.solve(R + Gamma.T @ P @ Gamma, Gamma.T @ P @ Phi)
     return K, P
 
@@ -410,11 +409,11 @@ def _schedule(heli: R50, sigma, dt, step, Q, R):
     gains = np.empty(F.shape + (_NU, _NX + 3))
     for idx in np.ndindex(F.shape):
         Phi_a, Gamma_a = _with_integral(*zoh(A[idx], B[idx], dt), dt)
-        K, _ = _dlqr(Phi_a, Gamma_a, Q, R)
-        radius = float(metrics.spectral_radius(Phi_a - Gamma_a @ K))
-        if not radius < 1.0:
-            raise ValueError(f"the weights give an unstable sampled loop at sigma = "
-                             f"{velocity[idx][:2].tolist()} ft/s (spectral radius {radius:.6f})")
+        try:    # dare checks that the sampled loop is stable
+            K, _ = _dlqr(Phi_a, Gamma_a, Q, R)
+        except ValueError as exc:
+            raise ValueError(f"the weights give no stable sampled loop at sigma = "
+                             f"{velocity[idx][:2].tolist()} ft/s: {exc}") from None
         gains[idx] = K
     return grid_f, grid_r, gains, trims.x, trims.u
 

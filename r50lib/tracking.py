@@ -62,9 +62,10 @@ VELOCITY_INDEX = (STATE_NAMES.index("u"), STATE_NAMES.index("v"), STATE_NAMES.in
 #: or detectability error.
 WEIGHT_RANGE = (1e-8, 1e8)
 #: Largest relative residual of eq. (32) (:func:`r50lib.riccati.residual`) of a design
-#: that :func:`design` returns; combinations of weights at opposite ends of
-#: :data:`WEIGHT_RANGE` can exceed it, and are refused naming the weights.
-MAX_RESIDUAL = 1e-6
+#: that :func:`design` returns (the bound :func:`r50lib.riccati.care` checks);
+#: combinations of weights at opposite ends of :data:`WEIGHT_RANGE` can exceed it, and
+#: are refused naming the weights.
+MAX_RESIDUAL = riccati.MAX_RESIDUAL
 
 
 def _plant_matrices(plant) -> tuple[np.ndarray, np.ndarray]:
@@ -293,6 +294,9 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
                              f"eigenvalue(s) {np.round(bad, 6).tolist()} are not seen by Q")
     weights = (f"eta = {eta:g}, Q (largest entry {np.abs(Qm).max():g}) and R (largest entry "
                f"{np.abs(Rm).max():g})")
+    # care checks its answer: closed loop stable by riccati.MARGIN, residual at most
+    # MAX_RESIDUAL; stabilizability and detectability were tested above, so a refusal
+    # here is the weights' doing
     try:
         P = riccati.care(A, B, Qm, Rm, method=method)
     except (ValueError, np.linalg.LinAlgError) as exc:
@@ -302,10 +306,6 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
     poles = np.linalg.eigvals(A - B @ K)
     poles = poles[np.lexsort((poles.imag, -poles.real))]
     res = riccati.residual(A, B, Qm, Rm, P)
-    if not (res <= MAX_RESIDUAL and np.all(poles.real < 0)):
-        raise ValueError(f"the weights {weights} are too far apart: eq. (32) is solved only to "
-                         f"a relative residual of {res:.1e} (largest closed-loop real part "
-                         f"{poles.real.max():.3g} 1/s); bring them closer")
     return TrackingDesign(plant=plant, eta=eta, Q=Qm, R=Rm, A=A, B=B, K=K, P=P,
                           closed_loop_poles=poles, riccati_residual=res)
 

@@ -1,9 +1,10 @@
 """Tests of r50lib.riccati against closed forms and each other."""
 
+import control
 import numpy as np
 import pytest
 
-from r50lib import model, riccati, tracking
+from r50lib import derivation, discretize, model, riccati, tracking
 
 # Double integrator x1' = x2, x2' = u, Q = diag(q1, q2), R = r: the ARE has the closed form
 # P = [[sqrt(q1) sqrt(2 sqrt(q1 r) + q2), sqrt(q1 r)], [sqrt(q1 r), sqrt(r (2 sqrt(q1 r) + q2))]],
@@ -87,12 +88,118 @@ def test_time_varying_gain_shape():
     np.testing.assert_allclose(gain[-1], 0.0, atol=1e-15)
 
 
-def test_not_stabilizable_is_a_clear_error():
+@pytest.mark.parametrize("method", riccati.METHODS)
+def test_double_integrator_with_unit_weights(method):
+    P = riccati.care(A2, B2, np.eye(2), 1.0, method=method)
+    np.testing.assert_allclose(P, [[np.sqrt(3), 1.0], [1.0, np.sqrt(3)]], rtol=1e-12)
+
+
+@pytest.mark.parametrize("method", riccati.METHODS)
+def test_not_stabilizable_is_a_clear_error(method):
+    # an uncontrollable unstable mode
     A = np.diag([1.0, -1.0])
     B = np.array([[0.0], [1.0]])
-    for method in riccati.METHODS:
-        with pytest.raises(ValueError, match="stabilizable"):
-            riccati.care(A, B, np.eye(2), 1.0, method=method)
+    with pytest.raises(ValueError, match=r"^\(A, B, Q\) is not stabilizable: the mode at the "
+                                         r"eigenvalue 1 of A, in the right half-plane, cannot be "
+                                         r"moved by B \(PBH test"):
+        riccati.care(A, B, np.eye(2), 1.0, method=method)
+
+
+@pytest.mark.parametrize("method", riccati.METHODS)
+def test_the_misprinted_eq_42_is_refused(method):
+    # NOTES erratum 1: as printed, e_z integrates p, so e_z + eta phi is an uncontrollable
+    # mode at the origin. Refused by the PBH test before any solver runs, so on every
+    # machine (SciPy's solver itself raises on some, returns a P whose closed-loop pole
+    # is -4e-15 on others).
+    A, B = derivation.augment_as_printed(model.r50("cruise"), 5.0)
+    with pytest.raises(ValueError, match=r"^\(A, B, Q\) is not stabilizable: the mode at the "
+                                         r"eigenvalue 0 of A, on the imaginary axis, cannot be "
+                                         r"moved by B"):
+        riccati.care(A, B, np.eye(17), np.eye(4), method=method)
+
+
+def test_not_detectable_is_a_clear_error():
+    # the unstable mode x1 is controllable but Q does not see it
+    A = np.diag([1.0, -1.0])
+    with pytest.raises(ValueError, match=r"^\(A, B, Q\) is not detectable: the mode at the "
+                                         r"eigenvalue 1 of A, in the right half-plane, is not "
+                                         r"seen by Q"):
+        riccati.care(A, np.eye(2), np.diag([0.0, 1.0]), np.eye(2))
+
+
+def test_a_closed_loop_pole_on_the_axis_is_refused_and_named(monkeypatch):
+    # A solver that returns P = 0 for a stable A with a pole at -1e-15 (controllable, so
+    # the PBH test passes): the closed loop is A itself, its pole -1e-15 is within MARGIN
+    # times the largest pole modulus (1) of the axis. Exact eigenvalues of a diagonal
+    # matrix: the same message on every machine.
+    A = np.diag([-1e-15, -1.0])
+    monkeypatch.setattr(riccati.sla, "solve_continuous_are", lambda *args: np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"^\(A, B, Q\) has no computable stabilizing "
+                                         r"solution: the closed-loop pole 0 is on the imaginary "
+                                         r"axis \(real part -1e-15, not below -1e-13 = -1e-13 "
+                                         r"times the largest pole modulus 1\)$"):
+        riccati.care(A, np.ones((2, 1)), np.eye(2), 1.0)
+    # and one beyond the axis: the solution is not the stabilizing one
+    with pytest.raises(ValueError, match=r"^\(A, B, Q\) is not stabilizable/detectable: the "
+                                         r"solution leaves the closed-loop pole 0.5 in the right "
+                                         r"half-plane$"):
+        riccati.care(np.diag([0.5, -1.0]), np.ones((2, 1)), np.eye(2), 1.0)
+
+
+def test_a_solution_with_a_large_residual_is_refused(monkeypatch):
+    # a solver that returns a stabilizing P of the wrong equation (P for Q = 4 I)
+    wrong = riccati.care(A2, B2, 4 * np.eye(2), 1.0)
+    monkeypatch.setattr(riccati.sla, "solve_continuous_are", lambda *args: wrong)
+    with pytest.raises(ValueError, match=r"^\(A, B, Q\): the solution misses eq. \(32\) by a "
+                                         r"relative residual of 0.\d+ > 1e-06$"):
+        riccati.care(A2, B2, np.eye(2), 1.0)
+
+
+def test_dare_scalar_closed_form():
+    # x_k+1 = 2 x_k + u_k, q = r = 1: P = 4 P - 4 P^2 / (1 + P) + 1, i.e. P^2 - 4 P - 1 = 0,
+    # P = 2 + sqrt 5; the closed loop 2 - 2 P / (1 + P) = 2 / (1 + P) = (3 - sqrt 5) / 2
+    P = riccati.dare([[2.0]], [[1.0]], 1.0, 1.0)
+    assert P[0, 0] == pytest.approx(2 + np.sqrt(5), rel=1e-14)
+    assert riccati.residual([[2.0]], [[1.0]], 1.0, 1.0, P, discrete=True) < 1e-15
+    K = P[0, 0] * 2 / (1 + P[0, 0])
+    assert 2 - K == pytest.approx((3 - np.sqrt(5)) / 2, rel=1e-14)
+
+
+def test_dare_matches_control_dlqr_on_the_sampled_r50():
+    A, B = tracking.augment(model.r50("cruise"), 5.0)
+    Phi, Gamma = discretize.zoh(A, B, 0.05)
+    Q, R = 0.05 * np.eye(17), 0.05 * np.eye(4)
+    P = riccati.dare(Phi, Gamma, Q, R)
+    K_ref, P_ref, _ = control.dlqr(Phi, Gamma, Q, R)
+    assert np.linalg.norm(P - P_ref) <= 1e-8 * np.linalg.norm(P_ref)
+    K = np.linalg.solve(R + Gamma.T @ P @ Gamma, Gamma.T @ P @ Phi)
+    assert np.linalg.norm(K - K_ref) <= 1e-8 * np.linalg.norm(K_ref)
+    assert riccati.residual(Phi, Gamma, Q, R, P, discrete=True) < 1e-12
+    np.testing.assert_array_equal(P, P.T)
+
+
+def test_dare_refuses_a_closed_loop_pole_on_the_unit_circle(monkeypatch):
+    monkeypatch.setattr(riccati.sla, "solve_discrete_are", lambda *args: np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"^\(Phi, Gamma, Q\) has no computable stabilizing "
+                                         r"solution: the closed-loop pole 1 is on the unit circle "
+                                         r"\(\|pole\| = 1 - 1e-15, not below 1 - 1e-13\)$"):
+        riccati.dare(np.diag([1 - 1e-15, 0.5]), np.ones((2, 1)), np.eye(2), 1.0)
+
+
+def test_dare_refuses_a_pair_that_is_not_stabilizable_or_detectable():
+    Phi = np.diag([1.5, 0.5])
+    with pytest.raises(ValueError, match=r"^\(Phi, Gamma, Q\) is not stabilizable: the mode "
+                                         r"at the eigenvalue 1.5 of Phi, outside the unit circle, "
+                                         r"cannot be moved by Gamma"):
+        riccati.dare(Phi, [[0.0], [1.0]], np.eye(2), 1.0)
+    # an integrator on the unit circle that Q does not see
+    with pytest.raises(ValueError, match=r"^\(Phi, Gamma, Q\) is not detectable: the mode at "
+                                         r"the eigenvalue 1 of Phi, on the unit circle"):
+        riccati.dare(np.diag([1.0, 0.5]), np.eye(2), np.diag([0.0, 1.0]), np.eye(2))
+    with pytest.raises(ValueError, match="^Phi must be square"):
+        riccati.dare(np.ones((2, 3)), np.ones((2, 1)), 1.0, 1.0)
+    with pytest.raises(ValueError, match="^Gamma must have 2 rows"):
+        riccati.dare(np.eye(2), np.ones((3, 1)), 1.0, 1.0)
 
 
 @pytest.mark.parametrize("kwargs,match", [
@@ -153,17 +260,27 @@ def test_care_eig_matches_closed_form_and_scipy_on_a_stack():
 
 def test_care_eig_marks_problems_without_a_stabilizing_solution():
     # 0: the double integrator (solvable); 1: an uncontrolled, unweighted integrator
-    # (double eigenvalue 0); 2: an uncontrolled undamped oscillator (double eigenvalues
-    # +-i, computed ~1e-8 off the axis: a finite P that only its residual exposes);
-    # 3: B R^-1 B' overflows
+    # (double eigenvalue 0); 2: an uncontrolled undamped oscillator (the Hamiltonian's
+    # double eigenvalues +-i are computed ~1e-8 off the axis and split, but the closed
+    # loop keeps its poles on the axis); 3: B R^-1 B' overflows
     A = np.stack([A2, np.zeros((2, 2)), [[0.0, 1.0], [-1.0, 0.0]], A2])
     B = np.stack([B2, np.zeros((2, 1)), np.zeros((2, 1)), 1e200 * B2])
     Q = [np.eye(2), np.zeros((2, 2)), np.eye(2), np.eye(2)]
     P, poles, res = riccati.care_eig(A, B, Q, np.ones((4, 1, 1)))
     assert np.all(np.isfinite(P[0])) and res[0] < 1e-14
-    for i in (1, 3):
+    for i in (1, 2, 3):
         assert np.isnan(P[i]).all() and np.isnan(poles[i]).all() and np.isnan(res[i]), i
-    assert res[2] > 1e-10
+
+
+def test_care_eig_marks_the_misprinted_eq_42():
+    # its Hamiltonian's eigenvalues split (+-7e-8), but the closed-loop pole of the
+    # uncontrollable mode stays at the origin: NaN, as care refuses it
+    plant = model.r50("cruise")
+    A = np.stack([derivation.augment_as_printed(plant, 5.0)[0], tracking.augment(plant, 5.0)[0]])
+    B = tracking.augment(plant, 5.0)[1]
+    P, poles, res = riccati.care_eig(A, B, np.stack([np.eye(17)] * 2), np.stack([np.eye(4)] * 2))
+    assert np.isnan(P[0]).all() and np.isnan(poles[0]).all() and np.isnan(res[0])
+    assert np.isfinite(P[1]).all() and poles[1].real.max() < 0 and res[1] < 1e-12
 
 
 @pytest.mark.parametrize("kwargs,match", [

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from r50lib import _engine, limits, metrics, model, simulation, sweep, tracking, trajectories
+from r50lib import _engine, derivation, limits, metrics, model, simulation, sweep, tracking, trajectories
 
 DT = 0.01
 
@@ -293,6 +293,22 @@ def test_weights_design_refuses_fail_in_their_own_rows_only(plant, reference):
         with pytest.raises(ValueError, match="R must have its largest entry"):
             tracking.design(plant, 1.0, q, low / 10)
         assert not pd.isna(table.loc[(table["q"] == q) & (table["r"] == r), "mse_n"]).any()
+
+
+def test_designs_without_a_stabilizing_are_solution_are_failed_not_stable(plant, reference,
+                                                                          monkeypatch):
+    # The augmentation as eq. (42) prints it (NOTES erratum 1) leaves an uncontrollable
+    # mode on the imaginary axis: the batched solver's Hamiltonian eigenvalues still
+    # split (by ~1e-7), but its closed-loop check marks the row, and the one-by-one
+    # design refuses it, so each row says why and none is called stable.
+    monkeypatch.setattr(tracking, "augment", derivation.augment_as_printed)
+    table = sweep.run(plant, reference, eta=[5.0], Q=[1.0], R=[0.1, 1.0], dt=DT, progress=False)
+    assert not table["stable"].any()
+    assert table["error"].str.startswith("design failed: ").all()
+    assert table["error"].str.contains("is not stabilizable: the mode at the eigenvalue 0 of A, "
+                                       "on the imaginary axis, cannot be moved by B",
+                                       regex=False).all()
+    assert table[list(metrics.MSE_COLUMNS)].isna().all().all()
 
 
 def test_designs_the_batch_does_not_accept_are_designed_one_by_one(plant, reference,
