@@ -62,12 +62,12 @@ METHODS = ("scipy", "schur")
 #: epsilons). A closed-loop pole whose real part is within ``MARGIN`` times the largest
 #: closed-loop pole modulus of the imaginary axis (a discrete pole within ``MARGIN`` of
 #: the unit circle) is on it, and a mode of ``A`` whose PBH distance (smallest over
-#: largest singular value of ``[A - lambda I, B]``, ``B`` scaled to the norm of ``A``) is
-#: below ``MARGIN`` is uncontrollable. Both are scale-free. Measured on the R-50 tracking
-#: problem: an uncontrollable mode on the axis (the misprinted eq. 42, NOTES erratum 1)
-#: leaves its pole at 2e-17 of the largest pole modulus and has a PBH distance of 2e-17;
-#: the slowest legitimate designs of :data:`r50lib.tracking.WEIGHT_RANGE` keep their
-#: slowest pole at 1.6e-11 of it (eta = 1e8) and a PBH distance of 6e-11 (eta = 1e-8).
+#: largest singular value of ``[A - lambda I, B]``, ``B`` scaled to the Frobenius norm of
+#: ``A``) is below ``MARGIN`` is uncontrollable. Both are scale-free. Measured on the R-50
+#: tracking problem: an uncontrollable mode on the axis (the misprinted eq. 42, NOTES
+#: erratum 1) leaves its pole at 4e-17 of the largest pole modulus and has a PBH distance
+#: of 1e-17; the slowest legitimate designs of :data:`r50lib.tracking.WEIGHT_RANGE` keep
+#: their slowest pole at 1.6e-11 of it (eta = 1e8) and a PBH distance of 5e-11 (eta = 1e-8).
 #: So ``1e-13`` leaves two decades on either side; a margin such as sqrt(eps) = 1.5e-8
 #: would refuse designs that are stable and accurate.
 MARGIN = 1e-13
@@ -133,13 +133,16 @@ def _relative_residual_discrete(A, B, Q, R, P) -> np.ndarray:
     return _ratio(_norm(Q + APA - G - P), _norm(Q) + _norm(APA) + _norm(G) + _norm(P))
 
 
-def _pbh_distance(A, B, ev) -> float:
-    """Smallest over largest singular value of ``[A - ev I, B ||A|| / ||B||]``: 0 when
-    the mode at ``ev`` is uncontrollable, independent of the scale of ``B``."""
-    nA, nB = np.linalg.norm(A, 2), np.linalg.norm(B, 2)
-    scale = nA / nB if nA > 0 and nB > 0 else 1.0
-    s = np.linalg.svd(np.hstack([A - ev * np.eye(A.shape[0]), scale * B]), compute_uv=False)
-    return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+def _pbh_distances(A, B, eigenvalues) -> np.ndarray:
+    """Smallest over largest singular value of ``[A - ev I, B ||A|| / ||B||]`` (Frobenius
+    norms) for each ``ev``: 0 when the mode at ``ev`` is uncontrollable, independent of
+    the scale of ``B``."""
+    nA, nB = np.linalg.norm(A), np.linalg.norm(B)
+    scaled = B * (nA / nB) if nA > 0 and nB > 0 else B
+    eye = np.eye(A.shape[0])
+    pencils = np.stack([np.hstack([A - ev * eye, scaled]) for ev in eigenvalues])
+    s = np.linalg.svd(pencils, compute_uv=False)
+    return np.where(s[:, 0] > 0, s[:, -1] / np.where(s[:, 0] > 0, s[:, 0], 1.0), 0.0)
 
 
 def _show(value, tiny: float) -> str:
@@ -168,18 +171,20 @@ def _unstabilizable(A, B, Q, names, *, discrete: bool) -> str:
     if not critical.any():
         return ""
     a, b, q = names
+    tests = [(A, B, f"({a}, {b}, {q}) is not stabilizable", f"cannot be moved by {b}",
+              f"[{a} - lambda I, {b}]")]
     w, V = np.linalg.eigh(Q)
-    Qhalf = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
-    tests = ((A, B, f"({a}, {b}, {q}) is not stabilizable", f"cannot be moved by {b}",
-              f"[{a} - lambda I, {b}]"),
-             (A.T, Qhalf, f"({a}, {b}, {q}) is not detectable", f"is not seen by {q}",
-              f"[{a}' - lambda I, {q}^1/2]"))
+    if not w.min() > MARGIN * w.max():      # a positive definite Q sees every mode
+        Qhalf = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+        tests.append((A.T, Qhalf, f"({a}, {b}, {q}) is not detectable", f"is not seen by {q}",
+                      f"[{a}' - lambda I, {q}^1/2]"))
     for M, N, what, why, pencil in tests:
-        for ev, at in zip(lam[critical], where[critical], strict=True):
-            if _pbh_distance(M, N, ev) <= MARGIN:
-                return (f"{what}: the mode at the eigenvalue {_show(ev, tiny)} of {a}, {at}, "
-                        f"{why} (PBH test: the smallest singular value of {pencil} is below "
-                        f"{MARGIN:g} times the largest)")
+        distance = _pbh_distances(M, N, lam[critical])
+        if np.any(distance <= MARGIN):
+            i = np.argmax(distance <= MARGIN)
+            return (f"{what}: the mode at the eigenvalue {_show(lam[critical][i], tiny)} of {a}, "
+                    f"{where[critical][i]}, {why} (PBH test: the smallest singular value of "
+                    f"{pencil} is below {MARGIN:g} times the largest)")
     return ""
 
 
