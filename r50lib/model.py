@@ -45,6 +45,7 @@ __all__ = [
     "assemble",
     "r50",
     "modes",
+    "pbh_test",
     "uncontrollable_modes",
     "is_stabilizable",
 ]
@@ -323,31 +324,65 @@ def modes(sys) -> pd.DataFrame:
     return out
 
 
-def uncontrollable_modes(A, B, *, margin: float = 0.0, tol: float = 1e-9) -> np.ndarray:
-    """Eigenvalues with ``Re >= -margin`` that (A, B) cannot move (PBH test).
+def pbh_test(A, B, *, margin: float = 0.0, tol: float = 1e-9) -> pd.DataFrame:
+    """The Popov-Belevitch-Hautus test at every eigenvalue of A with ``Re >= -margin``.
 
     The plain controllability-matrix rank is unreliable for this badly scaled
-    system (entries from 0.01 to 10^3, powers up to 13). The Popov-Belevitch-Hautus
-    test checks ``rank [A - lambda I, B] = n`` for each unstable or marginal
-    eigenvalue only, with the smallest singular value compared with the norm of the
-    pencil.
+    system (entries from 0.01 to 10^3, powers up to 13). The PBH test checks
+    ``rank [A - lambda I, B] = n`` for each unstable or marginal eigenvalue only, with
+    the singular values of the pencil compared with ``tol`` times its norm (at least 1).
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+    B : (n, m) array_like
+    margin : float
+        Also test the stable eigenvalues with ``Re >= -margin`` (1/s).
+    tol : float
+        Relative tolerance of the rank decision.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per tested eigenvalue, in the order of :func:`numpy.linalg.eigvals`:
+        ``eigenvalue`` (1/s; complex when A has complex eigenvalues), ``distance``
+        (the smallest singular value of ``[A - lambda I, B]``: how far the pencil is
+        from losing rank), ``bound`` (the
+        tolerance it is compared with, ``tol max(1, largest singular value)``),
+        ``rank_deficit`` (``n`` minus the rank of the pencil: singular values at or
+        below ``bound``) and ``controllable`` (``distance > bound``).
+
+    Examples
+    --------
+    >>> table = pbh_test(np.diag([1.0, -2.0]), [[0.0], [1.0]])
+    >>> table["eigenvalue"].tolist(), table["rank_deficit"].tolist(), table["controllable"].tolist()
+    ([1.0], [1], [False])
+    """
+    A, B = as_system(A, B)
+    n = A.shape[0]
+    rows = []
+    for ev in np.linalg.eigvals(A):
+        if ev.real < -margin:
+            continue
+        s = np.linalg.svd(np.hstack([A - ev * np.eye(n), B]), compute_uv=False)
+        bound = tol * max(1.0, s[0])
+        rows.append({"eigenvalue": ev, "distance": s[-1], "bound": bound,
+                     "rank_deficit": int(np.count_nonzero(s <= bound)),
+                     "controllable": bool(s[-1] > bound)})
+    return pd.DataFrame(rows, columns=["eigenvalue", "distance", "bound", "rank_deficit",
+                                       "controllable"])
+
+
+def uncontrollable_modes(A, B, *, margin: float = 0.0, tol: float = 1e-9) -> np.ndarray:
+    """Eigenvalues with ``Re >= -margin`` that (A, B) cannot move (:func:`pbh_test`).
 
     Returns
     -------
     numpy.ndarray
         The eigenvalues that fail the test (empty when stabilizable).
     """
-    A, B = as_system(A, B)
-    n = A.shape[0]
-    failing = []
-    for ev in np.linalg.eigvals(A):
-        if ev.real < -margin:
-            continue
-        pencil = np.hstack([A - ev * np.eye(n), B])
-        s = np.linalg.svd(pencil, compute_uv=False)
-        if s[-1] <= tol * max(1.0, s[0]):
-            failing.append(ev)
-    return np.array(failing)
+    table = pbh_test(A, B, margin=margin, tol=tol)
+    return np.array(table.loc[~table["controllable"].astype(bool), "eigenvalue"].tolist())
 
 
 def is_stabilizable(A, B, *, tol: float = 1e-9) -> bool:

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from r50lib import model
+from r50lib import derivation, model, tracking
 
 CSV = model.PARAMETER_FILE
 
@@ -138,6 +138,25 @@ def test_pbh_detects_uncontrollable_unstable_mode():
     np.testing.assert_allclose(model.uncontrollable_modes(A, B), [1.0])
     # An uncontrollable *stable* mode is fine.
     assert model.is_stabilizable(np.diag([2.0, -1.0]), B[::-1])
+
+
+def test_pbh_table_of_the_misprinted_eq_42():
+    # NOTES erratum 1: as printed, one of the four modes at 0 (e_z + eta phi) is
+    # uncontrollable: rank deficit 1, distance at rounding level (~1e-15 of a norm ~170);
+    # corrected, the same eigenvalue is 0.7 from losing rank
+    plant = model.r50("cruise")
+    A_pr, B = derivation.augment_as_printed(plant, 5.0)
+    A_ok, _ = tracking.augment(plant, 5.0)
+    for A, deficit in ((A_pr, 1), (A_ok, 0)):
+        table = model.pbh_test(A, B)
+        at_zero = table[np.abs(table["eigenvalue"]) < 1e-12]
+        assert len(at_zero) == 4 and (at_zero["rank_deficit"] == deficit).all()
+        assert list(table.columns) == ["eigenvalue", "distance", "bound", "rank_deficit",
+                                       "controllable"]
+        assert (table["controllable"] == (table["distance"] > table["bound"])).all()
+    assert model.pbh_test(A_pr, B)["distance"].min() < 1e-12
+    assert model.pbh_test(A_ok, B)["distance"].min() > 0.5
+    np.testing.assert_allclose(model.uncontrollable_modes(A_pr, B), 0.0, atol=1e-12)
 
 
 def test_unknown_condition():
