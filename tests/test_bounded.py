@@ -125,6 +125,19 @@ def test_discrete_cost_known_answer(case3):
     assert metrics.cost(sim) == pytest.approx(10 * 0.1 * 25.0 * 169.0, rel=1e-12)
 
 
+def _pmp_bound(sol, d, dt, tol) -> float:
+    """The largest ``pmp_residual`` a solve converged at ``tol`` may report.
+
+    The solver stops when its projected residual, in its own scaling, is <= tol.
+    ``pmp_residual`` evaluates eq. (56) again in the paper's scaling, from the gradient
+    ``u R + p' B`` (``B = Gamma_aug / dt``): where its terms cancel, rounding leaves up
+    to about eps sum_j |p_j B_ji| / r_i, beyond tol when the costates are large.
+    """
+    _, Gamma, M = loop_matrices(d, dt)
+    terms = np.abs(sol.costate[1:]) @ np.abs(M @ Gamma / dt)
+    return tol + np.finfo(float).eps * terms.max() / np.diag(d.R).min()
+
+
 def test_pmp_condition_with_the_bounded_costate(case3, short_ref):
     dt = 0.1
     sol = bounded.optimal(case3, short_ref, dt=dt, tol=1e-9)
@@ -228,7 +241,7 @@ def test_bounds_never_violated(plant, north, east, climb, eta, q, r, lat, ped, c
     half = np.deg2rad(limits)
     assert sol.converged
     assert np.all(sol.u >= -half) and np.all(sol.u <= half)
-    assert sol.pmp_residual <= 1e-8
+    assert sol.pmp_residual <= _pmp_bound(sol, d, 0.1, 1e-8)
 
 
 def test_asymmetric_limits(case3, short_ref):
@@ -342,9 +355,6 @@ def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(cas
     # ~0.1 rad and no warning (an interior start off the dynamics that the tight box
     # blocked). Each run now converges, or says that it did not.
     ref = from_waypoints([(100.0, 0.0, 5.0), (100.0, 100.0, 5.0)], speed=10.0, dt=0.05, hold=1.0)
-    _, Gamma, M = loop_matrices(case3, 0.1)
-    B = M @ Gamma / 0.1                                  # Gamma_aug / dt, as pmp_residual uses it
-    r_min = np.diag(case3.R).min()
     converged = 0
     for seed in range(24):
         rng = np.random.default_rng(seed)
@@ -356,15 +366,10 @@ def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(cas
         warned = any(issubclass(w.category, _qp.ConvergenceWarning) for w in caught)
         assert warned != sol.converged
         if sol.converged:
-            # The solver stops when its projected residual is <= tol = 1e-6 (in its own
-            # scaling). pmp_residual evaluates eq. (56) again in the paper's scaling, from
-            # the gradient u R + p' B: a random start makes the costates huge (|p' B| up to
-            # ~3e11 here), so that difference of large terms carries rounding up to
-            # eps |p' B| / r (measured: pmp_residual up to 2.4e-6 where the solver's own
-            # residual is 6.4e-7). A stop far from the optimum (the old failure: ~0.1 rad)
-            # is still caught.
-            floor = np.finfo(float).eps * np.abs(sol.costate[1:] @ B).max() / r_min
-            assert sol.pmp_residual <= 1e-6 + floor
+            # a random start makes the costates huge (|p' B| up to ~3e11 here): measured
+            # pmp_residual up to 2.4e-6 where the solver's own residual is 6.4e-7. A stop
+            # far from the optimum (the old failure: ~0.1 rad) is still caught.
+            assert sol.pmp_residual <= _pmp_bound(sol, case3, 0.1, 1e-6)
             converged += 1
         assert np.all(sol.u >= sol.lower) and np.all(sol.u <= sol.upper)
     assert converged >= 22                             # measured: 23 of 24

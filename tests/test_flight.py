@@ -241,6 +241,7 @@ def test_exported_tracker_reproduces_the_controller(tmp_path, hop_tracker):
     x0[15] += 0.3
     a = flight.fly(HELI, hop_tracker, HOP, x0=x0, wind=[1.0, 2.0, 0.0])
     b = flight.fly(HELI, loaded, HOP, x0=x0, wind=[1.0, 2.0, 0.0])
+    # JSON holds each float's repr, which reads back bit-identical: the very same flight
     np.testing.assert_array_equal(a.u, b.u)
     np.testing.assert_array_equal(a.states, b.states)
     data = json.loads(path.read_text())
@@ -256,7 +257,7 @@ def test_exported_paper_law_reproduces_the_controller(tmp_path):
                            bounds="saturate")
     loaded = flight.load(law.export(tmp_path / "law.json"))
     a, b = flight.fly(HELI, law, HOP), flight.fly(HELI, loaded, HOP)
-    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.u, b.u)          # a bit-identical reload, as above
     assert loaded.bounds == "saturate" and loaded.label == law.label
 
 
@@ -360,6 +361,7 @@ def test_tracker_loop_radius_covers_the_schedule_the_flight_uses(hop_tracker):
     points = hop_tracker.schedule_points
     assert len(points) >= 2 and {0.0} <= set(points[:, 0])       # hover and the leg's speeds
     radius = [float(metrics.spectral_radius(M)) for M in hop_tracker.sampled_loops(HELI)]
+    # the same eigenvalue routine on the same matrices, stacked or one by one: equal
     assert hop_tracker.loop_radius(HELI) == max(radius) and max(radius) < 1.0
     # factor 1 is the nominal model; a scaled batch gives one radius per row
     factors = [1.0, 0.7, 1.4]

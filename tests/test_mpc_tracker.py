@@ -123,6 +123,7 @@ def test_exported_configuration_rebuilds_an_identical_controller(tmp_path):
     x0[15] += 0.5
     a = flight.fly(HELI, ctl, CORNER, DT, x0=x0, wind=[1.0, 2.0, 0.0], substeps=2)
     b = flight.fly(HELI, loaded, CORNER, DT, x0=x0, wind=[1.0, 2.0, 0.0], substeps=2)
+    # JSON holds each float's repr, which reads back bit-identical: the very same flight
     np.testing.assert_array_equal(a.u, b.u)
     np.testing.assert_array_equal(a.states, b.states)
     data = json.loads(path.read_text())

@@ -131,6 +131,7 @@ def test_batch_axis_gives_the_same_as_a_loop():
     for k in range(5):
         np.testing.assert_allclose(batch[k], HELI.f(x[k], u[k], wind[k]), rtol=1e-13, atol=1e-12)
         A1, B1 = HELI.jacobian(x[k], u[k])
+        # elementwise formulas (no matrix products): a batch and one state round alike
         np.testing.assert_array_equal(A[k], A1)
         np.testing.assert_array_equal(B[k], B1)
     velocity = np.array([[10.0, 0, 0], [0, -5, 0.5], [3, 4, 0]])
