@@ -518,8 +518,8 @@ def dare(Phi, Gamma, Q, R) -> np.ndarray:
     closed-loop pole ``2 / (1 + P)``:
 
     >>> P = dare([[2.0]], [[1.0]], 1.0, 1.0)
-    >>> round(float(P[0, 0]), 12) == round(2 + 5 ** 0.5, 12)
-    True
+    >>> bool(abs(P[0, 0] - (2 + 5 ** 0.5)) < 1e-12), round(float(2 / (1 + P[0, 0])), 6)
+    (True, 0.381966)
     """
     Phi = as_finite_array(Phi, "Phi", ndim=2)
     n = Phi.shape[0]
