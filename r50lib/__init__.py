@@ -18,7 +18,7 @@ Data flows one way. A module imports only from the layers above its own (the tes
 
 ====  ==========================================  =======================================
  1    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
-      ``display``                                 how many digits a shown number keeps
+      ``digits``                                  how many digits a shown number keeps
  2    ``model``, ``trajectories``, ``frames``,    the R-50 model (eqs. 1-14, appendix),
       ``discretize``, ``riccati``, ``_qp``,       references, eqs. 57-58, zero-order hold,
       ``_store``                                  eqs. 15-33, the box-constrained LQ

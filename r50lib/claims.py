@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import display, flight, metrics
+from . import digits, flight, metrics
 from ._validation import as_instance
 from .cases import METHODS, Case, paper_method, paper_table2
 from .nonlinear import R50
@@ -317,8 +317,8 @@ _END = 0.25
 
 
 def _g(value: float) -> str:
-    """A derived number to 3 significant digits (:mod:`r50lib.display`): ``0.0142``, ``9.69e-05``."""
-    return display.number(value, 3)
+    """A derived number to 3 significant digits (:mod:`r50lib.digits`): ``0.0142``, ``9.69e-05``."""
+    return digits.number(value, 3)
 
 
 def _given(value: float) -> str:
@@ -332,7 +332,7 @@ def _listed(values, axes=_POSITION_AXES, shown=_g) -> str:
 
 def _times(ratio: float) -> str:
     """A ratio that says which way it points: ``"245x"``, ``"206,000,000x"``, ``"1/46.6"``."""
-    return display.ratio(ratio)
+    return digits.ratio(ratio)
 
 
 def _over(a, b) -> np.ndarray:

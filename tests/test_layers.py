@@ -16,7 +16,7 @@ import r50lib
 PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
-    ("_validation", "_paths", "display"),
+    ("_validation", "_paths", "digits"),
     ("model", "trajectories", "frames", "discretize", "riccati", "_qp", "_store"),
     ("limits", "disturbance"),
     ("tracking", "metrics", "nonlinear"),

@@ -41,7 +41,7 @@ def test_readme_maps_every_chapter():
         assert f"({name}.ipynb)" in text
 
 
-#: The number policy of :mod:`r50lib.display`: derived numbers are shown to 4 significant
+#: The number policy of :mod:`r50lib.digits`: derived numbers are shown to 4 significant
 #: digits. Data shown as given (g = 32.174 ft/s^2) may have one more; a sixth digit is
 #: one that another CPU, BLAS kernel or patch release can change.
 MAX_SIGNIFICANT = 5
