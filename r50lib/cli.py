@@ -16,8 +16,9 @@ This module only parses the arguments and calls the jobs of the library:
 
 :func:`main` turns the errors a user can cause into one line on stderr and an exit
 status, in one place: an invalid argument (ValueError, TypeError) exits with 2, a
-file that cannot be read or written (OSError) with 1, an interruption (Ctrl-C) with
-130, saying what was kept. Run by ``make``, the environment variable
+file that cannot be read or written (OSError) or a worker process that died
+(:class:`r50lib._store.WorkerLost`, saying how to resume) with 1, an interruption
+(Ctrl-C) with 130, saying what was kept. Run by ``make``, the environment variable
 ``R50LIB_MAKE_COMMAND`` (e.g. ``make reproduce``) makes the messages spell options as
 ``make reproduce ARGS=--force``.
 """
@@ -162,7 +163,7 @@ def main(argv=None) -> int:
     -------
     int
         0 on success, 2 for an invalid argument, 1 when a file cannot be read or
-        written, 130 when interrupted (argparse itself exits with 2 for unknown
+        written or a worker process died, 130 when interrupted (argparse itself exits with 2 for unknown
         options).
     """
     args = _parser().parse_args(argv)
@@ -171,11 +172,11 @@ def main(argv=None) -> int:
     except (ValueError, TypeError) as err:
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
-    except OSError as err:
+    except (OSError, _store.WorkerLost) as err:
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 1
     except _store.Interrupted as err:
-        print(f"interrupted: {_one_line(err)}; run the same command again to resume",
+        print(f"interrupted: {_one_line(err)}" + (f"; {err.then}" if err.then else ""),
               file=sys.stderr)
         return 130
     except KeyboardInterrupt:

@@ -88,8 +88,9 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         Samples per chunk.
     figure : str or path-like, optional
         Where :func:`r50lib.plots.robustness_histograms` goes (``.png``, ``.pdf`` or
-        ``.svg``); default ``out`` with the suffix ``.robustness.png``. An existing figure
-        is replaced only when ``out`` exists too (rerunning the same study).
+        ``.svg``); default ``out`` with the suffix ``.robustness.png``. An existing file
+        there is replaced only when this study wrote it (its manifest in ``<out>.parts``
+        records it); a link in its place is replaced, never written through.
     progress : bool
         Show a progress bar over the chunks (on stderr).
     stream : file-like, optional
@@ -104,6 +105,11 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
     ------
     TypeError, ValueError
         For an invalid argument or output path, before any flight.
+    r50lib._store.Interrupted
+        On Ctrl-C, saying how many chunks are kept (or that the table is written and the
+        figure is not); the same call resumes.
+    r50lib._store.WorkerLost
+        When a worker process dies, saying how many chunks are kept.
     """
     out = _store.check_out(out, "--out")
     figure = _store.check_figure(out.with_suffix(".robustness.png") if figure is None else figure,
@@ -126,12 +132,26 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         table = robustness.monte_carlo(heli, ctl, reference, samples, sigma, seed, wind=gusts,
                                        executor=_store.executor(stack, workers, scheduler),
                                        out=out, progress=progress, chunk_size=chunk_size)
-    calm = robustness.nominal(heli, ctl, reference)["rms"]
     weather = f"{gusts} turbulence" if gusts else "calm air"
     title = (f"{label}\n{samples} aircraft, sigma = {100 * float(sigma):g} %, {weather}, "
              f"feasible {trajectory}, quasi-nonlinear R-50")
-    plots.robustness_histograms(table, nominal=calm, track_bound=robustness.TRACK_BOUND,
-                                title=title).savefig(figure, dpi=110)
+    try:
+        _report(table, out, figure, (heli, ctl, reference), label, title, weather, stream)
+    except KeyboardInterrupt:
+        raise _store.Interrupted(f"the table {out} is written, the figure {figure} and the "
+                                 f"summary are not") from None
+    return table
+
+
+def _report(table: pd.DataFrame, out, figure, flown: tuple, label: str, title: str,
+            weather: str, stream) -> None:
+    """Draw the figure of a finished study and print its summary and ranking; ``flown`` is
+    the nominal model, controller and reference."""
+    calm = robustness.nominal(*flown)["rms"]
+    fig = plots.robustness_histograms(table, nominal=calm, track_bound=robustness.TRACK_BOUND,
+                                      title=title)
+    _store.write_figure(figure, out, lambda tmp: fig.savefig(
+        tmp, dpi=110, format=figure.suffix.lstrip(".").lower()))
     print(f"{label}; {weather}; nominal model in calm air: RMS 3-D error {calm:.4g} ft",
           file=stream)
     print(robustness.summary(table), file=stream)
@@ -142,4 +162,3 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         print(ranking.head(SHOWN_PARAMETERS).to_string(float_format=lambda v: f"{v:.3f}"),
               file=stream)
     print(f"\nwrote {out} and {figure}", file=stream)
-    return table

@@ -74,9 +74,9 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
         Distinct loops per chunk.
     figure : str or path-like, optional
         Where the Pareto figure goes (``.png``, ``.pdf`` or ``.svg``); default ``out``
-        with the suffix ``.pareto.png``. An existing figure is replaced only when
-        ``out`` exists too (rerunning the same sweep); otherwise it is refused. A link
-        in its place is replaced, never written through.
+        with the suffix ``.pareto.png``. An existing file there is replaced only when
+        this sweep wrote it (its manifest in ``<out>.parts`` records it); otherwise it is
+        refused. A link in its place is replaced, never written through.
     progress : bool
         Show a progress bar (on stderr).
     stream : file-like, optional
@@ -93,7 +93,10 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
         Before any work, for an invalid argument or an output path that cannot be
         written (naming the option: ``--out``, ``--figure``, ``--scheduler``, ...).
     r50lib._store.Interrupted
-        On Ctrl-C, saying how many chunks are kept; the same call resumes.
+        On Ctrl-C, saying how many chunks are kept (or that the table is written and the
+        figure is not); the same call resumes.
+    r50lib._store.WorkerLost
+        When a worker process dies, saying how many chunks are kept.
     """
     out = _store.check_out(out, "--out")
     figure = _store.check_figure(out.with_suffix(".pareto.png") if figure is None else figure,
@@ -108,18 +111,27 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
         table = _sweep.run(model.r50("cruise"), reference, eta, q, r, dt=dt, bounds=bounds,
                            executor=_store.executor(stack, workers, scheduler), out=out,
                            progress=progress, chunk_size=chunk_size)
+    try:
+        _report(table, out, figure, f"R-50 weight sweep: {trajectory}, dt = {dt:g} s, {law}",
+                law, stream)
+    except KeyboardInterrupt:
+        raise _store.Interrupted(f"the table {out} is written, the figure {figure} and the "
+                                 f"summary are not") from None
+    return table
+
+
+def _report(table: pd.DataFrame, out, figure, title: str, law: str, stream) -> None:
+    """Draw the Pareto figure of a finished sweep and print its summary."""
     front = pareto_front(table)
     if front.empty:
         print(f"{len(table)} designs, none stable: no Pareto front, no figure; see the "
               f"error column of {out}", file=stream)
-        return table
-    title = f"R-50 weight sweep: {trajectory}, dt = {dt:g} s, {law}"
+        return
     fig = plots.pareto(table, law=law, title=title)
-    _store.atomic_write(figure, lambda tmp: fig.savefig(tmp, dpi=110,
-                                                        format=figure.suffix.lstrip(".").lower()))
+    _store.write_figure(figure, out, lambda tmp: fig.savefig(
+        tmp, dpi=110, format=figure.suffix.lstrip(".").lower()))
     print(f"{len(table)} designs, {int(table['stable'].sum())} stable; Pareto front "
           f"(energy in rad^2 s, MSE in ft^2, peak inputs in deg):", file=stream)
     with pd.option_context("display.width", 200):
         print(front[list(_SHOWN)].to_string(float_format=lambda v: f"{v:.4g}"), file=stream)
     print(f"\nwrote {out} and {figure}", file=stream)
-    return table

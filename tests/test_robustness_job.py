@@ -8,7 +8,7 @@ import matplotlib
 import pandas as pd
 import pytest
 
-from r50lib import cli, flight, robustness, robustness_job
+from r50lib import _store, cli, flight, robustness, robustness_job
 from r50lib import trajectories as tr
 from r50lib.nonlinear import R50
 
@@ -110,3 +110,61 @@ def test_errors_become_one_line_and_an_exit_status(monkeypatch, capsys, error, s
     monkeypatch.setattr(robustness_job, "robustness_study", fail)
     assert cli.main(["robustness", "--out", "s.csv"]) == status
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_figure_link_is_replaced_never_written_through(tmp_path, capsys):
+    # a link to an existing file and a dangling one (its target outside the folder)
+    out = tmp_path / "mc.csv"
+    assert cli.main(_argv(out)) == 0
+    precious, outside = tmp_path / "precious.png", tmp_path / "elsewhere" / "new.png"
+    precious.write_text("do not touch")
+    outside.parent.mkdir()
+    for target in (precious, outside):
+        (tmp_path / "mc.robustness.png").unlink()
+        (tmp_path / "mc.robustness.png").symlink_to(target)
+        assert cli.main(_argv(out)) == 0
+        figure = tmp_path / "mc.robustness.png"
+        assert not figure.is_symlink() and figure.read_bytes()[:8] == PNG
+    assert precious.read_text() == "do not touch" and not outside.exists()
+
+
+def test_a_rerun_keeps_a_figure_the_study_did_not_write(tmp_path, capsys):
+    # the table exists (the same study run again), but --figure names a user's file
+    out = tmp_path / "mc.csv"
+    assert cli.main(_argv(out)) == 0
+    mine = tmp_path / "mine.png"
+    mine.write_text("my figure")
+    assert cli.main(_argv(out, "--figure", str(mine))) == 2
+    assert "mine.png' exists and was not written by this study" in capsys.readouterr().err
+    assert mine.read_text() == "my figure"
+    assert cli.main(_argv(out)) == 0            # its own figure is replaced
+
+
+def test_ctrl_c_after_the_table_is_written_says_so(tmp_path, capsys, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(robustness, "nominal", interrupted)   # drawing the figure
+    out = tmp_path / "mc.csv"
+    assert cli.main(_argv(out)) == 130
+    assert capsys.readouterr().err == (
+        f"interrupted: the table {out} is written, the figure {tmp_path / 'mc.robustness.png'} "
+        f"and the summary are not; run the same command again to resume\n")
+    assert out.is_file()
+
+
+@pytest.mark.parametrize("error, status, message", [
+    (_store.WorkerLost("a worker process died (killed, or out of memory); 1 of 2 chunks are "
+                       "kept in mc.csv.parts; run the same command again to resume"), 1,
+     "error: a worker process died"),
+    (_store.Interrupted("done", then=""), 130, "interrupted: done\n"),
+])
+def test_a_lost_worker_and_a_kept_result_are_one_line(monkeypatch, capsys, error, status,
+                                                     message):
+    def fail(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(robustness_job, "robustness_study", fail)
+    assert cli.main(["robustness", "--out", "s.csv"]) == status
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1

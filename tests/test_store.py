@@ -1,6 +1,11 @@
 """Tests of r50lib._store: chunk files, fingerprints and the scheduler, on toy chunks."""
 
+import os
+import signal
+import subprocess
+import sys
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -100,3 +105,178 @@ def test_executor_gets_a_bounded_number_of_chunks_at_a_time(monkeypatch):
         results = _store.run_chunks(_square, 3.0, chunks, executor=pool)
     assert Counting.peak == 2
     assert [float(r["x"].iloc[0]) for r in results] == [3.0 * i for i in range(7)]
+
+
+# ------------------------------------------------ output folders, temporary names, links
+
+
+def test_two_writers_of_one_file_use_different_temporary_names(tmp_path):
+    # two identical sweeps into one --out write the same chunk at the same time
+    target = tmp_path / "chunk.csv"
+    both_written = threading.Barrier(2, timeout=10)
+    errors = []
+
+    def writer(text):
+        def write(tmp):
+            tmp.write_text(text)
+            both_written.wait()      # both temporary files exist before either is renamed
+
+        try:
+            _store.atomic_write(target, write)
+        except Exception as exc:     # a shared temporary name: one rename finds nothing
+            errors.append(exc)
+
+    threads = [threading.Thread(target=writer, args=(t,)) for t in ("a", "b")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == [] and target.read_text() in ("a", "b")
+    assert [p.name for p in tmp_path.iterdir()] == ["chunk.csv"]
+
+
+def test_a_temporary_name_carries_the_process_id():
+    name = _store.temporary_name(Path("/x"), "table.csv")
+    assert name.parent == Path("/x") and name.name.startswith(f".table.csv.{os.getpid()}-")
+    assert name != _store.temporary_name(Path("/x"), "table.csv")
+
+
+@pytest.mark.parametrize("folder", ["", "data", "data/trajectories", "r50lib", "notebooks",
+                                    "tests"])
+def test_the_packages_own_folders_are_refused(folder):
+    repository = Path(_store.__file__).resolve().parent.parent
+    with pytest.raises(ValueError, match=r"^--out: .* belongs to r50lib .*choose a folder of "
+                                         r"your own"):
+        _store.check_out(repository / folder / "table.csv", "--out")
+    with pytest.raises(ValueError, match=r"^--figure: .* belongs to r50lib"):
+        _store.check_figure(repository / folder / "f.png", "/tmp/t.csv", "toy")
+
+
+def test_a_subfolder_of_the_repository_root_is_the_users(tmp_path):
+    repository = Path(_store.__file__).resolve().parent.parent
+    assert _store.own_folder(repository / "sweeps") is None
+    assert _store.own_folder(repository) is not None
+    assert _store.own_folder(tmp_path) is None
+
+
+def test_a_link_in_place_of_the_parts_folder_is_refused(tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "t.csv.parts").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(ValueError, match=r"t.csv.parts \(where the finished chunks go\) is a link"):
+        _store.check_out(tmp_path / "t.csv")
+
+
+def test_a_link_in_place_of_the_table_is_refused_unless_the_job_wrote_it(tmp_path):
+    (tmp_path / "t.csv").symlink_to(tmp_path / "nowhere.csv")
+    with pytest.raises(ValueError, match="is not a toy written by test_store"):
+        _store.run_chunks(_square, 1.0, [[1.0]], store=_store_at(tmp_path / "t.csv", n_chunks=1))
+    assert not (tmp_path / "nowhere.csv").exists()
+
+
+def test_a_failed_start_leaves_nothing_that_blocks_the_fix(tmp_path):
+    out = tmp_path / "t.csv"
+
+    def fails(shared, chunk):
+        raise ValueError("a bad argument found by the first chunk")
+
+    with pytest.raises(ValueError, match="first chunk"):
+        _store.run_chunks(fails, 1.0, [[1.0], [2.0]], store=_store_at(out, n_chunks=2))
+    assert list(tmp_path.iterdir()) == []      # no .parts/manifest.json to refuse the fix
+    _store.run_chunks(_square, 1.0, [[1.0], [2.0]], store=_store_at(out, "fixed", n_chunks=2))
+
+
+def test_an_interruption_says_exactly_what_is_kept(tmp_path):
+    out = tmp_path / "t.csv"
+
+    def interrupted(shared, chunk):
+        if chunk == [2.0]:
+            raise KeyboardInterrupt
+        return _square(shared, chunk)
+
+    with pytest.raises(_store.Interrupted, match=r"^no chunk had finished: nothing is kept$"):
+        _store.run_chunks(interrupted, 1.0, [[2.0]], store=_store_at(out, n_chunks=1))
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(_store.Interrupted, match=rf"^1 of 2 chunks are kept in {out}.parts$"):
+        _store.run_chunks(interrupted, 1.0, [[1.0], [2.0]], store=_store_at(out, n_chunks=2))
+
+
+def test_a_figure_is_replaced_only_when_its_job_wrote_it(tmp_path):
+    out = tmp_path / "t.csv"
+    figure = tmp_path / "t.png"
+    figure.write_text("mine")
+    _store.run_chunks(_square, 1.0, [[1.0]], store=_store_at(out, n_chunks=1))
+    with pytest.raises(ValueError, match=r"^--figure: .*t.png' exists and was not written by "
+                                         r"this toy"):
+        _store.check_figure(figure, out, "toy")
+    _store.write_figure(figure, out, lambda tmp: tmp.write_text("drawn"))
+    assert _store.check_figure(figure, out, "toy") == figure
+    link = tmp_path / "link.png"
+    link.symlink_to(figure)
+    with pytest.raises(ValueError, match="link.png' exists and was not written"):
+        _store.check_figure(link, out, "toy")
+
+
+def test_a_figure_link_is_replaced_never_written_through(tmp_path):
+    out = tmp_path / "t.csv"
+    _store.run_chunks(_square, 1.0, [[1.0]], store=_store_at(out, n_chunks=1))
+    precious = tmp_path / "precious.png"
+    precious.write_text("do not touch")
+    figure = tmp_path / "t.png"
+    _store.write_figure(figure, out, lambda tmp: tmp.write_text("drawn"))
+    figure.unlink()
+    figure.symlink_to(precious)                 # someone put a link where the figure was
+    _store.write_figure(_store.check_figure(figure, out, "toy"), out,
+                        lambda tmp: tmp.write_text("again"))
+    assert precious.read_text() == "do not touch" and not figure.is_symlink()
+    assert figure.read_text() == "again"
+
+
+def _dies(shared, chunk):
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="kills a worker process")
+def test_a_lost_worker_is_one_line_saying_how_to_resume(tmp_path):
+    out = tmp_path / "t.csv"
+    with pytest.raises(_store.WorkerLost) as lost, _store.process_pool(2) as pool:
+        _store.run_chunks(_dies, 1.0, [[1.0], [2.0]], store=_store_at(out, n_chunks=2),
+                          executor=pool)
+    message = str(lost.value)
+    assert "\n" not in message and message.startswith("a worker process died")
+    assert message.endswith("nothing is kept; run the same command again to resume "
+                            "(with fewer --workers if memory ran out)")
+
+
+SLOW = """
+import sys, time
+sys.path.insert(0, {root!r})
+from r50lib import _store
+
+def slow(shared, chunk):
+    time.sleep(60)
+
+if __name__ == "__main__":
+    with _store.process_pool(2) as pool:
+        print("started", flush=True)
+        _store.run_chunks(slow, None, [1, 2, 3, 4], executor=pool)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals a process group")
+def test_ctrl_c_stops_busy_workers_at_once(tmp_path):
+    script = tmp_path / "slow.py"
+    script.write_text(SLOW.format(root=str(Path(__file__).resolve().parent.parent)))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        assert proc.stdout.readline().strip() == "started"
+        time.sleep(1.0)                          # both workers are in a 60 s chunk
+        os.killpg(proc.pid, signal.SIGINT)
+        start = time.monotonic()
+        proc.wait(timeout=30)
+        assert time.monotonic() - start < 5.0
+    finally:
+        proc.kill()
+        proc.communicate()

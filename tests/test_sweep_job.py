@@ -114,6 +114,21 @@ def test_sweep_command_keeps_a_users_figure(tmp_path, reference_csv, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.pareto.png"]
 
 
+def test_a_rerun_keeps_a_figure_the_sweep_did_not_write(tmp_path, reference_csv, capsys):
+    out = tmp_path / "s.csv"
+    assert cli.main(_argv(out, reference_csv)) == 0
+    mine = tmp_path / "mine.png"
+    mine.write_text("my own figure")
+    assert cli.main(_argv(out, reference_csv, "--figure", str(mine))) == 2
+    assert "mine.png' exists and was not written by this sweep" in capsys.readouterr().err
+    assert mine.read_text() == "my own figure"
+    figure = tmp_path / "s.pareto.png"
+    figure.unlink()
+    figure.symlink_to(mine)                      # a link where its own figure was
+    assert cli.main(_argv(out, reference_csv)) == 0
+    assert mine.read_text() == "my own figure" and figure.read_bytes()[:8] == PNG
+
+
 def test_sweep_command_reports_an_unreachable_scheduler(tmp_path, reference_csv, capsys,
                                                         monkeypatch):
     pytest.importorskip("distributed")
@@ -217,6 +232,10 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path, reference_csv):
 def test_ctrl_c_prints_one_line_saying_what_is_kept(tmp_path, reference_csv):
     # Ctrl-C in a terminal signals the whole process group: the sweep and its workers
     proc, workers = _start_sweep(tmp_path, reference_csv)
+    deadline = time.monotonic() + 60   # the parts folder is made with the first finished chunk
+    while not (tmp_path / "s.csv.parts" / "manifest.json").is_file() and proc.poll() is None:
+        assert time.monotonic() < deadline, "no chunk finished"
+        time.sleep(0.05)
     try:
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
