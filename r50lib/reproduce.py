@@ -38,16 +38,20 @@ Each step is a function that a notebook can call on its own::
 :func:`reproduce` chains them as the command line does: every argument and every
 output path is checked first (:func:`check_out`), then everything is computed and
 drawn, and only then written, through a staging folder, so that a failure leaves the
-folder as it was. ``force`` replaces files of the same name, and a link in their place
-is replaced by a file: a link's target is never written.
+folder as it was. The folder is never one of r50lib's own (the repository root, its
+``data/``, ``r50lib/``, ``notebooks/``, ... : :func:`r50lib._store.own_folder`), and it
+is tried by writing a temporary file, as every job's (:func:`r50lib._store.check_folder`).
+Beside the results, :data:`MANIFEST` lists the files the job wrote: ``force`` replaces
+only those (a file of the same name that reproduce did not write is refused), and a
+link in their place is replaced by a file: a link's target is never written.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import sys
-import tempfile
 import threading
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager, nullcontext
@@ -58,7 +62,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from . import claims, flight, metrics, plots
+from . import _store, claims, flight, metrics, plots
 from ._validation import as_choice, as_instance, check_memory
 from .cases import (
     FIGURE_KINDS,
@@ -78,11 +82,16 @@ from .robustness import TRACK_BOUND
 from .simulation import Simulation
 from .trajectories import feasible_trajectory
 
-__all__ = ["FILES", "TABLE2_FIGURE", "Plan", "Reproduction", "plan", "run", "draw", "check_out",
+__all__ = ["FILES", "MANIFEST", "TABLE2_FIGURE", "Plan", "Reproduction", "plan", "run", "draw", "check_out",
            "write", "report", "readme", "reproduce"]
 
 #: The files :func:`write` puts in the output folder, besides the figures.
 FILES = ("claims.csv", "table2.csv", "cases.csv", "nonlinear.csv", "README.md")
+#: The job's record beside the results: ``{"job": "reproduce", "files": [...]}``, the
+#: paths it wrote (relative to the output folder), the only ones ``force`` replaces.
+MANIFEST = ".r50lib-reproduce.json"
+#: The ``job`` of :data:`MANIFEST`.
+_JOB = "reproduce"
 #: Acceleration limit (ft/s^2) of the feasible trajectories flown on the truth model for
 #: ``nonlinear.csv``: issue-level target of the flight-worthy tracker (>= 1 for the circle).
 NONLINEAR_MAX_ACCEL = 1.0
@@ -332,9 +341,21 @@ def draw(result: Reproduction, *, progress: bool = False) -> dict[str, Figure]:
     return drawn
 
 
-def _writable(folder: Path) -> None:
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"--out: folder {str(folder)!r} is not writable")
+def _recorded(out: Path) -> set[str]:
+    """The files :data:`MANIFEST` in ``out`` says reproduce wrote there (none without one);
+    ValueError if it is not reproduce's."""
+    path = out / MANIFEST
+    if not os.path.lexists(path):
+        return set()
+    try:
+        manifest = json.loads(path.read_text())
+        files = manifest["files"] if manifest.get("job") == _JOB else None
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        files = None
+    if not isinstance(files, list):
+        raise ValueError(f"--out: {str(path)!r} is not a manifest of reproduce (the list of "
+                         f"the files it wrote there); remove it or choose another --out")
+    return {str(f) for f in files}
 
 
 def check_out(out, names: Iterable[str], *, force: bool = False,
@@ -344,14 +365,18 @@ def check_out(out, names: Iterable[str], *, force: bool = False,
     Parameters
     ----------
     out : str or path-like
-        The output folder: an existing writable folder, empty unless ``force``, or a
-        path whose nearest existing ancestor is a writable folder.
+        The output folder: an existing folder, empty unless ``force``, or a path whose
+        nearest existing ancestor is a folder; not one of r50lib's own
+        (:func:`r50lib._store.own_folder`), and a folder in which a file can be created
+        (tried: :func:`r50lib._store.check_folder`).
     names : iterable of str
         Paths relative to ``out`` (e.g. :attr:`Plan.outputs`); their folders are
         created, their files written.
     force : bool, optional
-        Allow a non-empty ``out``: files of the same name will be replaced, and links
-        in their place (or in place of their folder) replaced, never written through.
+        Allow a non-empty ``out``: the files of ``names`` that an earlier reproduce
+        wrote there (:data:`MANIFEST` lists them) will be replaced, and links in their
+        place (or in place of their folder) replaced, never written through; any other
+        file of the same name is refused.
     force_option : str, optional
         How the caller spells ``force`` in the message (the command line run by
         ``make`` says ``make reproduce ARGS=--force``).
@@ -364,8 +389,10 @@ def check_out(out, names: Iterable[str], *, force: bool = False,
     ------
     ValueError
         Naming ``--out`` and the path: a file or broken link where the folder goes, a
-        folder under a file, a folder that is not writable, a non-empty folder without
-        ``force``, or a folder (or a file) where a file (or a folder) must go.
+        folder under a file, one of r50lib's own folders, a folder that cannot be
+        written, a non-empty folder without ``force``, a file that reproduce did not
+        write where it writes one, or a folder (or a file) where a file (or a folder)
+        must go.
     """
     out = Path(out)
     if out.is_symlink() and not out.exists():
@@ -373,44 +400,61 @@ def check_out(out, names: Iterable[str], *, force: bool = False,
     if out.exists():
         if not out.is_dir():
             raise ValueError(f"--out: {str(out)!r} exists and is not a folder")
-        _writable(out)
+        _store.check_folder(out, "--out")
         if any(out.iterdir()) and not force:
             raise ValueError(f"--out: folder {str(out)!r} is not empty; use {force_option} to "
-                             f"write into it (files of the same name are replaced) or choose "
-                             f"another folder")
+                             f"write into it (it replaces only the files an earlier reproduce "
+                             f"wrote there) or choose another folder")
     else:
         ancestor = next(p for p in out.parents if p.exists())
         if not ancestor.is_dir():
             raise ValueError(f"--out: {str(out)!r} lies under {str(ancestor)!r}, which is a file, "
                              f"not a folder")
-        _writable(ancestor)
+        _store.check_folder(ancestor, "--out", writes=out)
+        return out
     names = [Path(n) for n in names]
+    recorded = _recorded(out)
     linked = set()
     for folder in sorted({n.parent for n in names if n.parent != Path(".")}):
         path = out / folder
         if path.is_symlink():
+            if not any(Path(f).parent == folder for f in recorded):
+                raise ValueError(f"--out: {str(path)!r} is a link where reproduce puts its "
+                                 f"{folder} folder, and not one it made; remove it or choose "
+                                 f"another --out")
             linked.add(folder)            # replaced by a folder of our own
         elif path.exists() and not path.is_dir():
             raise ValueError(f"--out: {str(path)!r} is a file where reproduce puts its "
                              f"{folder} folder; remove it or choose another --out")
         elif path.is_dir():
-            _writable(path)
+            _store.check_folder(path, "--out")
     for name in names:
         path = out / name
         if name.parent not in linked and path.is_dir() and not path.is_symlink():
             raise ValueError(f"--out: {str(path)!r} is a folder where reproduce writes a file; "
                              f"remove it or choose another --out")
+    for name in names:
+        path = out / name
+        if os.path.lexists(path) and str(name) not in recorded:
+            raise ValueError(f"--out: {str(path)!r} exists and was not written by reproduce; "
+                             f"{force_option} replaces only the files an earlier reproduce "
+                             f"wrote there ({MANIFEST} lists them): move it away or choose "
+                             f"another --out")
     return out
 
 
 def _install(out: Path, files: dict[str, Callable[[Path], None]]) -> list[Path]:
-    """Write ``files`` (relative name to writer) into a staging folder inside ``out``, then
-    move each into place (``os.replace``: a link at the target is replaced, not
+    """Write ``files`` (relative name to writer) and :data:`MANIFEST` into a staging folder
+    inside ``out`` (named by :func:`r50lib._store.temporary_name`), then move each into
+    place, the manifest last (``os.replace``: a link at the target is replaced, not
     followed). On failure nothing is moved, and a folder ``out`` created here is
     removed again."""
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".reproduce-", dir=out))
+    staging = _store.temporary_name(out, _JOB)
+    staging.mkdir()
+    manifest = {"job": _JOB, "version": 1, "files": sorted({*_recorded(out), *files})}
+    files = {**files, MANIFEST: lambda path: path.write_text(json.dumps(manifest, indent=1))}
     try:
         for name, writer in files.items():
             (staging / name).parent.mkdir(parents=True, exist_ok=True)
@@ -450,15 +494,15 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
     figures : dict of str to Figure
         From :func:`draw`.
     force : bool, optional
-        Write into a non-empty folder, replacing files of the same name (and links in
-        their place).
+        Write into a non-empty folder, replacing the files an earlier reproduce wrote
+        there (and links in their place); see :func:`check_out`.
     force_option : str, optional
         See :func:`check_out`.
 
     Returns
     -------
     list of pathlib.Path
-        The files written.
+        The files written, :data:`MANIFEST` last.
     """
     as_instance(result, "result", Reproduction, "a Reproduction (see reproduce.run)")
     names = [*FILES, *(f"{FIGURES}/{name}" for name in figures)]
@@ -544,7 +588,9 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
         "# Results of `python -m r50lib reproduce`",
         "",
         f"Written by r50lib at dt = {planned.dt:g} s (the controller sample period). Every "
-        f"file is regenerated by the command; do not edit them by hand.",
+        f"file is regenerated by the command; do not edit them by hand. `{MANIFEST}` lists "
+        f"the files the command wrote here: run again with `--force`, it replaces those and "
+        f"refuses to replace any other file.",
         "Numbers have 4 significant digits. A run that diverged (a state beyond "
         f"{metrics.DIVERGENCE_THRESHOLD:g} ft, ft/s or rad, or not finite) has empty measure "
         "cells and `stable = False`.",
@@ -560,6 +606,8 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
                                      "trajectory, by the paper's law and the flight-worthy "
                                      "tracker, measured in the inertial frame"),
                  ("`README.md`", "this file"),
+                 (f"`{MANIFEST}`", "the files reproduce wrote here (the only ones `--force` "
+                                   "replaces)"),
                  *((f"`{FIGURES}/{name}`", captions.get(name, "")) for name in figures)],
                 ("file", "what it is")),
         "",
@@ -671,10 +719,11 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     ----------
     out : str or path-like, optional
         Output folder (default ``results``); created if needed. Must be empty unless
-        ``force``.
+        ``force``, and not one of r50lib's own folders.
     force : bool, optional
-        Write into a non-empty folder, replacing files of the same name (a link in their
-        place is replaced, never followed).
+        Write into a non-empty folder, replacing the files an earlier reproduce wrote
+        there (:data:`MANIFEST`; any other file of the same name is refused, and a link in
+        their place is replaced, never followed).
     dt : float, optional
         Controller sample period in s, ``0 < dt <= 0.1`` (default 0.01, 100 Hz); see
         :func:`plan`.
@@ -697,6 +746,8 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     ValueError
         Before any work, for an output path that cannot be written (:func:`check_out`),
         ``dt`` out of range, or methods that leave out a case's paper method.
+    r50lib._store.Interrupted
+        On Ctrl-C once the files are written, saying so (before, nothing is written).
     """
     as_instance(progress, "progress", bool, "True or False")
     planned = plan(dt=dt, methods=methods)
@@ -705,7 +756,13 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     result = run(planned, progress=progress)
     figures = draw(result, progress=progress)
     written = write(out, result, figures, force=force, force_option=force_option)
-    print(report(result), file=stream)
-    print(f"\nwrote {len(written)} files to {out}: {', '.join(FILES)} and {len(figures)} "
-          f"figures in {out / FIGURES} (README.md says what each is)", file=stream)
+    try:
+        print(report(result), file=stream)
+    except KeyboardInterrupt:
+        raise _store.Interrupted(f"reproduce had written its {len(written)} files to {out} "
+                                 f"(README.md there says what each is); only the printed "
+                                 f"report is missing", then="") from None
+    print(f"\nwrote {len(written)} files to {out}: {', '.join(FILES)}, {len(figures)} "
+          f"figures in {out / FIGURES} and {MANIFEST} (README.md says what each is)",
+          file=stream)
     return result.rows

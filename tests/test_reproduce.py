@@ -1,8 +1,10 @@
 """Tests of r50lib.reproduce, the paper's reproduction job (fast settings: dt = 0.025 s)."""
 
 import io
+import json
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -14,7 +16,8 @@ from r50lib.cases import METHODS, ROW_COLUMNS, load_cases, run_case
 # receding horizon (the slowest method, tested in test_bounded.py) is left out here
 FAST_METHODS = ("optimal", "saturated", "lqr")
 FAST_DT = 0.025   # 40 Hz: the sampled-data loops are still stable (they are not at 25 Hz)
-OUTPUTS = ["README.md", "cases.csv", "claims.csv", "figures", "nonlinear.csv", "table2.csv"]
+OUTPUTS = [reproduce.MANIFEST, "README.md", "cases.csv", "claims.csv", "figures", "nonlinear.csv",
+           "table2.csv"]
 FIGURES = ([f"fig{n:02d}.png" for n in range(2, 14)] + ["table2.png"]
            + [f"nonlinear_case{n}.png" for n in range(1, 5)])
 
@@ -277,17 +280,17 @@ def test_output_paths_are_refused_before_any_work(tmp_path, monkeypatch, make, f
     assert _tree(tmp_path) == before
 
 
-def test_a_folder_that_is_not_writable_is_refused(tmp_path, monkeypatch):
-    readonly = tmp_path / "ro"
-    readonly.mkdir()
-    real = os.access
-    # as root every folder is writable, so os.access says what a user would be told
-    monkeypatch.setattr(os, "access", lambda p, mode: os.fspath(p) != os.fspath(readonly)
-                        and real(p, mode))
-    for out in (readonly, readonly / "new"):
-        with pytest.raises(ValueError, match=r"^--out: folder .*ro' is not writable"):
-            reproduce.check_out(out, ["cases.csv"])
-    assert list(readonly.iterdir()) == []
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+@pytest.mark.parametrize("out", ["/proc", "/proc/r50lib_test"])
+def test_a_folder_that_is_not_writable_is_refused_by_writing_in_it(out, monkeypatch):
+    # permission bits let root write anywhere: the folder is tried with a temporary file,
+    # the one rule of every job (/proc takes no new file, not even from root)
+    def never(*args, **kwargs):
+        raise AssertionError("computed before the output folder was tried")
+
+    monkeypatch.setattr(reproduce, "run", never)
+    with pytest.raises(ValueError, match=r"^--out: cannot write in /proc"):
+        reproduce.reproduce(out, force=True, progress=False, methods=("lqr", "optimal"))
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
@@ -296,7 +299,7 @@ def test_a_read_only_folder_is_refused(tmp_path):
     readonly.mkdir()
     readonly.chmod(0o555)
     try:
-        with pytest.raises(ValueError, match="is not writable"):
+        with pytest.raises(ValueError, match="^--out: cannot write in .*ro"):
             reproduce.check_out(readonly, ["cases.csv"])
     finally:
         readonly.chmod(0o755)
@@ -310,8 +313,12 @@ def test_force_replaces_links_and_never_writes_through_them(tmp_path, stepwise):
     (elsewhere / "precious.csv").write_text("do not touch")
     (elsewhere / "fig02.png").write_text("mine too")
     out = tmp_path / "out"
-    out.mkdir()
+    reproduce.write(out, result, figures)          # reproduce's own files, then links to others
+    (out / "cases.csv").unlink()
     (out / "cases.csv").symlink_to(elsewhere / "precious.csv")
+    for name in figures:
+        (out / "figures" / name).unlink()
+    (out / "figures").rmdir()
     (out / "figures").symlink_to(elsewhere, target_is_directory=True)
     reproduce.write(out, result, figures, force=True)
     assert (elsewhere / "precious.csv").read_text() == "do not touch"
@@ -326,11 +333,12 @@ def test_force_keeps_other_files_and_replaces_its_own(tmp_path, stepwise):
     _, result, figures, _ = stepwise
     figures = _two(figures)
     (tmp_path / "notes.txt").write_text("mine")
+    reproduce.write(tmp_path, result, figures, force=True)
     (tmp_path / "cases.csv").write_text("old")
     reproduce.write(tmp_path, result, figures, force=True)
     assert (tmp_path / "notes.txt").read_text() == "mine"
     assert (tmp_path / "cases.csv").read_text() != "old"
-    assert not any(p.name.startswith(".reproduce-") for p in tmp_path.iterdir())
+    assert not any(p.name.startswith(".reproduce") for p in tmp_path.iterdir())
 
 
 def test_a_failure_while_writing_leaves_the_folder_as_it_was(tmp_path, stepwise, monkeypatch):
@@ -342,10 +350,81 @@ def test_a_failure_while_writing_leaves_the_folder_as_it_was(tmp_path, stepwise,
 
     broken = {**_two(figures), "fig13.png": Full()}
     (tmp_path / "cases.csv").write_text("old")
+    (tmp_path / reproduce.MANIFEST).write_text(json.dumps({"job": "reproduce",
+                                                           "files": ["cases.csv"]}))
     with pytest.raises(OSError, match="No space"):
         reproduce.write(tmp_path, result, broken, force=True)
-    assert _tree(tmp_path) == [("cases.csv", False)]
+    assert _tree(tmp_path) == [(reproduce.MANIFEST, False), ("cases.csv", False)]
     assert (tmp_path / "cases.csv").read_text() == "old"
     with pytest.raises(OSError, match="No space"):
         reproduce.write(tmp_path / "new", result, broken)
     assert not (tmp_path / "new").exists()
+
+
+REPOSITORY = Path(reproduce.__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("out", [REPOSITORY, REPOSITORY / "data", REPOSITORY / "data" / "trajectories",
+                                 REPOSITORY / "data" / "new", REPOSITORY / "notebooks",
+                                 REPOSITORY / "r50lib"])
+def test_the_packages_own_folders_are_refused_before_any_work(out, monkeypatch):
+    # --out data --force used to replace data/cases.csv, the job's own input; --out . the
+    # project's README.md
+    def never(*args, **kwargs):
+        raise AssertionError("computed before the output folder was checked")
+
+    monkeypatch.setattr(reproduce, "run", never)
+    with pytest.raises(ValueError, match=r"^--out: .* belongs to r50lib .*choose a folder of "
+                                         r"your own"):
+        reproduce.reproduce(out, force=True, progress=False, methods=("lqr", "optimal"))
+    assert not (REPOSITORY / "data" / "new").exists()
+
+
+def test_a_new_folder_in_the_repository_root_is_the_users():
+    assert reproduce.check_out(REPOSITORY / "results-new-for-test", reproduce.FILES) == (
+        REPOSITORY / "results-new-for-test")
+
+
+@pytest.mark.parametrize("name", ["cases.csv", "README.md", "figures/fig02.png"])
+def test_force_replaces_only_the_files_reproduce_wrote_there(tmp_path, monkeypatch, name):
+    (tmp_path / name).parent.mkdir(exist_ok=True)
+    (tmp_path / name).write_text("mine")
+    monkeypatch.setattr(reproduce, "run", lambda *a, **k: pytest.fail("work started"))
+    with pytest.raises(ValueError, match=rf"^--out: .*{name}' exists and was not written by "
+                                         rf"reproduce; --force replaces only"):
+        reproduce.reproduce(tmp_path, force=True, progress=False, methods=("lqr", "optimal"))
+    assert (tmp_path / name).read_text() == "mine"
+
+
+def test_force_replaces_a_file_reproduce_wrote_there(tmp_path, stepwise):
+    _, result, figures, _ = stepwise
+    figures = _two(figures)
+    written = reproduce.write(tmp_path, result, figures)
+    manifest = json.loads((tmp_path / reproduce.MANIFEST).read_text())
+    assert manifest["job"] == "reproduce"
+    assert sorted(manifest["files"]) == sorted(str(p.relative_to(tmp_path)) for p in written
+                                               if p.name != reproduce.MANIFEST)
+    (tmp_path / "cases.csv").write_text("edited")
+    reproduce.write(tmp_path, result, figures, force=True)
+    assert (tmp_path / "cases.csv").read_text() != "edited"
+
+
+def test_a_manifest_of_another_job_is_refused(tmp_path, monkeypatch):
+    (tmp_path / reproduce.MANIFEST).write_text("not json")
+    monkeypatch.setattr(reproduce, "run", lambda *a, **k: pytest.fail("work started"))
+    with pytest.raises(ValueError, match="is not a manifest of reproduce"):
+        reproduce.reproduce(tmp_path, force=True, progress=False, methods=("lqr", "optimal"))
+
+
+def test_ctrl_c_after_the_files_are_written_says_they_are(tmp_path, monkeypatch):
+    monkeypatch.setattr(reproduce, "run", lambda planned, progress: "result")
+    monkeypatch.setattr(reproduce, "draw", lambda result, progress: {})
+    monkeypatch.setattr(reproduce, "write", lambda out, *a, **k: [out / "cases.csv"])
+
+    def interrupted(result):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(reproduce, "report", interrupted)
+    with pytest.raises(reproduce._store.Interrupted, match=r"^reproduce had written its 1 "
+                                                           r"files to .*report is missing$"):
+        reproduce.reproduce(tmp_path / "new", progress=False, methods=("lqr", "optimal"))
