@@ -1,5 +1,8 @@
 """Resumable chunked work: an on-disk store of finished chunks and the scheduler that fills it.
 
+One concept (the files a job writes: its chunks, their manifest, its figure, and the rules
+of its output paths; and the scheduler that fills them), hence one module over 500 lines.
+
 A long computation split into independent chunks (the designs of a weight sweep,
 :mod:`r50lib.sweep`) runs chunk by chunk in this process or in any
 ``concurrent.futures.Executor`` (a process pool, a dask cluster), and each finished
@@ -63,7 +66,7 @@ __all__ = ["FORMATS", "FIGURE_SUFFIXES", "VERSION", "MAX_IN_FLIGHT", "ORPHAN_POL
            "SCHEDULER_TIMEOUT", "REPOSITORY_FOLDERS", "own_folder", "check_folder",
            "temporary_name", "check_out", "check_figure", "write_figure", "check_workers",
            "pool_size", "executor", "fingerprint", "NoStore", "Store", "Interrupted",
-           "WorkerLost", "atomic_write", "process_pool", "run_chunks"]
+           "WorkerLost", "atomic_write", "process_pool", "run_chunks", "chunk_progress"]
 
 #: Suffixes of the result files a store writes.
 FORMATS = (".parquet", ".csv")
@@ -484,7 +487,8 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
 
 
 def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: Executor | None = None,
-               progress: bool = False, desc: str = "chunks") -> list[pd.DataFrame]:
+               progress: bool = False, desc: str = "chunks", unit: str = "chunk",
+               sizes: Sequence[int] | None = None) -> list[pd.DataFrame]:
     """``fn(shared, chunk)`` for every chunk not yet in ``store``, each result stored at once.
 
     Parameters
@@ -504,6 +508,12 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
         completes. None: one after the other in this process.
     progress : bool
         Show a progress bar over chunks (label ``desc``).
+    unit : str
+        What the bar counts: chunks, or with ``sizes`` the units of work in them.
+    sizes : sequence of int, optional
+        The units of work of each chunk (e.g. its aircraft): the bar counts those, and
+        a chunk run in this process may say how far it is with :func:`chunk_progress`,
+        so that the bar moves within a long chunk (a small run is often one chunk).
 
     Returns
     -------
@@ -523,18 +533,35 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
     done = store.done()
     results = {i: store.read(i) for i in sorted(done)}
     pending = [i for i in range(len(chunks)) if i not in done]
+    size = [1] * len(chunks) if sizes is None else [int(n) for n in sizes]
+    moved = dict.fromkeys(range(len(chunks)), 0.0)   # how far the bar went within a chunk
+
+    def advance(i: int, share: float) -> None:
+        step = size[i] * min(max(share, 0.0), 1.0) - moved[i]
+        if step > 0:
+            moved[i] += step
+            bar.update(step)
 
     def finished(i, frame) -> None:
         results[i] = frame
         store.write(i, frame)
-        bar.update()
+        advance(i, 1.0)
 
+    # a bar over units moves by fractions: it shows whole units done
+    units = None if sizes is None else "{l_bar}{bar}| {n:.0f}/{total_fmt} " + unit + \
+        " [{elapsed}<{remaining}]"
     try:
-        with tqdm(total=len(chunks), initial=len(done), disable=not progress, desc=desc,
-                  unit="chunk") as bar:
+        with tqdm(total=sum(size), initial=sum(size[i] for i in done), disable=not progress,
+                  desc=desc, unit=unit, bar_format=units) as bar:
             if executor is None:
                 for i in pending:
-                    finished(i, fn(shared, chunks[i]))
+                    _CURRENT.advance = None if sizes is None else (
+                        lambda share, i=i: advance(i, share))
+                    try:
+                        frame = fn(shared, chunks[i])
+                    finally:
+                        _CURRENT.advance = None
+                    finished(i, frame)
             else:
                 _run_in(executor, fn, shared, chunks, pending, finished)
     except KeyboardInterrupt:
@@ -544,6 +571,19 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
                          f"{_kept(store, results, len(chunks))}; run the same command again "
                          f"to resume (with fewer --workers if memory ran out)") from None
     return [results[i] for i in range(len(chunks))]
+
+
+#: The bar of the chunk :func:`run_chunks` runs in this thread (see :func:`chunk_progress`).
+_CURRENT = threading.local()
+
+
+def chunk_progress(share: float) -> None:
+    """Say how far the chunk being run is (``share`` from 0 to 1), for the progress bar of
+    :func:`run_chunks` given ``sizes``; a no-op anywhere else (in a worker process, in
+    another thread, without ``sizes``)."""
+    advance = getattr(_CURRENT, "advance", None)
+    if advance is not None:
+        advance(share)
 
 
 def _kept(store, results: Mapping, n_chunks: int) -> str:

@@ -274,3 +274,45 @@ def check_memory(nbytes, name: str, step: float, unit: str = "s") -> None:
     raise ValueError(f"{name} = {step:g} {unit} is too small: its arrays would need about "
                      f"{_size(nbytes)} of memory, more than the {have}; {name} must be at "
                      f"least {step * nbytes / available:.2g} {unit}")
+
+
+def check_count_memory(count: int, nbytes_each: float, name: str, what: str) -> None:
+    """Refuse a count (aircraft, designs, ...) whose arrays cannot fit in memory.
+
+    For work whose arrays grow as the count: when ``count * nbytes_each`` exceeds
+    :func:`available_memory`, the message names the count and the largest that fits.
+
+    Parameters
+    ----------
+    count : int
+        The value, e.g. of ``--samples``.
+    nbytes_each : float
+        Estimated bytes per unit of ``count``, from the sizes of the arrays allocated.
+    name : str
+        The argument or option, e.g. ``"--samples"``.
+    what : str
+        What the memory holds, e.g. ``"the drawn factors and the table"``.
+
+    Raises
+    ------
+    ValueError
+        ``"--samples = 1000000000 would need about 300 GB of memory (the drawn factors
+        and the table), more than the 12 GB available; --samples must be at most
+        40000000"``.
+
+    Examples
+    --------
+    >>> check_count_memory(1000, 8.0, "samples", "the table")
+    >>> check_count_memory(10**30, 8.0, "samples", "the table")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: samples = 1000000000000000000000000000000 would need about 8e+18 TB of ...
+    """
+    available = available_memory()
+    nbytes = float(count) * float(nbytes_each)
+    if nbytes <= available:
+        return
+    have = f"{_size(available)} available" if math.isfinite(available) else "memory available"
+    raise ValueError(f"{name} = {count} would need about {_size(nbytes)} of memory ({what}), "
+                     f"more than the {have}; {name} must be at most "
+                     f"{max(int(available // nbytes_each), 1)}")

@@ -83,20 +83,24 @@ def _add_robustness(sub) -> None:
                      help="table file, .csv or .parquet (rerun the same command to resume)")
     rob.add_argument("--samples", type=int, default=1000, help="aircraft drawn (default 1000)")
     rob.add_argument("--sigma", type=float, default=0.2,
-                     help="spread of the log-normal factors (default 0.2: 20 %%)")
+                     help="spread of the log-normal factors, 0 <= sigma <= "
+                          f"{robustness_job.robustness.MAX_SIGMA:g} (default 0.2: 20 %%)")
     rob.add_argument("--controller", choices=list(robustness_job.CONTROLLERS), default="tracker",
                      help="the flight-worthy tracker or the paper's law (default: tracker)")
-    rob.add_argument("--case", type=int, default=3,
-                     help="the paper's case whose weights --controller paper flies (default 3)")
-    rob.add_argument("--design-model", choices=list(robustness_job.DESIGN_MODELS), default="hover",
-                     help="model the paper's law is designed on (default hover, the flight's)")
+    rob.add_argument("--case", type=int, default=None,
+                     help="with --controller paper: the paper's case whose weights it flies "
+                          "(default 3)")
+    rob.add_argument("--design-model", choices=list(robustness_job.DESIGN_MODELS), default=None,
+                     help="with --controller paper: the model its law is designed on (default "
+                          "hover, the flight's; the paper designs on cruise)")
     rob.add_argument("--gusts", choices=list(INTENSITIES), default=None,
                      help="Dryden turbulence, one record per aircraft (default: calm air)")
     rob.add_argument("--trajectory", choices=list(PAPER_TRAJECTORIES), default="rectangle",
                      help="paper trajectory, flown in its feasible version (default rectangle)")
     rob.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     rob.add_argument("--workers", type=int, default=1,
-                     help="worker processes (default 1: this process)")
+                     help="worker processes, at most one per chunk and per core (default 1: "
+                          "this process)")
     rob.add_argument("--scheduler", default=None,
                      help="dask.distributed scheduler address to run on instead")
     rob.add_argument("--chunk-size", type=int, default=robustness_job.robustness.DEFAULT_CHUNK_SIZE,
@@ -140,7 +144,8 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--bounds", choices=["saturate"], default=None,
                      help="clamp the LQR input to eqs. (45)-(48) (default: unbounded)")
     swp.add_argument("--workers", type=int, default=1,
-                     help="worker processes (default 1: this process)")
+                     help="worker processes, at most one per chunk and per core (default 1: "
+                          "this process)")
     swp.add_argument("--scheduler", default=None,
                      help="dask.distributed scheduler address to run on instead")
     swp.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE,

@@ -103,7 +103,13 @@ from scipy import stats
 from threadpoolctl import threadpool_limits
 
 from . import _store, disturbance, flight, metrics
-from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
+from ._validation import (
+    as_choice,
+    as_finite_array,
+    as_finite_float,
+    as_instance,
+    check_count_memory,
+)
 from .nonlinear import R50
 from .tracking import TrackingDesign
 from .trajectories import Reference
@@ -113,11 +119,15 @@ __all__ = [
     "TRACK_BOUND",
     "GUST_ALTITUDE",
     "DEFAULT_CHUNK_SIZE",
+    "MAX_SIGMA",
+    "RANKING_SAMPLES_PER_UNKNOWN",
     "MEASURES",
     "VERDICTS",
     "SUMMARY_QUANTILES",
     "drawn_parameters",
     "draw_factors",
+    "check_study",
+    "ranking_samples",
     "gusts",
     "columns",
     "monte_carlo",
@@ -137,6 +147,15 @@ GUST_ALTITUDE = 20.0
 #: Samples per chunk unless told otherwise: the unit of batching, parallelism and resume
 #: (a batch of 400 took 1.6 times as long per step as a batch of 100, not 4 times).
 DEFAULT_CHUNK_SIZE = 250
+#: Largest ``sigma``: a spread of 100 %, one aircraft in twenty with a derivative off by
+#: more than a factor e^1.96 = 7 and one in a thousand by e^3.3 = 27. Beyond it the draws
+#: are no longer an R-50 whose derivatives were recalled to tens of percent, and from a
+#: few hundred the factors overflow to infinity.
+MAX_SIGMA = 1.0
+#: Samples per fitted unknown that a :func:`sensitivity` ranking needs to be trusted
+#: (:func:`ranking_samples`): the usual ten observations per coefficient of a
+#: least-squares fit; with fewer, the elasticities are fitted to noise.
+RANKING_SAMPLES_PER_UNKNOWN = 10
 #: The measured columns (module docstring), after the factors and the verdicts.
 MEASURES = ("rms_n", "rms_e", "rms_a", "rms", "max_error") + metrics.PEAK_COLUMNS + (
     "saturated_fraction", "spectral_radius", "divergence_time")
@@ -190,7 +209,8 @@ def draw_factors(names: Sequence[str], samples: int, sigma, seed: int = 0) -> np
     samples : int
         >= 1.
     sigma : float
-        Standard deviation of ``log f``, >= 0 (0: every factor exactly 1).
+        Standard deviation of ``log f``, ``0 <= sigma <= MAX_SIGMA`` (0: every factor
+        exactly 1; :data:`MAX_SIGMA`).
     seed : int
         >= 0.
 
@@ -198,6 +218,12 @@ def draw_factors(names: Sequence[str], samples: int, sigma, seed: int = 0) -> np
     -------
     (samples, len(names)) numpy.ndarray
         Row i is the same for every ``samples > i``.
+
+    Raises
+    ------
+    ValueError
+        For ``samples``, ``sigma`` or ``seed`` out of range, or factors that would not fit
+        in memory (estimated before they are drawn).
 
     Examples
     --------
@@ -208,7 +234,8 @@ def draw_factors(names: Sequence[str], samples: int, sigma, seed: int = 0) -> np
     [[1.0], [1.0]]
     """
     samples = _count(samples, "samples")
-    sigma = as_finite_float(sigma, "sigma", nonnegative=True)
+    sigma = _sigma(sigma, "sigma")
+    check_count_memory(samples, 8.0 * max(len(names), 1), "samples", "the drawn factors")
     rng = np.random.default_rng(np.random.SeedSequence(_seed(seed), spawn_key=(_FACTOR_STREAM,)))
     return np.exp(sigma * rng.standard_normal((samples, len(names))))
 
@@ -279,6 +306,75 @@ def _count(value, name: str) -> int:
     if value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     return int(value)
+
+
+def _sigma(value, name: str) -> float:
+    sigma = as_finite_float(value, name, nonnegative=True)
+    if sigma > MAX_SIGMA:
+        raise ValueError(f"{name} must be at most {MAX_SIGMA:g} (a spread of "
+                         f"{100 * MAX_SIGMA:g} %; see robustness.MAX_SIGMA), got {value!r}")
+    return sigma
+
+
+def check_study(names: Sequence[str], samples, sigma, chunk_size, steps: int, *,
+                gusts: bool = False, options: dict | None = None) -> tuple[int, float, int]:
+    """Check the size of a Monte-Carlo study before anything is drawn or flown.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The drawn parameters (:func:`drawn_parameters`).
+    samples : int
+        >= 1, such that the factors and the table fit in memory.
+    sigma : float
+        ``0 <= sigma <=`` :data:`MAX_SIGMA`.
+    chunk_size : int
+        >= 1, such that a chunk's flights (and its gust records) fit in memory.
+    steps : int
+        Samples of each flight (the reference on the controller's grid).
+    gusts : bool
+        Whether each chunk draws one Dryden record per aircraft.
+    options : dict, optional
+        How the messages name ``samples``, ``sigma`` and ``chunk_size`` (the command line
+        says ``--samples``, ...); default their own names.
+
+    Returns
+    -------
+    tuple
+        ``(samples, sigma, chunk_size)``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the argument and its range; for memory, the largest value that fits
+        (:func:`r50lib._validation.check_count_memory`).
+    """
+    name = {"samples": "samples", "sigma": "sigma", "chunk_size": "chunk_size", **(options or {})}
+    samples = _count(samples, name["samples"])
+    sigma = _sigma(sigma, name["sigma"])
+    chunk_size = _count(chunk_size, name["chunk_size"])
+    columns_ = len(columns(names))
+    # the factors, then the chunk tables, their concatenation and the written table
+    check_count_memory(samples, 8.0 * (len(names) + 3 * columns_), name["samples"],
+                       "the drawn factors and the table")
+    # a chunk's gust records, the observer's blocks and the integrator's states
+    per_aircraft = 8.0 * ((3 * steps if gusts else 0) + _BLOCK * 7 + 200)
+    check_count_memory(min(chunk_size, samples), per_aircraft, name["chunk_size"],
+                       "the flights of one chunk" + (" and their gust records" if gusts else ""))
+    return samples, sigma, chunk_size
+
+
+def ranking_samples(parameters: int) -> int:
+    """The samples a :func:`sensitivity` ranking of ``parameters`` factors needs to be
+    trusted: :data:`RANKING_SAMPLES_PER_UNKNOWN` per unknown of its elasticity fit (one
+    per factor and the intercept).
+
+    Examples
+    --------
+    >>> ranking_samples(len(drawn_parameters()))
+    180
+    """
+    return RANKING_SAMPLES_PER_UNKNOWN * (parameters + 1)
 
 
 def _seed(value) -> int:
@@ -437,6 +533,19 @@ def _loop_radius(problem: _Problem, model: R50, factors: np.ndarray) -> np.ndarr
         return radius
 
 
+def _observer(measures: _Measures, steps: int):
+    """The observer of a chunk's flights: ``measures``, telling the progress bar how far
+    the flights are about every 1 % of the ``steps`` (:func:`r50lib._store.chunk_progress`)."""
+    every = max(steps // 100, 1)
+
+    def observe(k: int, x: np.ndarray, u: np.ndarray | None) -> None:
+        measures(k, x, u)
+        if k % every == 0:
+            _store.chunk_progress(k / max(steps - 1, 1))
+
+    return observe
+
+
 def _run_chunk(problem: _Problem, chunk: tuple) -> pd.DataFrame:
     """Fly one chunk of samples and tabulate it (a module-level function: an executor
     pickles it)."""
@@ -454,7 +563,7 @@ def _run_chunk(problem: _Problem, chunk: tuple) -> pd.DataFrame:
         ctl.reset()
         measures = _Measures(problem.position, ctl.lower, ctl.upper, rows)
         flight.integrate(model, ctl, problem.t, np.tile(problem.x0, (rows, 1)), wind=wind,
-                         observer=measures)
+                         observer=_observer(measures, problem.t.size))
     frame = pd.DataFrame({"sample": np.arange(first, first + rows)}
                          | {f"f_{n}": factors[:, j] for j, n in enumerate(problem.names)}
                          | measures.table(problem, radius))
@@ -481,8 +590,8 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     samples : int
         Number of aircraft, >= 1.
     sigma : float
-        Spread of the log-normal factors (standard deviation of their log), >= 0;
-        0 flies the nominal model every time.
+        Spread of the log-normal factors (standard deviation of their log),
+        ``0 <= sigma <=`` :data:`MAX_SIGMA`; 0 flies the nominal model every time.
     seed : int
         >= 0: the factors and the gust records (module docstring).
     wind : None, str or array_like
@@ -496,7 +605,8 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
         (:func:`r50lib.sweep.run`): finished chunks in ``<out>.parts/``, the same call
         again resumes, an existing file of another study is refused, never overwritten.
     progress : bool
-        Show a progress bar over the chunks.
+        Show a progress bar over the aircraft (in this process it moves as the flights of
+        a chunk advance; on an executor, chunk by chunk).
     altitude : float
         Of the Dryden records, ft, ``0 < altitude <= 1000``; default :data:`GUST_ALTITUDE`.
     track_bound : float
@@ -516,10 +626,11 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     TypeError
         For an argument of the wrong type, before any flight.
     ValueError
-        For an argument out of range (sigma < 0 or not finite, samples < 1, an unknown
-        intensity, altitude <= 0, a wind array that is not finite or not of a shape
-        above, an output path that cannot be written), before any flight or file; or
-        when ``out`` exists and is not this study.
+        For an argument out of range (sigma < 0, above :data:`MAX_SIGMA` or not finite,
+        samples < 1, samples or chunk_size too large for the memory (:func:`check_study`),
+        an unknown intensity, altitude <= 0, a wind array that is not finite or not of a
+        shape above, an output path that cannot be written), before any flight or file;
+        or when ``out`` exists and is not this study.
 
     Examples
     --------
@@ -535,21 +646,21 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
         raise ValueError("heli must be the nominal (unscaled) R50: monte_carlo scales it")
     as_instance(reference, "reference", Reference, "a r50lib.trajectories.Reference")
     controller, ref = _controller(controller, reference)
+    names = drawn_parameters(heli)
     samples = _count(samples, "samples")
-    sigma = as_finite_float(sigma, "sigma", nonnegative=True)
     seed = _seed(seed)
     intensity, wind = _wind(wind, ref, samples)
     altitude = as_finite_float(altitude, "altitude", positive=True)
     disturbance.dryden_parameters(altitude, intensity or "light")
     track_bound = as_finite_float(track_bound, "track_bound", positive=True)
-    chunk_size = _count(chunk_size, "chunk_size")
+    samples, sigma, chunk_size = check_study(names, samples, sigma, chunk_size, ref.t.size,
+                                             gusts=intensity is not None)
     if executor is not None:
         as_instance(executor, "executor", Executor, "a concurrent.futures.Executor or None")
     as_instance(progress, "progress", bool, "True or False")
     if out is not None:
         out = _store.check_out(out)
 
-    names = drawn_parameters(heli)
     factors = draw_factors(names, samples, sigma, seed)
     per_sample = wind is not None and wind.ndim == 3
     problem = _Problem(heli=heli, controller=controller, t=ref.t, x0=flight.hover_start(ref),
@@ -564,7 +675,8 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
         what="Monte-Carlo study", writer="r50lib.robustness.monte_carlo",
         inputs="model, controller, reference, samples, sigma, seed, wind or chunk_size"))
     results = _store.run_chunks(_run_chunk, problem, chunks, store=store, executor=executor,
-                                progress=progress, desc="monte carlo")
+                                progress=progress, desc="monte carlo", unit="aircraft",
+                                sizes=[c[1].shape[0] for c in chunks])
     table = pd.concat(results, ignore_index=True).set_index("sample")
     store.finish(table)
     return table

@@ -237,6 +237,8 @@ def test_summary_quantiles_and_fractions():
     ({"sigma": -0.1}, ValueError, "sigma"),
     ({"sigma": float("nan")}, ValueError, "sigma"),
     ({"sigma": float("inf")}, ValueError, "sigma"),
+    ({"sigma": 1e6}, ValueError, "sigma"),               # factors that overflow
+    ({"samples": 10**9}, ValueError, "samples"),         # 100s of GB, estimated first
     ({"samples": 0}, ValueError, "samples"),
     ({"samples": 2.0}, TypeError, "samples"),
     ({"seed": -1}, ValueError, "seed"),

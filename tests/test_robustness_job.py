@@ -4,6 +4,8 @@ The job flies the feasible paper trajectories (165 s and more); here they are re
 short hop so that the tests take seconds.
 """
 
+from pathlib import Path
+
 import matplotlib
 import pandas as pd
 import pytest
@@ -61,6 +63,11 @@ def test_the_paper_law_of_a_case(tmp_path, capsys):
     (["--figure", "f.txt"], "--figure must end in"),
     (["--workers", "0"], "--workers must be an integer"),
     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers and --scheduler"),
+    (["--sigma", "1e6"], f"--sigma must be at most {robustness.MAX_SIGMA:g}"),
+    (["--samples", "1000000000"], "--samples = 1000000000 would need about"),
+    (["--chunk-size", "0"], "--chunk-size must be an integer >= 1"),
+    (["--case", "1"], "--case and --design-model choose the paper's law"),
+    (["--design-model", "cruise"], "--case and --design-model choose the paper's law"),
 ])
 def test_robustness_command_rejects_bad_arguments(tmp_path, capsys, monkeypatch, extra, message):
     monkeypatch.chdir(tmp_path)
@@ -168,3 +175,39 @@ def test_a_lost_worker_and_a_kept_result_are_one_line(monkeypatch, capsys, error
     assert cli.main(["robustness", "--out", "s.csv"]) == status
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count("\n") == 1
+
+
+def test_the_paper_law_says_which_model_it_is_designed_on(tmp_path, capsys):
+    assert cli.main(_argv(tmp_path / "paper.csv", "--controller", "paper")) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("paper's law, Case 3 weights")
+    assert lines[1] == ("designed on the hover model (the flight's nominal model); the paper "
+                        "designs on cruise: --design-model cruise flies the law as published")
+
+
+def test_a_ranking_from_few_samples_is_flagged(tmp_path, capsys):
+    assert cli.main(_argv(tmp_path / "mc.csv")) == 0
+    printed = capsys.readouterr().out
+    need = robustness.ranking_samples(len(robustness.drawn_parameters()))
+    assert need == 180
+    assert (f"warning: 3 samples are too few to rank 17 parameters: trust the ranking from "
+            f"about {need} samples on") in printed
+
+
+def test_workers_are_capped_by_the_work_and_the_cores(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(robustness_job._store, "_cores", lambda: 1)
+    assert cli.main(_argv(tmp_path / "mc.csv", "--workers", "32")) == 0
+    assert ("--workers 32: 1 process (the work is 2 chunks; this machine has 1 core)"
+            in capsys.readouterr().err)
+
+
+def test_a_small_study_shows_its_progress_by_aircraft(tmp_path, capsys):
+    assert cli.main(["robustness", "--out", str(tmp_path / "mc.csv"), "--samples", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "aircraft" in err and "2/2" in err
+
+
+def test_the_readme_example_writes_into_an_ignored_folder():
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert "python -m r50lib robustness --out sweeps/mc.parquet" in readme
+    assert "--out mc.parquet" not in readme
