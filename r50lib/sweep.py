@@ -36,7 +36,7 @@ from .limits import to_bounds
 from .simulation import BOUNDS
 from .trajectories import Reference
 
-__all__ = ["COLUMNS", "DEFAULT_CHUNK_SIZE", "grid", "run"]
+__all__ = ["COLUMNS", "DEFAULT_CHUNK_SIZE", "grid", "chunk_count", "run"]
 
 #: Columns of the table :func:`run` returns, in order: ``eta, q, r``, the measures of
 #: :data:`r50lib.metrics.MEASURES` but the cost, and ``error``.
@@ -112,6 +112,19 @@ def _chunk_size(value) -> int:
     if value < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {value!r}")
     return int(value)
+
+
+def chunk_count(eta, Q, R, chunk_size=DEFAULT_CHUNK_SIZE) -> int:
+    """How many chunks :func:`run` splits the grid ``(eta, Q, R)`` into: its distinct loops
+    (grid points with the same eta and q / r share one) in chunks of ``chunk_size``.
+
+    Examples
+    --------
+    >>> chunk_count([0.01, 5], [0.1, 1], [0.1, 1], chunk_size=2)   # q / r in 0.1, 1, 10
+    3
+    """
+    loops, _ = _engine.distinct(grid(eta, Q, R))
+    return -(-len(loops) // _chunk_size(chunk_size))
 
 
 def _fingerprint(problem: _engine.Problem, items: list, chunk_size: int) -> str:

@@ -5,14 +5,16 @@
 dask.distributed cluster), writes the table to a ``.csv`` or ``.parquet`` file
 (resumable: the same call again finishes an interrupted sweep), draws the Pareto
 front of control energy against position MSE (:func:`r50lib.plots.pareto`) beside it
-and prints the front. Every argument and output path is checked before a cluster is
-contacted or a file written. Worker processes (``workers > 1``) never outlive the
-job (:func:`r50lib._store.process_pool`); Ctrl-C keeps the finished chunks and says
-so (:class:`r50lib._store.Interrupted`).
+and prints the front, and why the designs that are not stable are not. Every argument
+and output path is checked before a cluster is contacted or a file written, and
+``workers`` capped by the work and the cores. Worker processes (``workers > 1``) never
+outlive the job (:func:`r50lib._store.process_pool`); Ctrl-C keeps the finished chunks
+and says so (:class:`r50lib._store.Interrupted`).
 """
 
 from __future__ import annotations
 
+import re
 import sys
 from contextlib import ExitStack
 from pathlib import Path
@@ -67,7 +69,8 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     bounds : {None, "saturate"}
         Unbounded LQR (eq. 33) or its clamp to eqs. (45)-(48) (eq. 56 with p = Kx).
     workers : int
-        Processes to run chunks in (1: this process).
+        Processes to run chunks in (1: this process), capped by the chunks and the
+        cores (:func:`r50lib._store.pool_size`, which says so).
     scheduler : str, optional
         Address of a dask.distributed scheduler to run the chunks on instead.
     chunk_size : int
@@ -103,9 +106,14 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
                                  out, "sweep")
     dt = sample_period(dt)
     _store.check_workers(workers, scheduler)
+    if Path(trajectory).exists() and Path(trajectory).resolve() == out.resolve():
+        raise ValueError(f"--out: {str(out)!r} is the --trajectory the sweep reads; choose "
+                         f"another path")
     reference = _reference(trajectory)
-    _sweep.grid(eta, q, r)  # checked here, before a cluster is contacted
+    chunks = _sweep.chunk_count(eta, q, r, chunk_size)  # checked before a cluster is contacted
     law = LAWS[as_choice(bounds, "--bounds", tuple(LAWS))]
+    if scheduler is None:
+        workers = _store.pool_size(workers, chunks)
     stream = sys.stdout if stream is None else stream
     with ExitStack() as stack:
         table = _sweep.run(model.r50("cruise"), reference, eta, q, r, dt=dt, bounds=bounds,
@@ -120,6 +128,15 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     return table
 
 
+def _why_not(table: pd.DataFrame) -> str:
+    """Why the designs that are not stable are not, counted by their first reason (of the
+    ``error`` column, without its details), most frequent first: ``"3 sampled-data loop
+    unstable at dt = 0.05 s, 1 design failed"``."""
+    reasons = table.loc[~table["stable"], "error"].map(
+        lambda why: re.sub(r" \(.*", "", why.split("; ")[0].split(":")[0]).strip() or "unstable")
+    return ", ".join(f"{n} {reason}" for reason, n in reasons.value_counts().items())
+
+
 def _report(table: pd.DataFrame, out, figure, title: str, law: str, stream) -> None:
     """Draw the Pareto figure of a finished sweep and print its summary."""
     front = pareto_front(table)
@@ -130,7 +147,9 @@ def _report(table: pd.DataFrame, out, figure, title: str, law: str, stream) -> N
     fig = plots.pareto(table, law=law, title=title)
     _store.write_figure(figure, out, lambda tmp: fig.savefig(
         tmp, dpi=110, format=figure.suffix.lstrip(".").lower()))
-    print(f"{len(table)} designs, {int(table['stable'].sum())} stable; Pareto front "
+    why = ("" if table["stable"].all() else
+           f" (not stable: {_why_not(table)}; the error column of {out} says more)")
+    print(f"{len(table)} designs, {int(table['stable'].sum())} stable{why}; Pareto front "
           f"(energy in rad^2 s, MSE in ft^2, peak inputs in deg):", file=stream)
     with pd.option_context("display.width", 200):
         print(front[list(_SHOWN)].to_string(float_format=lambda v: f"{v:.4g}"), file=stream)

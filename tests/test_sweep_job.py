@@ -149,6 +149,32 @@ def test_sweep_on_a_dask_scheduler(tmp_path, reference_csv):
     assert (tmp_path / "s.pareto.png").read_bytes()[:8] == PNG
 
 
+def test_the_summary_says_why_designs_are_not_stable(tmp_path, reference_csv):
+    stream = io.StringIO()
+    sweep_job.weight_sweep(tmp_path / "s.csv", trajectory=str(reference_csv), eta=[1.0],
+                           q=[0.1, 10.0], r=[0.01, 1.0], progress=False, stream=stream)
+    first = stream.getvalue().splitlines()[0]
+    assert first.startswith(f"4 designs, 3 stable (not stable: 1 sampled-data loop unstable "
+                            f"at dt = 0.01 s; the error column of {tmp_path / 's.csv'} says "
+                            f"more); Pareto front")
+
+
+def test_the_sweeps_own_input_is_never_its_output(tmp_path, reference_csv, capsys):
+    mine = tmp_path / "ref.csv"
+    mine.write_bytes(reference_csv.read_bytes())
+    argv = _argv(mine, reference_csv)
+    argv[argv.index("--trajectory") + 1] = str(mine)
+    assert cli.main(argv) == 2
+    assert "is the --trajectory the sweep reads" in capsys.readouterr().err
+    assert mine.read_bytes() == reference_csv.read_bytes()
+
+
+def test_sweep_workers_are_capped_by_the_work(tmp_path, reference_csv, capsys):
+    assert cli.main(_argv(tmp_path / "s.csv", reference_csv, "--workers", "32",
+                          "--chunk-size", "4")) == 0
+    assert "--workers 32: 1 process (the work is 1 chunk;" in capsys.readouterr().err
+
+
 def test_sweep_command_without_stable_design_writes_no_figure(tmp_path, reference_csv):
     # q / r = 1000 at dt = 0.01 s: every sampled loop is unstable
     stream = io.StringIO()
