@@ -565,7 +565,9 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
             else:
                 _run_in(executor, fn, shared, chunks, pending, finished)
     except KeyboardInterrupt:
-        raise Interrupted(_kept(store, results, len(chunks))) from None
+        raise Interrupted(_kept(store, results, len(chunks)), then=(
+            "run the same command again to resume" if results else
+            "run the same command again to start over")) from None
     except BrokenExecutor:
         raise WorkerLost(f"a worker process died (killed, or out of memory); "
                          f"{_kept(store, results, len(chunks))}; run the same command again "

@@ -194,9 +194,9 @@ def test_an_interruption_says_exactly_what_is_kept(tmp_path):
             raise KeyboardInterrupt
         return _square(shared, chunk)
 
-    with pytest.raises(_store.Interrupted, match=r"^no chunk had finished: nothing is kept$"):
+    with pytest.raises(_store.Interrupted, match=r"^no chunk had finished: nothing is kept$") as nothing:
         _store.run_chunks(interrupted, 1.0, [[2.0]], store=_store_at(out, n_chunks=1))
-    assert list(tmp_path.iterdir()) == []
+    assert list(tmp_path.iterdir()) == [] and nothing.value.then.endswith("to start over")
     with pytest.raises(_store.Interrupted, match=rf"^1 of 2 chunks are kept in {out}.parts$"):
         _store.run_chunks(interrupted, 1.0, [[1.0], [2.0]], store=_store_at(out, n_chunks=2))
 

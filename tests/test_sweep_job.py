@@ -32,7 +32,8 @@ def _argv(out, reference_csv, *extra):
 
 def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
     out = tmp_path / "grid.parquet"
-    assert cli.main(_argv(out, reference_csv, "--workers", "2")) == 0
+    # one loop per chunk: four chunks, so that two worker processes fly them
+    assert cli.main(_argv(out, reference_csv, "--workers", "2", "--chunk-size", "1")) == 0
     printed = capsys.readouterr().out
     assert printed.startswith("4 designs, 4 stable; Pareto front")
     table = pd.read_parquet(out)
@@ -48,7 +49,7 @@ def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
 
     # the same command again finds the sweep done and leaves the table as it was
     before = out.read_bytes()
-    assert cli.main(_argv(out, reference_csv)) == 0
+    assert cli.main(_argv(out, reference_csv, "--chunk-size", "1")) == 0
     assert out.read_bytes() == before
 
 
