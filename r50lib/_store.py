@@ -547,8 +547,8 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
         store.write(i, frame)
         advance(i, 1.0)
 
-    # a bar over units moves by fractions: it shows whole units done
-    units = None if sizes is None else "{l_bar}{bar}| {n:.0f}/{total_fmt} " + unit + \
+    # a bar over units moves by fractions of them
+    units = None if sizes is None else "{l_bar}{bar}| {n:.1f}/{total_fmt} " + unit + \
         " [{elapsed}<{remaining}]"
     try:
         with tqdm(total=sum(size), initial=sum(size[i] for i in done), disable=not progress,

@@ -204,7 +204,7 @@ def test_workers_are_capped_by_the_work_and_the_cores(tmp_path, capsys, monkeypa
 def test_a_small_study_shows_its_progress_by_aircraft(tmp_path, capsys):
     assert cli.main(["robustness", "--out", str(tmp_path / "mc.csv"), "--samples", "2"]) == 0
     err = capsys.readouterr().err
-    assert "aircraft" in err and "2/2" in err
+    assert "2.0/2 aircraft" in err
 
 
 def test_the_readme_example_writes_into_an_ignored_folder():
