@@ -92,10 +92,11 @@ _PACKAGE = Path(__file__).resolve().parent
 def own_folder(folder) -> str | None:
     """What ``folder`` is if it belongs to r50lib (None if it is the user's).
 
-    r50lib's own folders are the package, the data folder (:data:`r50lib._paths.DATA_DIR`)
-    and, when the package lives in its repository (an editable install), the repository
-    root and its :data:`REPOSITORY_FOLDERS`, each with everything inside it. Links are
-    followed: a link to ``data/`` is ``data/``.
+    r50lib's own folders are the package and the data folder
+    (:data:`r50lib._paths.DATA_DIR`) and, when the package lives in its repository (an
+    editable install), its :data:`REPOSITORY_FOLDERS`, each with everything inside it,
+    and the repository root itself (not the folders a user makes in it, such as
+    ``results/``). Links are followed: a link to ``data/`` is ``data/``.
 
     Examples
     --------

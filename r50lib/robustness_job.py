@@ -98,11 +98,11 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         (:func:`r50lib.trajectories.feasible_trajectory`).
     seed : int
         >= 0.
-    scheduler : str, optional
-        Address of a dask.distributed scheduler to run the chunks on instead.
     workers : int
         Processes to run chunks in (1: this process), capped by the chunks and the
         cores (:func:`r50lib._store.pool_size`, which says so).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler to run the chunks on instead.
     chunk_size : int
         Samples per chunk, >= 1.
     figure : str or path-like, optional
@@ -111,7 +111,7 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         there is replaced only when this study wrote it (its manifest in ``<out>.parts``
         records it); a link in its place is replaced, never written through.
     progress : bool
-        Show a progress bar over the chunks (on stderr).
+        Show a progress bar over the aircraft (on stderr).
     stream : file-like, optional
         Where the summary and the ranking go; default stdout.
 
