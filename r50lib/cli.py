@@ -121,7 +121,8 @@ def _parser() -> argparse.ArgumentParser:
     rep.set_defaults(job=_run_reproduce)
     rep.add_argument("--out", default="results", help="output folder (default: results)")
     rep.add_argument("--force", action="store_true",
-                     help="write into a non-empty output folder")
+                     help="write into a non-empty output folder, replacing only the files an "
+                          "earlier reproduce wrote there")
     rep.add_argument("--dt", type=float, default=0.01,
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} (default 0.01; "
                           f"above about 0.03 the sampled LQR loops diverge, which is reported)")
