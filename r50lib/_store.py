@@ -66,7 +66,8 @@ __all__ = ["FORMATS", "FIGURE_SUFFIXES", "VERSION", "MAX_IN_FLIGHT", "ORPHAN_POL
            "SCHEDULER_TIMEOUT", "REPOSITORY_FOLDERS", "own_folder", "check_folder",
            "temporary_name", "check_out", "check_figure", "write_figure", "check_workers",
            "pool_size", "executor", "fingerprint", "NoStore", "Store", "Interrupted",
-           "WorkerLost", "atomic_write", "process_pool", "run_chunks", "chunk_progress"]
+           "WorkerLost", "atomic_write", "held_interrupts", "process_pool", "run_chunks",
+           "chunk_progress"]
 
 #: Suffixes of the result files a store writes.
 FORMATS = (".parquet", ".csv")
@@ -574,6 +575,22 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
                          f"{_kept(store, results, len(chunks))}; run the same command again "
                          f"to resume (with fewer --workers if memory ran out)") from None
     return [results[i] for i in range(len(chunks))]
+
+
+@contextmanager
+def held_interrupts() -> Iterator[list]:
+    """Hold Ctrl-C while a step that must not stop halfway runs (moving a job's files into
+    place): the list it yields records each Ctrl-C, for the caller to act on after the
+    step. Only the main thread receives Ctrl-C; elsewhere nothing is held."""
+    came: list[bool] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield came
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: came.append(True))
+    try:
+        yield came
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 #: The bar of the chunk :func:`run_chunks` runs in this thread (see :func:`chunk_progress`).

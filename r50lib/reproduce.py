@@ -448,7 +448,8 @@ def _install(out: Path, files: dict[str, Callable[[Path], None]]) -> list[Path]:
     inside ``out`` (named by :func:`r50lib._store.temporary_name`), then move each into
     place, the manifest last (``os.replace``: a link at the target is replaced, not
     followed). On failure nothing is moved, and a folder ``out`` created here is
-    removed again."""
+    removed again; a Ctrl-C while the files are moved is held until all are, then
+    reported as :class:`r50lib._store.Interrupted` saying that they are written."""
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     staging = _store.temporary_name(out, _JOB)
@@ -459,18 +460,23 @@ def _install(out: Path, files: dict[str, Callable[[Path], None]]) -> list[Path]:
         for name, writer in files.items():
             (staging / name).parent.mkdir(parents=True, exist_ok=True)
             writer(staging / name)
-        for folder in sorted({Path(n).parent for n in files if Path(n).parent != Path(".")}):
-            if (out / folder).is_symlink():
-                (out / folder).unlink()
-            (out / folder).mkdir(parents=True, exist_ok=True)
-        for name in files:
-            os.replace(staging / name, out / name)
+        with _store.held_interrupts() as interrupted:
+            for folder in sorted({Path(n).parent for n in files if Path(n).parent != Path(".")}):
+                if (out / folder).is_symlink():
+                    (out / folder).unlink()
+                (out / folder).mkdir(parents=True, exist_ok=True)
+            for name in files:
+                os.replace(staging / name, out / name)
     except BaseException:
         if created:
             shutil.rmtree(out, ignore_errors=True)
         raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+    if interrupted:
+        raise _store.Interrupted(f"the {len(files)} files of reproduce were written to {out} "
+                                 f"before the interruption took effect (README.md there says "
+                                 f"what each is)", then="")
     return [out / name for name in files]
 
 

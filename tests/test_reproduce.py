@@ -4,6 +4,7 @@ import io
 import json
 import os
 import re
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -428,3 +429,26 @@ def test_ctrl_c_after_the_files_are_written_says_they_are(tmp_path, monkeypatch)
     with pytest.raises(reproduce._store.Interrupted, match=r"^reproduce had written its 1 "
                                                            r"files to .*report is missing$"):
         reproduce.reproduce(tmp_path / "new", progress=False, methods=("lqr", "optimal"))
+
+
+def test_ctrl_c_while_the_files_are_moved_into_place_waits_for_all(tmp_path, stepwise,
+                                                                   monkeypatch):
+    _, result, figures, _ = stepwise
+    figures = _two(figures)
+    real = os.replace
+    calls = []
+
+    def replace_after_ctrl_c(src, dst):
+        if not calls:
+            os.kill(os.getpid(), signal.SIGINT)      # Ctrl-C as the first file moves
+        calls.append(dst)
+        real(src, dst)
+
+    monkeypatch.setattr(reproduce.os, "replace", replace_after_ctrl_c)
+    with pytest.raises(reproduce._store.Interrupted, match=r"^the 8 files of reproduce were "
+                                                           r"written to .* before the "
+                                                           r"interruption took effect"):
+        reproduce.write(tmp_path / "out", result, figures)
+    monkeypatch.undo()
+    assert len(calls) == 8
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == OUTPUTS
