@@ -16,8 +16,9 @@ This module only parses the arguments and calls the jobs of the library:
 
 :func:`main` turns the errors a user can cause into one line on stderr and an exit
 status, in one place: an invalid argument (ValueError, TypeError) exits with 2, a
-file that cannot be read or written (OSError) with 1, an interruption (Ctrl-C) with
-130, saying what was kept. Run by ``make``, the environment variable
+file that cannot be read or written (OSError) or a worker process that died
+(:class:`r50lib._store.WorkerLost`, saying how to resume) with 1, an interruption
+(Ctrl-C) with 130, saying what was kept. Run by ``make``, the environment variable
 ``R50LIB_MAKE_COMMAND`` (e.g. ``make reproduce``) makes the messages spell options as
 ``make reproduce ARGS=--force``.
 """
@@ -82,20 +83,24 @@ def _add_robustness(sub) -> None:
                      help="table file, .csv or .parquet (rerun the same command to resume)")
     rob.add_argument("--samples", type=int, default=1000, help="aircraft drawn (default 1000)")
     rob.add_argument("--sigma", type=float, default=0.2,
-                     help="spread of the log-normal factors (default 0.2: 20 %%)")
+                     help="spread of the log-normal factors, 0 <= sigma <= "
+                          f"{robustness_job.robustness.MAX_SIGMA:g} (default 0.2: 20 %%)")
     rob.add_argument("--controller", choices=list(robustness_job.CONTROLLERS), default="tracker",
                      help="the flight-worthy tracker or the paper's law (default: tracker)")
-    rob.add_argument("--case", type=int, default=3,
-                     help="the paper's case whose weights --controller paper flies (default 3)")
-    rob.add_argument("--design-model", choices=list(robustness_job.DESIGN_MODELS), default="hover",
-                     help="model the paper's law is designed on (default hover, the flight's)")
+    rob.add_argument("--case", type=int, default=None,
+                     help="with --controller paper: the paper's case whose weights it flies "
+                          "(default 3)")
+    rob.add_argument("--design-model", choices=list(robustness_job.DESIGN_MODELS), default=None,
+                     help="with --controller paper: the model its law is designed on (default "
+                          "hover, the flight's; the paper designs on cruise)")
     rob.add_argument("--gusts", choices=list(INTENSITIES), default=None,
                      help="Dryden turbulence, one record per aircraft (default: calm air)")
     rob.add_argument("--trajectory", choices=list(PAPER_TRAJECTORIES), default="rectangle",
                      help="paper trajectory, flown in its feasible version (default rectangle)")
     rob.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     rob.add_argument("--workers", type=int, default=1,
-                     help="worker processes (default 1: this process)")
+                     help="worker processes, at most one per chunk and per core (default 1: "
+                          "this process)")
     rob.add_argument("--scheduler", default=None,
                      help="dask.distributed scheduler address to run on instead")
     rob.add_argument("--chunk-size", type=int, default=robustness_job.robustness.DEFAULT_CHUNK_SIZE,
@@ -116,7 +121,8 @@ def _parser() -> argparse.ArgumentParser:
     rep.set_defaults(job=_run_reproduce)
     rep.add_argument("--out", default="results", help="output folder (default: results)")
     rep.add_argument("--force", action="store_true",
-                     help="write into a non-empty output folder")
+                     help="write into a non-empty output folder, replacing only the files an "
+                          "earlier reproduce wrote there")
     rep.add_argument("--dt", type=float, default=0.01,
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} (default 0.01; "
                           f"above about 0.03 the sampled LQR loops diverge, which is reported)")
@@ -139,7 +145,8 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--bounds", choices=["saturate"], default=None,
                      help="clamp the LQR input to eqs. (45)-(48) (default: unbounded)")
     swp.add_argument("--workers", type=int, default=1,
-                     help="worker processes (default 1: this process)")
+                     help="worker processes, at most one per chunk and per core (default 1: "
+                          "this process)")
     swp.add_argument("--scheduler", default=None,
                      help="dask.distributed scheduler address to run on instead")
     swp.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE,
@@ -162,7 +169,7 @@ def main(argv=None) -> int:
     -------
     int
         0 on success, 2 for an invalid argument, 1 when a file cannot be read or
-        written, 130 when interrupted (argparse itself exits with 2 for unknown
+        written or a worker process died, 130 when interrupted (argparse itself exits with 2 for unknown
         options).
     """
     args = _parser().parse_args(argv)
@@ -171,11 +178,11 @@ def main(argv=None) -> int:
     except (ValueError, TypeError) as err:
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
-    except OSError as err:
+    except (OSError, _store.WorkerLost) as err:
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 1
     except _store.Interrupted as err:
-        print(f"interrupted: {_one_line(err)}; run the same command again to resume",
+        print(f"interrupted: {_one_line(err)}" + (f"; {err.then}" if err.then else ""),
               file=sys.stderr)
         return 130
     except KeyboardInterrupt:

@@ -11,15 +11,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
 import nbformat
 import pytest
 from nbclient import NotebookClient
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from nbval_figures import IMAGE_TOLERANCE, png_rms  # noqa: E402
+from nbval_figures import IMAGE_TOLERANCE, png_rms
 
 TESTS = Path(__file__).resolve().parent
 

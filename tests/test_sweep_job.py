@@ -32,7 +32,8 @@ def _argv(out, reference_csv, *extra):
 
 def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
     out = tmp_path / "grid.parquet"
-    assert cli.main(_argv(out, reference_csv, "--workers", "2")) == 0
+    # one loop per chunk: four chunks, so that two worker processes fly them
+    assert cli.main(_argv(out, reference_csv, "--workers", "2", "--chunk-size", "1")) == 0
     printed = capsys.readouterr().out
     assert printed.startswith("4 designs, 4 stable; Pareto front")
     table = pd.read_parquet(out)
@@ -48,7 +49,7 @@ def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
 
     # the same command again finds the sweep done and leaves the table as it was
     before = out.read_bytes()
-    assert cli.main(_argv(out, reference_csv)) == 0
+    assert cli.main(_argv(out, reference_csv, "--chunk-size", "1")) == 0
     assert out.read_bytes() == before
 
 
@@ -114,6 +115,21 @@ def test_sweep_command_keeps_a_users_figure(tmp_path, reference_csv, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.pareto.png"]
 
 
+def test_a_rerun_keeps_a_figure_the_sweep_did_not_write(tmp_path, reference_csv, capsys):
+    out = tmp_path / "s.csv"
+    assert cli.main(_argv(out, reference_csv)) == 0
+    mine = tmp_path / "mine.png"
+    mine.write_text("my own figure")
+    assert cli.main(_argv(out, reference_csv, "--figure", str(mine))) == 2
+    assert "mine.png' exists and was not written by this sweep" in capsys.readouterr().err
+    assert mine.read_text() == "my own figure"
+    figure = tmp_path / "s.pareto.png"
+    figure.unlink()
+    figure.symlink_to(mine)                      # a link where its own figure was
+    assert cli.main(_argv(out, reference_csv)) == 0
+    assert mine.read_text() == "my own figure" and figure.read_bytes()[:8] == PNG
+
+
 def test_sweep_command_reports_an_unreachable_scheduler(tmp_path, reference_csv, capsys,
                                                         monkeypatch):
     pytest.importorskip("distributed")
@@ -132,6 +148,32 @@ def test_sweep_on_a_dask_scheduler(tmp_path, reference_csv):
                                  scheduler=cluster.scheduler_address, stream=io.StringIO())
     assert table["stable"].all() and len(table) == 2
     assert (tmp_path / "s.pareto.png").read_bytes()[:8] == PNG
+
+
+def test_the_summary_says_why_designs_are_not_stable(tmp_path, reference_csv):
+    stream = io.StringIO()
+    sweep_job.weight_sweep(tmp_path / "s.csv", trajectory=str(reference_csv), eta=[1.0],
+                           q=[0.1, 10.0], r=[0.01, 1.0], progress=False, stream=stream)
+    first = stream.getvalue().splitlines()[0]
+    assert first.startswith(f"4 designs, 3 stable (not stable: 1 sampled-data loop unstable "
+                            f"at dt = 0.01 s; the error column of {tmp_path / 's.csv'} says "
+                            f"more); Pareto front")
+
+
+def test_the_sweeps_own_input_is_never_its_output(tmp_path, reference_csv, capsys):
+    mine = tmp_path / "ref.csv"
+    mine.write_bytes(reference_csv.read_bytes())
+    argv = _argv(mine, reference_csv)
+    argv[argv.index("--trajectory") + 1] = str(mine)
+    assert cli.main(argv) == 2
+    assert "is the --trajectory the sweep reads" in capsys.readouterr().err
+    assert mine.read_bytes() == reference_csv.read_bytes()
+
+
+def test_sweep_workers_are_capped_by_the_work(tmp_path, reference_csv, capsys):
+    assert cli.main(_argv(tmp_path / "s.csv", reference_csv, "--workers", "32",
+                          "--chunk-size", "4")) == 0
+    assert "--workers 32: 1 process (the work is 1 chunk;" in capsys.readouterr().err
 
 
 def test_sweep_command_without_stable_design_writes_no_figure(tmp_path, reference_csv):
@@ -217,6 +259,10 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path, reference_csv):
 def test_ctrl_c_prints_one_line_saying_what_is_kept(tmp_path, reference_csv):
     # Ctrl-C in a terminal signals the whole process group: the sweep and its workers
     proc, workers = _start_sweep(tmp_path, reference_csv)
+    deadline = time.monotonic() + 60   # the parts folder is made with the first finished chunk
+    while not (tmp_path / "s.csv.parts" / "manifest.json").is_file() and proc.poll() is None:
+        assert time.monotonic() < deadline, "no chunk finished"
+        time.sleep(0.05)
     try:
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
