@@ -392,7 +392,9 @@ class Store:
             frame = pd.read_parquet(path)
         else:
             floats = [c for c, t in self.dtypes.items() if t is float]
-            frame = pd.read_csv(path, keep_default_na=False,
+            # round_trip: the shortest repr that to_csv writes reads back to the same bits
+            # (pandas' default parser can be one ulp off before pandas 3).
+            frame = pd.read_csv(path, keep_default_na=False, float_precision="round_trip",
                                 dtype={c: str for c, t in self.dtypes.items() if t is str},
                                 na_values={c: ["", "nan", "NaN"] for c in floats})
         return frame.astype({c: t for c, t in self.dtypes.items() if t is not str})

@@ -430,6 +430,8 @@ class _Problem:
     airspeed: float
     seed: int
     track_bound: float
+    #: RK4 steps per sample: :func:`r50lib.flight.min_substeps` of the nominal model.
+    substeps: int = 1
 
 
 def _fingerprint(problem: _Problem, samples: int, sigma: float, chunk_size: int,
@@ -563,7 +565,7 @@ def _run_chunk(problem: _Problem, chunk: tuple) -> pd.DataFrame:
         ctl.reset()
         measures = _Measures(problem.position, ctl.lower, ctl.upper, rows)
         flight.integrate(model, ctl, problem.t, np.tile(problem.x0, (rows, 1)), wind=wind,
-                         observer=_observer(measures, problem.t.size))
+                         substeps=problem.substeps, observer=_observer(measures, problem.t.size))
     frame = pd.DataFrame({"sample": np.arange(first, first + rows)}
                          | {f"f_{n}": factors[:, j] for j, n in enumerate(problem.names)}
                          | measures.table(problem, radius))
@@ -575,7 +577,10 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
                 track_bound=TRACK_BOUND, chunk_size=DEFAULT_CHUNK_SIZE) -> pd.DataFrame:
     """Fly the nominal controller on ``samples`` drawn aircraft: one row per sample.
 
-    See the module docstring for the draws, the flights, the wind and the measures.
+    See the module docstring for the draws, the flights, the wind and the measures. Each
+    sample period is integrated with the RK4 substeps the nominal model needs at the
+    controller's ``dt`` (:func:`r50lib.flight.min_substeps`), so that an integration
+    that diverges by itself is never counted as an aircraft that does.
 
     Parameters
     ----------
@@ -666,7 +671,7 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     problem = _Problem(heli=heli, controller=controller, t=ref.t, x0=flight.hover_start(ref),
                        position=ref.position, names=names, wind=None if per_sample else wind,
                        intensity=intensity, altitude=altitude, airspeed=_airspeed(ref), seed=seed,
-                       track_bound=track_bound)
+                       track_bound=track_bound, substeps=flight.min_substeps(heli, controller.dt))
     chunks = [(i, factors[i:i + chunk_size], wind[i:i + chunk_size] if per_sample else None)
               for i in range(0, samples, chunk_size)]
     store = (_store.NoStore() if out is None else _store.Store(

@@ -292,3 +292,12 @@ def test_bad_models_controllers_and_references(ctl):
         robustness.gusts(HOP, "gale")
     with pytest.raises(ValueError, match="^first"):
         robustness.gusts(HOP, "light", first=-1)
+
+
+def test_a_coarse_sample_period_is_integrated_with_enough_substeps():
+    # At dt = 0.5 s one RK4 step per sample diverges by itself (flight.min_substeps): the
+    # study integrates with the substeps the nominal model needs, so a tracker that flies
+    # the path is not reported as diverging.
+    ctl = flight.tracker(HELI, HOP, dt=0.5)
+    table = robustness.monte_carlo(HELI, ctl, HOP, samples=2, sigma=0.01, progress=False)
+    assert table["stable"].all() and table["tracks"].all()
