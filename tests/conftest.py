@@ -31,3 +31,14 @@ def case3(plant):
 def short_ref():
     """A 2 s climbing leg and 1 s of hover, sampled at 0.1 s: 30 steps at dt = 0.1."""
     return trajectories.from_waypoints([(20.0, 0.0, 2.0)], speed=10.0, dt=0.1, hold=1.0)
+
+
+#: Fixtures that run a whole job (``reproduce`` at the tests' settings): every test that
+#: uses one is slow, and ``make check`` leaves it out.
+SLOW_FIXTURES = frozenset({"stepwise", "coarsest", "executed"})
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if SLOW_FIXTURES.intersection(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)

@@ -349,6 +349,7 @@ def test_compare_checks_the_horizon_before_any_work(case3, short_ref, monkeypatc
         bounded.compare(case3, short_ref, dt=0.1, horizon=0.1)
 
 
+@pytest.mark.slow
 def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(case3):
     # The adversarial case: limits of a few degrees, not symmetric, and a random initial
     # state. Before, 4 of these 24 runs stopped at the iteration limit with pmp_residual

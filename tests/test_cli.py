@@ -53,12 +53,14 @@ def test_rejects_a_file_as_out(tmp_path, capsys):
     assert "not a folder" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_module_entry_point():
     done = subprocess.run([sys.executable, "-m", "r50lib", "reproduce", "--help"],
                           capture_output=True, text=True, check=True)
     assert "--force" in done.stdout and "--dt" in done.stdout
 
 
+@pytest.mark.slow
 def test_help_says_what_the_program_does_in_plain_sentences():
     done = subprocess.run([sys.executable, "-m", "r50lib", "--help"], capture_output=True,
                           text=True, check=True)

@@ -16,6 +16,7 @@ def test_stationary_control_zeroes_the_gradient():
     assert hess.subs(s.R.T, s.R).doit() == s.R
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n,m", [(1, 1), (2, 1), (3, 2)])
 def test_hjb_residual_vanishes_with_riccati_ode(n, m):
     sys = derivation.concrete_system(n, m)

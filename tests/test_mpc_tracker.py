@@ -40,6 +40,7 @@ def _inside(fl):
 
 # ------------------------------------------------------------------------------ flying
 
+@pytest.mark.slow
 def test_sharp_rectangle_and_circle_inside_the_limits_and_near_the_path(sharp_flight):
     ctl, fl = sharp_flight
     assert np.isfinite(fl.states).all() and not fl.diverged and _inside(fl)

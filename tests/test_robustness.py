@@ -192,6 +192,7 @@ def test_a_resumed_run_equals_an_uninterrupted_one(ctl, tmp_path, monkeypatch, s
     assert mine.read_text() == "a\n1\n"
 
 
+@pytest.mark.slow
 def test_executors_give_the_same_table(ctl):
     serial = _mc(ctl, samples=4, chunk_size=2, wind="light")
     with ProcessPoolExecutor(max_workers=2) as pool:

@@ -29,6 +29,7 @@ def _argv(out, *extra):
             "--no-progress", *extra]
 
 
+@pytest.mark.slow
 def test_robustness_command_writes_table_and_figure_and_resumes(tmp_path, capsys):
     out = tmp_path / "mc.parquet"
     assert cli.main(_argv(out, "--gusts", "light", "--workers", "2")) == 0

@@ -30,6 +30,7 @@ def _argv(out, reference_csv, *extra):
             "5", "--q", "1", "--r", "0.1", "1", "--no-progress", *extra]
 
 
+@pytest.mark.slow
 def test_sweep_command_writes_table_and_figure(tmp_path, reference_csv, capsys):
     out = tmp_path / "grid.parquet"
     # one loop per chunk: four chunks, so that two worker processes fly them
@@ -241,6 +242,7 @@ def _gone_within(pids, seconds: float) -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_workers_exit_when_the_sweep_is_killed(tmp_path, reference_csv):
     # SIGKILL leaves no chance to clean up: the workers must notice their parent is gone
@@ -255,6 +257,7 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path, reference_csv):
                 os.kill(pid, signal.SIGKILL)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_prints_one_line_saying_what_is_kept(tmp_path, reference_csv):
     # Ctrl-C in a terminal signals the whole process group: the sweep and its workers
