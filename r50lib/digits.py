@@ -28,12 +28,14 @@ import math
 import numpy as np
 import pandas as pd
 
-__all__ = ["SIGNIFICANT", "RATIO", "significant", "number", "ratio", "bound", "rounded"]
+__all__ = ["SIGNIFICANT", "RATIO", "FORMAT", "significant", "number", "short", "ratio", "bound", "rounded"]
 
 #: Significant digits of a derived quantity as shown.
 SIGNIFICANT = 4
 #: Significant digits of a ratio as shown.
 RATIO = 3
+#: printf-style format of a derived number in a table or CSV file (``%g``: no trailing zeros).
+FORMAT = f"%.{SIGNIFICANT}g"
 
 
 def significant(x, digits: int = SIGNIFICANT):
@@ -71,6 +73,15 @@ def number(x: float, digits: int = SIGNIFICANT) -> str:
         text = f"{v:,.{decimals}f}"
         return text.rstrip("0").rstrip(".") if "." in text else text
     return f"{v:.{digits}g}"
+
+
+def short(x: float) -> str:
+    """``x`` in :data:`FORMAT`, the shortest text with :data:`SIGNIFICANT` digits (tables).
+
+    >>> short(36224.075), short(0.0142), short(2.5e-7)
+    ('3.622e+04', '0.0142', '2.5e-07')
+    """
+    return FORMAT % x
 
 
 def ratio(x: float) -> str:

@@ -62,7 +62,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from . import _store, claims, flight, metrics, plots
+from . import _store, claims, digits, flight, metrics, plots
 from ._validation import as_instance, as_names, check_memory
 from .cases import (
     FIGURE_KINDS,
@@ -101,8 +101,8 @@ FIGURES = "figures"
 TABLE2_FIGURE = "table2.png"
 #: The figure function of each kind of :data:`r50lib.cases.FIGURE_KINDS`.
 _DRAW = dict(zip(FIGURE_KINDS, (plots.trajectory, plots.velocity, plots.controls), strict=True))
-#: How the CSV files write numbers: 4 significant digits.
-_FLOAT_FORMAT = "%.4g"
+#: How the CSV files write numbers: the number policy of :mod:`r50lib.digits`.
+_FLOAT_FORMAT = digits.FORMAT
 
 
 @dataclass(frozen=True)
@@ -537,7 +537,7 @@ def report(result: Reproduction) -> str:
     with its verdict and the figures behind it (the paper's, ours per frame)."""
     as_instance(result, "result", Reproduction, "a Reproduction (see reproduce.run)")
     with pd.option_context("display.width", 200, "display.max_colwidth", 40):
-        table = result.table2.to_string(index=False, float_format=lambda v: f"{v:.4g}",
+        table = result.table2.to_string(index=False, float_format=digits.short,
                                         na_rep="-")
     frames = [f"  {claims.FRAMES[k].name}: {claims.FRAMES[k].meaning}" for k in result.flights]
     note = _sampling_note(result)

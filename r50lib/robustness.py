@@ -102,7 +102,7 @@ import pandas as pd
 from scipy import stats
 from threadpoolctl import threadpool_limits
 
-from . import _store, disturbance, flight, metrics
+from . import _store, digits, disturbance, flight, metrics
 from ._validation import (
     as_choice,
     as_finite_array,
@@ -749,7 +749,7 @@ class Summary:
     def __str__(self) -> str:
         head = (f"{self.samples} samples: {100 * self.stable:.1f} % stable, "
                 f"{100 * self.tracks:.1f} % tracking")
-        return head + "\n" + self.quantiles.to_string(float_format=lambda v: f"{v:.4g}")
+        return head + "\n" + self.quantiles.to_string(float_format=digits.short)
 
 
 def _label(level: float) -> str:

@@ -20,7 +20,7 @@ from contextlib import ExitStack
 
 import pandas as pd
 
-from . import _store, flight, plots, robustness, trajectories
+from . import _store, digits, flight, plots, robustness, trajectories
 from ._validation import as_choice
 from .cases import load_cases
 from .disturbance import INTENSITIES
@@ -184,7 +184,7 @@ def _report(table: pd.DataFrame, out, figure, flown: tuple, label: str, note: st
                                       title=title)
     _store.write_figure(figure, out, lambda tmp: fig.savefig(
         tmp, dpi=110, format=figure.suffix.lstrip(".").lower()))
-    print(f"{label}; {weather}; nominal model in calm air: RMS 3-D error {calm:.4g} ft",
+    print(f"{label}; {weather}; nominal model in calm air: RMS 3-D error {digits.short(calm)} ft",
           file=stream)
     if note is not None:
         print(note, file=stream)

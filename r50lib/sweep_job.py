@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import _store, model, plots, trajectories
+from . import _store, digits, model, plots, trajectories
 from . import sweep as _sweep
 from ._validation import as_choice
 from .cases import sample_period
@@ -152,5 +152,5 @@ def _report(table: pd.DataFrame, out, figure, title: str, law: str, stream) -> N
     print(f"{len(table)} designs, {int(table['stable'].sum())} stable{why}; Pareto front "
           f"(energy in rad^2 s, MSE in ft^2, peak inputs in deg):", file=stream)
     with pd.option_context("display.width", 200):
-        print(front[list(_SHOWN)].to_string(float_format=lambda v: f"{v:.4g}"), file=stream)
+        print(front[list(_SHOWN)].to_string(float_format=digits.short), file=stream)
     print(f"\nwrote {out} and {figure}", file=stream)
