@@ -1,4 +1,4 @@
-"""Benchmark: issue 10's targets for the flight-worthy tracker, and the paper's designs beside it.
+"""Benchmark: the targets of the flight-worthy tracker, and the paper's designs beside it.
 
 Run from the repository root::
 

@@ -1,4 +1,4 @@
-"""Benchmark: issue 11's targets for the receding-horizon tracker on the paper's sharp-cornered paths.
+"""Benchmark: the targets of the receding-horizon tracker on the paper's sharp-cornered paths.
 
 Run from the repository root (the machine is usually shared: the load average is
 printed, and the solver's own benchmark window is re-measured in the same run as a
@@ -11,7 +11,7 @@ at the start, on the **sharp-cornered** paper trajectories
 (:func:`r50lib.trajectories.paper_trajectory`, no ``max_accel``: the reference leaves
 at 10 ft/s at t = 0 and turns 90 deg in no time at every corner); errors are inertial.
 The MPC tracker samples at dt = 0.05 s (20 Hz); the truth model is integrated with
-``substeps = 5`` RK4 steps per sample, i.e. at 0.01 s, the step of issue 10's flights, so
+``substeps = 5`` RK4 steps per sample, i.e. at 0.01 s, the step of the flight-worthy tracker's flights, so
 that every flight of the comparison integrates the truth model alike: the rotor's
 flapping modes (|lambda| up to 21 1/s) have h |lambda| = 0.21 there, against 1.05 with one
 step per sample. Section 4 measures what the choice changes (little: the closed loop
@@ -25,7 +25,7 @@ hardly excites those modes).
 2. Peers on the same paths, in the same run: the paper's clamped LQR (eq. 56; Case 3
    weights on the rectangle, Case 4 on the rectangle + circle, designed on the cruise
    model as published and on hover) and the flight-worthy tracker
-   (:func:`r50lib.flight.tracker`), both at dt = 0.01 s (issue 10's flights); the
+   (:func:`r50lib.flight.tracker`), both at dt = 0.01 s (as the flight-worthy tracker's flights); the
    tracker and the MPC also on the **feasible** rectangle (max_accel = 1 ft/s^2).
 3. Speed peers: (a) Clarabel (generic sparse interior point, ``tests/qp_reference.py``,
    single-threaded, setup + solve) and our solver from the cold start, on every 25th
@@ -64,7 +64,7 @@ from qp_reference import solve_clarabel  # noqa: E402
 DT = 0.05
 HORIZON = 3.0
 SUBSTEPS = 5
-FLIGHT_DT = 0.01          # the paper's law and the flight-worthy tracker, as in issue 10
+FLIGHT_DT = 0.01          # the paper's law and the flight-worthy tracker, as in notebook 08
 TARGET_RMS = 4.0
 TARGET_MEDIAN_MS, TARGET_WORST_MS = 10.0, 50.0
 SCAN_GOAL = 2.0

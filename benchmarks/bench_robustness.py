@@ -1,4 +1,4 @@
-"""Benchmark: issue 12's targets, turbulence and the Monte Carlo over the recalled derivatives.
+"""Benchmark: the robustness study against its targets, turbulence and the recalled derivatives.
 
 Run from the repository root::
 

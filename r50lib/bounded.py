@@ -17,7 +17,7 @@ module computes three things so the difference can be measured:
 * :func:`mpc` -- receding horizon: the bounded optimum over a sliding preview window,
   re-solved at every sample from the current state, first input applied.
 
-The discrete problem (the issue's form of eq. 44 under eqs. 45-48)
+The discrete problem (eq. 44 sampled, under eqs. 45-48)
 --------------------------------------------------------------------
 With ``z = [position; x]`` (:func:`r50lib.tracking.position_augmented`), ZOH matrices
 ``Phi, Gamma`` (:func:`r50lib.discretize.zoh`) and ``x_aug = M z + c_k``,

@@ -458,7 +458,7 @@ class Flight:
 
 
 def summary(flight: Flight) -> dict[str, float | bool]:
-    """The measures of a flight in the inertial frame (issue 10 targets).
+    """The measures of a flight in the inertial frame (the measures the trackers' targets are stated in).
 
     Returns
     -------

@@ -58,8 +58,8 @@ are wide (the tests check it).
 
 **Weights, Bryson's rule** (:func:`r50lib.tracker.bryson_weights`, its 17 state
 entries; each weight one over the square of the largest acceptable deviation): 1 ft of
-horizontal and 0.2 ft of vertical position error, the largest error of issue 10's
-targets (the flight-worthy tracker's regulator, :data:`r50lib.tracker.REGULATOR_MAXIMA`:
+horizontal and 0.2 ft of vertical position error, the largest error the flight-worthy
+tracker is designed for (its regulator, :data:`r50lib.tracker.REGULATOR_MAXIMA`:
 the sharp corners make errors of feet unavoidable, and with the plan's RMS maxima of
 0.25 ft a 3 s window loses the sharp rectangle at its start, ``benchmarks/bench_mpc.py``),
 1 ft/s (0.5 ft/s vertically) of velocity, 0.5 rad/s of body rate, 5 deg of roll and

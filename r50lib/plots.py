@@ -669,7 +669,7 @@ def sweep_heatmaps(table, values, *, x: str = "eta", y: str = "q", title: str | 
 
 
 # ---------------------------------------------------------------------------------
-# Flights on the quasi-nonlinear model (issue 10): inertial frame.
+# Flights on the quasi-nonlinear model: inertial frame.
 # ---------------------------------------------------------------------------------
 
 __all__ += ["flight_comparison", "speed_profiles"]
@@ -789,7 +789,7 @@ def speed_profiles(references, *, t_max: float | None = None, title: str | None 
 
 
 # ---------------------------------------------------------------------------------
-# Turbulence and the Monte Carlo over the model's uncertainty (issue 12).
+# Turbulence and the Monte Carlo over the model's uncertainty.
 # ---------------------------------------------------------------------------------
 
 __all__ += ["spectra", "robustness_histograms", "robustness_vs_sigma", "sensitivity_ranking"]

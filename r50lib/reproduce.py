@@ -93,7 +93,7 @@ MANIFEST = ".r50lib-reproduce.json"
 #: The ``job`` of :data:`MANIFEST`.
 _JOB = "reproduce"
 #: Acceleration limit (ft/s^2) of the feasible trajectories flown on the truth model for
-#: ``nonlinear.csv``: issue-level target of the flight-worthy tracker (>= 1 for the circle).
+#: ``nonlinear.csv``: the target of the flight-worthy tracker (>= 1 for the circle).
 NONLINEAR_MAX_ACCEL = 1.0
 #: Folder of the figures, inside the output folder.
 FIGURES = "figures"

@@ -140,7 +140,7 @@ __all__ = [
 #: Bases of ``data/r50_parameters.csv`` whose parameters are drawn.
 DRAWN_BASES = ("recalled", "assumption")
 #: Default largest 3-D inertial error (ft) of a flight that ``tracks``: ten times the
-#: largest error of issue 10's targets (1 ft), a twentieth of the rectangle's short side.
+#: largest error the flight-worthy tracker is designed for (1 ft), a twentieth of the rectangle's short side.
 TRACK_BOUND = 10.0
 #: Default altitude (ft) of the Dryden records of an intensity name (module docstring).
 GUST_ALTITUDE = 20.0

@@ -52,8 +52,8 @@ benchmark measures. The linearization along the plan is also what a receding-hor
 tracker needs (:func:`r50lib.sampled.linearize_along`).
 
 **Weights, Bryson's rule** (:func:`bryson_weights`): each weight is one over the
-square of the largest acceptable deviation. The plan (:data:`PLAN_MAXIMA`) takes issue
-10's RMS targets as its maxima: 0.25 ft horizontally, 0.05 ft vertically. The regulator
+square of the largest acceptable deviation. The plan (:data:`PLAN_MAXIMA`) takes the
+tracker's RMS targets as its maxima: 0.25 ft horizontally, 0.05 ft vertically. The regulator
 (:data:`REGULATOR_MAXIMA`) takes the targets' largest error, 1 ft (0.2 ft vertically),
 and the integral over 2 s: four times gentler, because what it corrects is a
 disturbance, and with the plan's weights its gains are so high (some 25 deg of cyclic

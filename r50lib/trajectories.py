@@ -141,7 +141,7 @@ class Reference:
 
 
 # ---------------------------------------------------------------------------
-# Building references (issue 3): polylines, circles, chains, CSV files.
+# Building references: polylines, circles, chains, CSV files.
 # ---------------------------------------------------------------------------
 
 #: Names of the trajectory files in ``data/trajectories/`` (see its README.md).
@@ -595,7 +595,7 @@ def feasible_trajectory(name: str, max_accel=1.0, dt=0.01) -> Reference:
     ----------
     name : {"rectangle", "rectangle_circle"}
     max_accel : float, optional
-        ft/s^2, > 0 (default 1, the value of issue 10's targets).
+        ft/s^2, > 0 (default 1, the value the flight-worthy tracker is designed for).
     dt : float, optional
         Sample interval in s, > 0; default 0.01, the flights' step, so that no
         interpolation is needed.

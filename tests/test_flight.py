@@ -1,4 +1,4 @@
-"""Tests of r50lib.flight: flying controllers on the quasi-nonlinear R-50 (issue 10, section 3)."""
+"""Tests of r50lib.flight: flying controllers on the quasi-nonlinear R-50."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""Tests of r50lib.mpc_tracker: receding-horizon tracking on the quasi-nonlinear R-50 (issue 11, part 2)."""
+"""Tests of r50lib.mpc_tracker: receding-horizon tracking on the quasi-nonlinear R-50."""
 
 import json
 import warnings
@@ -13,7 +13,7 @@ from r50lib.nonlinear import R50
 
 HELI = R50()
 DT = 0.05
-#: RK4 at 0.01 s between the 20 Hz samples, issue 10's step (as benchmarks/bench_mpc.py).
+#: RK4 at 0.01 s between the 20 Hz samples, the flight-worthy tracker's step (as benchmarks/bench_mpc.py).
 SUBSTEPS = 5
 SPEED = 4.0
 #: The paper's two shapes, small and sharp-cornered: a 24 x 12 ft rectangle flown from

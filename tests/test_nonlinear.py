@@ -1,4 +1,4 @@
-"""Tests of r50lib.nonlinear: the quasi-nonlinear R-50 (issue 10, section 1)."""
+"""Tests of r50lib.nonlinear: the quasi-nonlinear R-50."""
 
 import numpy as np
 import pytest

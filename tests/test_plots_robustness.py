@@ -1,4 +1,4 @@
-"""Tests of the figures of turbulence and of the Monte-Carlo study (r50lib.plots, issue 12)."""
+"""Tests of the figures of turbulence and of the Monte-Carlo study (r50lib.plots)."""
 
 import numpy as np
 import pandas as pd

@@ -244,7 +244,7 @@ def test_paper_rectangle_shape():
 
 
 # ---------------------------------------------------------------------------------------------
-# Feasible references (issue 10, section 2): trapezoidal speed profiles, accelerations.
+# Feasible references: trapezoidal speed profiles, accelerations.
 # ---------------------------------------------------------------------------------------------
 
 def test_trapezoidal_leg_peak_acceleration_rest_and_distance():
