@@ -58,6 +58,15 @@ _APART = 0.02
 _PSI = STATE_NAMES.index("psi")
 
 
+def _broken_at_wraps(t: np.ndarray, degrees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``t`` and a wrapped angle with a NaN between the samples where it jumps by more than
+    180 degrees, so that a wrap is not drawn as a vertical line across the panel. (A flight
+    that spins near +/-180 degrees wraps back and forth at times that the last bits of its
+    numbers decide: joined, each wrap would be a line; broken, it is a point on the edge.)"""
+    jumps = np.flatnonzero(np.abs(np.diff(degrees)) > 180.0) + 1
+    return np.insert(np.asarray(t, float), jumps, np.nan), np.insert(degrees, jumps, np.nan)
+
+
 def _in_view(sim: Simulation, flown: np.ndarray, ref: np.ndarray,
              where: str = "plot") -> tuple[int, str]:
     """Samples of ``flown`` (n x d) to draw, and a note when the rest leaves the view: the
@@ -447,8 +456,11 @@ def riccati_convergence(solution, P, entries, names, *, title: str | None = None
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title("entries of K(t); dotted: ARE solution", fontsize=10)
-    dist = np.linalg.norm(K - P, axis=(1, 2)) / np.linalg.norm(P)
-    ax2.semilogy(t, np.maximum(dist, 1e-17), color="C0")
+    dist = np.maximum(np.linalg.norm(K - P, axis=(1, 2)) / np.linalg.norm(P), 1e-17)
+    ax2.semilogy(t, dist, color="C0")
+    # Whole decades around the curve: autoscaling would follow its smallest value, the
+    # ODE solver's last digits, which differ from machine to machine.
+    ax2.set_ylim(10.0 ** np.floor(np.log10(dist.min())), 10.0 ** (np.floor(np.log10(dist.max())) + 1))
     ax2.set_xlabel("t (s)")
     ax2.set_ylabel("||K(t) - P|| / ||P||")
     ax2.grid(True, which="both", alpha=0.3)
@@ -692,10 +704,14 @@ def flight_comparison(flights, *, title: str | None = None, plan_limits=None) ->
     matplotlib.figure.Figure
         Plan view (E, N in ft, reference dashed), altitude A (ft) against t, the heading
         error ``psi - psi_ref`` (deg, wrapped to +/-180, symmetric-log scale so that
-        hundredths of a degree and full turns both show) against t, and the 3-D inertial
+        hundredths of a degree and full turns both show; the curve is broken where it wraps,
+        not joined by a vertical line) against t, and the 3-D inertial
         position error (ft, log scale) against t. A flight that leaves the reference's
         neighbourhood (in plan or in altitude) is drawn up to where it leaves, noted under
-        the plan view's title. One legend, below the panels.
+        the plan view's title; its heading error up to where it first leaves either (beyond,
+        the aircraft spins far from the path, and the detail of its spin is decided by the
+        last bits of its numbers, which differ from machine to machine). The error panel
+        shows every flight whole. One legend, below the panels.
     """
     if plan_limits is not None:
         plan_limits = np.asarray(plan_limits, dtype=float)
@@ -717,7 +733,9 @@ def flight_comparison(flights, *, title: str | None = None, plan_limits=None) ->
         notes += [f"{label}: {n}" for n in dict.fromkeys((note, note_alt)) if n]
         plan.plot(pos[:cut, 1], pos[:cut, 0], color=color, lw=1.3, label=label)
         alt.plot(fl.t[:cut_alt], pos[:cut_alt, 2], color=color, lw=1.3)
-        head.plot(fl.t, np.rad2deg(fl.heading_error), color=color, lw=1.1)
+        near = min(cut, cut_alt)
+        head.plot(*_broken_at_wraps(fl.t[:near], np.rad2deg(fl.heading_error[:near])), color=color,
+                  lw=1.1)
         err.semilogy(fl.t, np.maximum(np.linalg.norm(fl.inertial_error, axis=1), 1e-6),
                      color=color, lw=1.1)
     plan.plot(ref.position[0, 1], ref.position[0, 0], "ko", ms=4)
@@ -734,8 +752,8 @@ def flight_comparison(flights, *, title: str | None = None, plan_limits=None) ->
     alt.set_ylabel("A (ft)")
     alt.set_title("altitude A = -D", fontsize=10)
     head.set_yscale("symlog", linthresh=0.1)
-    worst = max(float(np.nanmax(np.abs(np.rad2deg(fl.heading_error)), initial=0.0))
-                for fl in flights.values())
+    worst = max((float(np.nanmax(np.abs(line.get_ydata()), initial=0.0)) for line in head.get_lines()),
+                default=0.0)
     head.set_ylim(-max(1.0, 1.5 * worst), max(1.0, 1.5 * worst))
     head.set_ylabel("psi - psi_ref (deg)")
     head.set_title("heading error against the controller's heading reference", fontsize=10)

@@ -5,15 +5,20 @@ stored figure could drift from the code unnoticed. Here, under strict nbval, eac
 PNG output is also compared with the one the cell draws now, and the figures that
 ``reproduce`` writes are compared with the baselines in ``tests/baseline/`` (fixture
 ``figure_baseline``). The repository's root ``conftest.py`` loads this plugin for the
-whole suite. Two images agree when the root mean square of their pixel
-differences (0-255 scale, RGB, as :func:`matplotlib.testing.compare.calculate_rms`) is at
-most :data:`IMAGE_TOLERANCE`.
+whole suite.
 
-The tolerance is meant for the locked environment (``requirements/lock.txt``): there the
-fonts (matplotlib's bundled DejaVu Sans) and the rasterizer are fixed, and what is left is
-the last bits of the numbers drawn, which move a curve by far less than a pixel. A changed
-curve, label, legend or note moves whole lines of pixels and fails. ``pytest
---update-figures`` rewrites the reproduce baselines from the current code.
+Two images show the same figure when at most :data:`MAX_CHANGED_PIXELS` of their pixels
+differ by more than :data:`PIXEL_THRESHOLD` (of 255) in any colour channel. The rule is
+meant for the locked environment (``requirements/lock.txt``), where the fonts
+(matplotlib's bundled DejaVu Sans) and the rasterizer are fixed, and what is left is the
+last bits of the numbers drawn: they move a curve by a small fraction of a pixel, which
+changes the anti-aliasing of its edge pixels by less than the threshold. Measured here
+for the figures of a flight on another BLAS kernel (Sandybridge and Nehalem against
+Haswell, one thread against two): at most 4 pixels above the threshold, while one digit
+changed in a figure's note makes 35 and a line 0.2 pt wider thousands. (The root mean
+square of the differences does not separate the two: 0.69 for the first, 0.71 for a
+changed digit.) ``pytest --update-figures`` rewrites the reproduce baselines from the
+current code.
 """
 
 from __future__ import annotations
@@ -25,16 +30,31 @@ import numpy as np
 import pytest
 from PIL import Image
 
-#: Largest RMS pixel difference (0-255) of two images that show the same figure.
-IMAGE_TOLERANCE = 1.0
+#: A pixel has changed when a colour channel differs by more than this (of 255).
+PIXEL_THRESHOLD = 32
+#: Most changed pixels of two images that show the same figure.
+MAX_CHANGED_PIXELS = 10
 
 
-def png_rms(expected: bytes, actual: bytes) -> float:
-    """RMS pixel difference of two PNG images (inf when their sizes differ)."""
-    a, b = (np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float) for png in (expected, actual))
+def changed_pixels(expected: bytes, actual: bytes) -> int | None:
+    """Pixels of two PNG images that differ by more than :data:`PIXEL_THRESHOLD` in a
+    colour channel (RGB); None when the images differ in size."""
+    a, b = (np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+            for png in (expected, actual))
     if a.shape != b.shape:
-        return float("inf")
-    return float(np.sqrt(np.mean((a - b) ** 2)))
+        return None
+    return int(np.count_nonzero(np.abs(a - b).max(axis=2) > PIXEL_THRESHOLD))
+
+
+def same_figure(expected: bytes, actual: bytes) -> tuple[bool, str]:
+    """Whether two PNG images show the same figure, and if not, why."""
+    changed = changed_pixels(expected, actual)
+    if changed is None:
+        return False, "the images differ in size"
+    if changed > MAX_CHANGED_PIXELS:
+        return False, (f"{changed} pixels differ by more than {PIXEL_THRESHOLD}/255 "
+                       f"(at most {MAX_CHANGED_PIXELS} may)")
+    return True, ""
 
 
 def pytest_addoption(parser):
@@ -54,10 +74,9 @@ def figure_baseline(request):
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(png)
             return
-        rms = png_rms(path.read_bytes(), png)
-        assert rms <= IMAGE_TOLERANCE, (
-            f"{path.name} differs from its baseline (RMS {rms:.3g} > {IMAGE_TOLERANCE}): if the change "
-            "is meant, run pytest --update-figures and commit the new baseline")
+        same, why = same_figure(path.read_bytes(), png)
+        assert same, (f"{path.name} differs from its baseline ({why}): if the change is meant, "
+                      "run pytest --update-figures and commit the new baseline")
 
     return check
 
@@ -75,11 +94,11 @@ def _compare_figures_too(compare_outputs):
                 f"the cell drew {len(pngs[1])} figure(s), the stored outputs have {len(pngs[0])}")
             return False
         for k, (stored, drawn) in enumerate(zip(*pngs, strict=True)):
-            rms = png_rms(base64.b64decode(stored), base64.b64decode(drawn))
-            if rms > IMAGE_TOLERANCE:
+            same, why = same_figure(base64.b64decode(stored), base64.b64decode(drawn))
+            if not same:
                 self.comparison_traceback.append(
-                    f"figure {k + 1} of the cell differs from the stored one (RMS {rms:.3g} > "
-                    f"{IMAGE_TOLERANCE}): re-execute the notebook and commit its outputs")
+                    f"figure {k + 1} of the cell differs from the stored one ({why}): re-execute "
+                    "the notebook and commit its outputs")
                 return False
         return True
 

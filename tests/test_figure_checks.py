@@ -13,28 +13,36 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import nbformat
+import numpy as np
 import pytest
 from nbclient import NotebookClient
-from nbval_figures import IMAGE_TOLERANCE, png_rms
+from nbval_figures import changed_pixels, same_figure
 
 TESTS = Path(__file__).resolve().parent
 
 
-def _png(shift: float = 0.0, **line) -> bytes:
-    fig, ax = plt.subplots(figsize=(4, 3))
-    ax.plot([0, 1, 2], [0 + shift, 1 - shift, 0], **line)
+def _png(shift: float = 0.0, note: str = "leaves the plot at t = 14.9 s", **line) -> bytes:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    t = np.linspace(0.0, 165.0, 6601)
+    ax.plot(t, np.sin(t / 10.0) * (1.0 + shift), **line)
+    ax.set_title(note, fontsize=9)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=80)
+    fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
     return buffer.getvalue()
 
 
-def test_the_same_figure_agrees_and_a_changed_one_does_not():
-    assert png_rms(_png(), _png()) == 0.0
-    assert png_rms(_png(), _png(color="red")) > IMAGE_TOLERANCE
-    assert png_rms(_png(), _png(linewidth=2.0)) > IMAGE_TOLERANCE
+def test_the_same_figure_agrees():
+    assert changed_pixels(_png(), _png()) == 0 and same_figure(_png(), _png()) == (True, "")
     # The last bits of the numbers drawn, as another CPU or BLAS kernel changes them.
-    assert png_rms(_png(), _png(shift=1e-12)) <= IMAGE_TOLERANCE
+    assert same_figure(_png(), _png(shift=1e-12))[0]
+
+
+@pytest.mark.parametrize("change", [{"color": "C1"}, {"linewidth": 1.7}, {"shift": 0.01},
+                                    {"note": "leaves the plot at t = 14.8 s"}])   # one digit
+def test_a_changed_figure_does_not(change):
+    same, why = same_figure(_png(), _png(**change))
+    assert not same and why.endswith("pixels differ by more than 32/255 (at most 10 may)")
 
 
 def test_a_figure_of_another_size_never_agrees():
@@ -42,7 +50,8 @@ def test_a_figure_of_another_size_never_agrees():
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=80)
     plt.close(fig)
-    assert png_rms(_png(), buffer.getvalue()) == float("inf")
+    assert changed_pixels(_png(), buffer.getvalue()) is None
+    assert same_figure(_png(), buffer.getvalue()) == (False, "the images differ in size")
 
 
 @pytest.fixture(scope="module")

@@ -203,10 +203,13 @@ def test_flight_comparison_draws_the_inertial_flight():
     states = fl.states.copy()
     states[-100:, -1] = 1000.0                       # D: 1000 ft below the start
     sinking = dataclasses.replace(fl, states=states)
-    plan, alt = plots.flight_comparison({"sinks": sinking}).axes[:2]
+    plan, alt, head, err = plots.flight_comparison({"sinks": sinking}).axes
     assert plan.get_title().splitlines()[1].startswith("sinks: leaves the altitude panel at t = ")
     assert plan.get_lines()[1].get_xdata().size == states.shape[0]
     assert alt.get_lines()[1].get_ydata().size == states.shape[0] - 100
+    # its heading up to where it leaves the neighbourhood, its error whole
+    assert head.get_lines()[0].get_ydata().size == states.shape[0] - 100
+    assert err.get_lines()[0].get_ydata().size == states.shape[0]
 
 
 def test_speed_profiles_draw_speed_and_acceleration():
@@ -224,3 +227,12 @@ def test_responses_legend_below():
                           legend_below=True)
     assert fig.legends and fig.axes[0].get_legend() is None
     assert tuple(fig.get_size_inches()) == (9.0, 3.6)
+
+
+def test_a_wrapped_heading_is_broken_where_it_wraps_not_joined():
+    # 179 -> -179 deg is a wrap of 2 deg, not a swing of 358: no line is drawn across.
+    t, deg = plots._broken_at_wraps(np.arange(4.0), np.array([170.0, 179.0, -179.0, -170.0]))
+    np.testing.assert_array_equal(t, [0.0, 1.0, np.nan, 2.0, 3.0])
+    np.testing.assert_array_equal(deg, [170.0, 179.0, np.nan, -179.0, -170.0])
+    t, deg = plots._broken_at_wraps(np.arange(3.0), np.array([0.0, 90.0, -80.0]))   # no wrap
+    np.testing.assert_array_equal(deg, [0.0, 90.0, -80.0])
