@@ -120,15 +120,17 @@ def as_finite_array(value, name: str, *, ndim: int | None = None,
     return arr
 
 
-def as_system(A, B) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(A, B)`` as finite arrays with A square (n x n) and B n x m."""
-    A = as_finite_array(A, "A", ndim=2)
+def as_system(A, B, names: tuple[str, str] = ("A", "B")) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(A, B)`` as finite arrays with A square (n x n) and B n x m; ``names``
+    name them in the messages (``("Phi", "Gamma")`` for a sampled system)."""
+    a, b = names
+    A = as_finite_array(A, a, ndim=2)
     n = A.shape[0]
     if A.shape != (n, n):
-        raise ValueError(f"A must be square, got shape {A.shape}")
-    B = as_finite_array(B, "B", ndim=2)
+        raise ValueError(f"{a} must be square, got shape {A.shape}")
+    B = as_finite_array(B, b, ndim=2)
     if B.shape[0] != n:
-        raise ValueError(f"B must have {n} rows (as many as A), got shape {B.shape}")
+        raise ValueError(f"{b} must have {n} rows (as many as {a}), got shape {B.shape}")
     return A, B
 
 

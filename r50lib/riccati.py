@@ -521,13 +521,8 @@ def dare(Phi, Gamma, Q, R) -> np.ndarray:
     >>> bool(abs(P[0, 0] - (2 + 5 ** 0.5)) < 1e-12), round(float(2 / (1 + P[0, 0])), 6)
     (True, 0.381966)
     """
-    Phi = as_finite_array(Phi, "Phi", ndim=2)
+    Phi, Gamma = as_system(Phi, Gamma, ("Phi", "Gamma"))
     n = Phi.shape[0]
-    if Phi.shape != (n, n):
-        raise ValueError(f"Phi must be square, got shape {Phi.shape}")
-    Gamma = as_finite_array(Gamma, "Gamma", ndim=2)
-    if Gamma.shape[0] != n:
-        raise ValueError(f"Gamma must have {n} rows (as many as Phi), got shape {Gamma.shape}")
     Q = as_weight(Q, n, "Q", definite=False)
     R = as_weight(R, Gamma.shape[1], "R", definite=True)
 
