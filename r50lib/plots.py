@@ -56,6 +56,10 @@ _VIEW_SPANS = 5.0
 #: reference's largest span.
 _APART = 0.02
 _PSI = STATE_NAMES.index("psi")
+#: A flight more than this far (ft, 3-D, inertial) from its reference point is lost: from
+#: then on where it goes is decided by the last bits of its numbers (another CPU or BLAS
+#: kernel draws other loops), so its path, altitude and heading are drawn up to there.
+_LOST = 100.0
 
 
 def _broken_at_wraps(t: np.ndarray, degrees: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -707,11 +711,12 @@ def flight_comparison(flights, *, title: str | None = None, plan_limits=None) ->
         hundredths of a degree and full turns both show; the curve is broken where it wraps,
         not joined by a vertical line) against t, and the 3-D inertial
         position error (ft, log scale) against t. A flight that leaves the reference's
-        neighbourhood (in plan or in altitude) is drawn up to where it leaves, noted under
-        the plan view's title; its heading error up to where it first leaves either (beyond,
-        the aircraft spins far from the path, and the detail of its spin is decided by the
-        last bits of its numbers, which differ from machine to machine). The error panel
-        shows every flight whole. One legend, below the panels.
+        neighbourhood (in plan or in altitude) is drawn up to where it leaves, and a flight
+        that is lost (more than 100 ft from its reference point) up to where it is lost,
+        noted under the plan view's title; its heading error up to the first of these.
+        Beyond, where a lost aircraft goes is decided by the last bits of its numbers,
+        which differ from machine to machine. The error panel shows every flight whole.
+        One legend, below the panels.
     """
     if plan_limits is not None:
         plan_limits = np.asarray(plan_limits, dtype=float)
@@ -728,16 +733,23 @@ def flight_comparison(flights, *, title: str | None = None, plan_limits=None) ->
     for k, (label, fl) in enumerate(flights.items()):
         color = f"C{k}"
         pos = fl.inertial_position
+        error = np.linalg.norm(fl.inertial_error, axis=1)
+        off = ~(error <= _LOST)                     # NaN (a diverged run) is off too
+        lost = int(np.argmax(off)) if off.any() else error.size
         cut, note = _in_view(fl, pos[:, :2], ref.position[:, :2], "plan view")
         cut_alt, note_alt = _in_view(fl, pos[:, 2:], ref.position[:, 2:], "altitude panel")
-        notes += [f"{label}: {n}" for n in dict.fromkeys((note, note_alt)) if n]
+        shown = [note if cut < lost else "", note_alt if cut_alt < lost else ""]
+        if lost < max(cut, cut_alt):
+            shown.append(f"lost (more than {_LOST:g} ft off) at t = {fl.t[lost]:.1f} s"
+                         + (" (the run diverges)" if fl.diverged else ""))
+        notes += [f"{label}: {n}" for n in dict.fromkeys(shown) if n]
+        cut, cut_alt = min(cut, lost), min(cut_alt, lost)
         plan.plot(pos[:cut, 1], pos[:cut, 0], color=color, lw=1.3, label=label)
         alt.plot(fl.t[:cut_alt], pos[:cut_alt, 2], color=color, lw=1.3)
         near = min(cut, cut_alt)
         head.plot(*_broken_at_wraps(fl.t[:near], np.rad2deg(fl.heading_error[:near])), color=color,
                   lw=1.1)
-        err.semilogy(fl.t, np.maximum(np.linalg.norm(fl.inertial_error, axis=1), 1e-6),
-                     color=color, lw=1.1)
+        err.semilogy(fl.t, np.maximum(error, 1e-6), color=color, lw=1.1)
     plan.plot(ref.position[0, 1], ref.position[0, 0], "ko", ms=4)
     plan.set_xlabel("E (ft)")
     plan.set_ylabel("N (ft)")

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import base64
 import io
+from pathlib import Path
 
+import matplotlib
 import numpy as np
 import pytest
 from PIL import Image
@@ -57,6 +59,15 @@ def same_figure(expected: bytes, actual: bytes) -> tuple[bool, str]:
     return True, ""
 
 
+def _locked_version(package: str) -> str:
+    """The version of ``package`` in ``requirements/lock.txt``."""
+    lock = Path(__file__).resolve().parent.parent / "requirements" / "lock.txt"
+    for line in lock.read_text().splitlines():
+        if line.lower().startswith(f"{package}=="):
+            return line.split("==", 1)[1].strip()
+    raise LookupError(f"{package} is not in {lock}")
+
+
 def pytest_addoption(parser):
     parser.addoption("--update-figures", action="store_true",
                      help="rewrite the figure baselines of tests/baseline/ instead of comparing with them")
@@ -66,6 +77,10 @@ def pytest_addoption(parser):
 def figure_baseline(request):
     """``check(path, png_bytes)``: compare a figure with its baseline (or rewrite it)."""
     update = request.config.getoption("--update-figures")
+    locked = _locked_version("matplotlib")
+    if not update and matplotlib.__version__ != locked:
+        pytest.skip(f"the baselines are drawn by matplotlib {locked} (requirements/lock.txt); "
+                    f"this is {matplotlib.__version__}, whose figures differ in their pixels")
 
     def check(path, png: bytes) -> None:
         if update or not path.exists():

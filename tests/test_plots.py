@@ -201,7 +201,7 @@ def test_flight_comparison_draws_the_inertial_flight():
     # A flight that sinks out of the altitude panel but stays in the plan view: the note
     # names the panel it leaves, and the plan view still draws the whole path.
     states = fl.states.copy()
-    states[-100:, -1] = 1000.0                       # D: 1000 ft below the start
+    states[-100:, -1] = 60.0                         # D: 60 ft below the start (the view: 50 ft)
     sinking = dataclasses.replace(fl, states=states)
     plan, alt, head, err = plots.flight_comparison({"sinks": sinking}).axes
     assert plan.get_title().splitlines()[1].startswith("sinks: leaves the altitude panel at t = ")
@@ -209,6 +209,15 @@ def test_flight_comparison_draws_the_inertial_flight():
     assert alt.get_lines()[1].get_ydata().size == states.shape[0] - 100
     # its heading up to where it leaves the neighbourhood, its error whole
     assert head.get_lines()[0].get_ydata().size == states.shape[0] - 100
+    assert err.get_lines()[0].get_ydata().size == states.shape[0]
+    # More than 100 ft off, a flight is lost: path, altitude and heading end there.
+    states[-100:, -1] = 1000.0
+    lost = dataclasses.replace(fl, states=states)
+    plan, alt, head, err = plots.flight_comparison({"sinks": lost}).axes
+    assert plan.get_title().splitlines()[1] == (f"sinks: lost (more than 100 ft off) at t = "
+                                                f"{fl.t[-100]:.1f} s")
+    assert [line.get_xdata().size for line in (plan.get_lines()[1], alt.get_lines()[1],
+                                               head.get_lines()[0])] == [states.shape[0] - 100] * 3
     assert err.get_lines()[0].get_ydata().size == states.shape[0]
 
 

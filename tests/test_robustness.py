@@ -175,11 +175,12 @@ def test_a_resumed_run_equals_an_uninterrupted_one(ctl, tmp_path, monkeypatch, s
     resumed = _mc(ctl, samples=5, chunk_size=2, out=out)
     assert calls == [2, 4]                                        # only the missing chunks
     pd.testing.assert_frame_equal(resumed, full)
-    stored = pd.read_parquet(out) if suffix == ".parquet" else pd.read_csv(out, index_col=0)
-    # to_csv writes the shortest repr of each float, but pandas' default CSV parser before
-    # 3.0 may read it back 1 ulp off (measured 7.6e-17 with pandas 2.1); parquet is exact
-    np.testing.assert_allclose(stored["rms"].to_numpy(), full["rms"].to_numpy(),
-                               rtol=0 if suffix == ".parquet" else 1e-15)
+    # to_csv writes the shortest repr of each float, which reads back exactly with the
+    # round-trip parser (pandas' default one, before 3.0, can be several ulps off: 1.7e-15
+    # relative, measured with pandas 2.1)
+    stored = (pd.read_parquet(out) if suffix == ".parquet"
+              else pd.read_csv(out, index_col=0, float_precision="round_trip"))
+    np.testing.assert_array_equal(stored["rms"].to_numpy(), full["rms"].to_numpy())
     # another study is refused, the file kept
     before = out.read_bytes()
     with pytest.raises(ValueError, match="out: .* belongs to a different Monte-Carlo study"):

@@ -68,7 +68,7 @@ def test_clamp_never_exceeds_a_bound_on_random_systems(seed, lo, hi):
 
 
 @settings(max_examples=15, deadline=None)
-@given(st.lists(st.floats(0.2, 30.0), min_size=4, max_size=4))
+@given(st.tuples(*[st.floats(0.2, 30.0)] * 4))
 def test_saturate_respects_the_limits_on_the_r50(designs, short_ref, limits):
     sim = simulate(designs["high"], short_ref, 0.01, bounds="saturate", limits=limits)
     peak = np.rad2deg(np.max(np.abs(sim.u), axis=0))

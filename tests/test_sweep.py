@@ -158,11 +158,11 @@ def test_resume_after_interruption(plant, reference, tmp_path, monkeypatch, suff
     resumed = _small(plant, reference, chunk_size=1, out=out)
     assert calls == [[(5.0, 1.0, 0.1)], [(5.0, 1.0, 1.0)]]  # only the missing chunks
     pd.testing.assert_frame_equal(resumed, full)
-    stored = pd.read_parquet(out) if suffix == ".parquet" else pd.read_csv(out, index_col=0)
-    # to_csv writes the shortest repr of each float, but pandas' default CSV parser before
-    # 3.0 may read it back 1 ulp off; parquet is exact
-    np.testing.assert_allclose(stored["mse_n"].to_numpy(), full["mse_n"].to_numpy(),
-                               rtol=0 if suffix == ".parquet" else 1e-15)
+    # to_csv writes the shortest repr of each float, which reads back exactly with the
+    # round-trip parser (pandas' default one, before 3.0, can be some ulps off)
+    stored = (pd.read_parquet(out) if suffix == ".parquet"
+              else pd.read_csv(out, index_col=0, float_precision="round_trip"))
+    np.testing.assert_array_equal(stored["mse_n"].to_numpy(), full["mse_n"].to_numpy())
 
     calls.clear()
     pd.testing.assert_frame_equal(_small(plant, reference, chunk_size=1, out=out), full)
