@@ -31,7 +31,7 @@ import pandas as pd
 
 __all__ = ["InputTypeError", "as_instance", "as_progress", "as_finite_float", "as_finite_array",
            "as_system", "as_weight", "as_weight_stack", "as_choice", "available_memory",
-           "check_memory", "as_names", "read_csv"]
+           "check_memory", "check_count_memory", "as_names", "read_csv"]
 
 
 class InputTypeError(TypeError, ValueError):
