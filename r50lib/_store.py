@@ -85,8 +85,8 @@ ORPHAN_POLL = 0.5
 #: The folders of r50lib's repository that belong to the package, refused as output
 #: folders with everything inside them (:func:`own_folder`); the repository root itself is
 #: refused too, but not the folders a user makes in it (``results/``, ``sweeps/``).
-REPOSITORY_FOLDERS = ("r50lib", "data", "notebooks", "tests", "docs", "benchmarks", ".ci",
-                      ".git")
+REPOSITORY_FOLDERS = ("r50lib", "data", "notebooks", "tests", "docs", "benchmarks", "requirements",
+                      ".ci", ".git")
 _PACKAGE = Path(__file__).resolve().parent
 
 

@@ -70,6 +70,8 @@ def _real(value, name: str) -> np.ndarray:
         arr = np.asarray(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be an array of real numbers") from None
+    if arr.dtype.kind in "USO" and any(isinstance(v, str | bytes) for v in arr.ravel()):
+        raise ValueError(f"{name} must be an array of real numbers, got text")
     if arr.dtype.kind == "c":
         if np.any(arr.imag != 0):
             raise ValueError(f"{name} must be real, got complex values (the imaginary part is "

@@ -363,13 +363,12 @@ def _format_version(data, where: str) -> None:
         raise ValueError(f"path: {where} is not a controller exported by r50lib.flight")
     if fmt != _FORMAT:          # version 1 wrote its version into the format
         version = fmt.removeprefix(_FORMAT + "/")
+        version = int(version) if version.isascii() and version.isdigit() else version
     elif "format_version" not in data:
         raise ValueError(f"format_version: {where} has none; r50lib writes and reads controller "
                          f"files of format_version {FORMAT_VERSION}")
     else:
         version = data["format_version"]
-    if isinstance(version, str) and version.isdigit():
-        version = int(version)
     if isinstance(version, bool) or not isinstance(version, int):
         raise ValueError(f"format_version: {where} has format_version {version!r}; it must be "
                          f"the integer {FORMAT_VERSION}")

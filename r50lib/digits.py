@@ -44,17 +44,16 @@ def significant(x, digits: int = SIGNIFICANT):
     NaN, infinities and zero are returned unchanged. A Python or NumPy scalar gives a
     Python float; an array gives an array.
 
-    >>> significant(36224.075), significant(0.000233456), significant(-2.0)
-    (36220.0, 0.0002335, -2.0)
+    >>> significant(36224.075), significant(0.000233456), significant(-2.0), significant(1e-310)
+    (36220.0, 0.0002335, -2.0, 1e-310)
     """
     if not isinstance(digits, int | np.integer) or digits < 1:
         raise ValueError(f"digits must be an integer >= 1, got {digits!r}")
     a = np.asarray(x, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        finite = np.isfinite(a) & (a != 0)
-        exponent = np.floor(np.log10(np.abs(np.where(finite, a, 1.0))))
-        scale = 10.0 ** (digits - 1 - exponent)
-        out = np.where(finite, np.round(a * scale) / scale, a)
+    # Through decimal text: the correctly rounded digits, with no overflow of a scale
+    # factor for the tiniest numbers.
+    out = np.array([float(f"{v:.{digits - 1}e}") if math.isfinite(v) else v for v in a.ravel()],
+                   dtype=float).reshape(a.shape)
     return float(out) if out.ndim == 0 else out
 
 

@@ -406,6 +406,10 @@ def check_out(out, names: Iterable[str], *, force: bool = False,
                              f"wrote there) or choose another folder")
     else:
         ancestor = next(p for p in out.parents if p.exists())
+        broken = next((p for p in out.parents if p.is_symlink() and not p.exists()), None)
+        if broken is not None:
+            raise ValueError(f"--out: {str(out)!r} lies under {str(broken)!r}, which is a broken "
+                             f"link")
         if not ancestor.is_dir():
             raise ValueError(f"--out: {str(out)!r} lies under {str(ancestor)!r}, which is a file, "
                              f"not a folder")

@@ -384,6 +384,8 @@ TAMPERED = [
     ("paper_law", _nan("K"), r"K must contain only finite values"),
     ("paper_law", _nan("xyz"), r"xyz must contain only finite values"),
     ("paper_law", _set("eta", -5), r"eta must be > 0, got -5"),
+    ("paper_law", lambda d: d.update(lower=[str(v) for v in d["lower"]]),
+     r"lower must be an array of real numbers, got text"),
     ("paper_law", _set("bounds", "explode"), r"bounds must be one of None, 'saturate', got "
                                              r"'explode'"),
     ("paper_law", _drop("K"), r"lacks the key\(s\) \['K'\]; a paper_law controller file has the "
@@ -470,6 +472,8 @@ def test_a_controller_file_of_another_format_version_is_refused(tmp_path):
         (lambda d: d.update(format="r50lib.flight/1", format_version=None),
          r"written by an older r50lib \(format_version 1\); this one reads format_version 2"),
         (lambda d: d.update(format_version="two"), r"format_version 'two'; it must be the integer 2"),
+        (lambda d: d.update(format_version="2"), r"format_version '2'; it must be the integer 2"),
+        (lambda d: d.update(format="r50lib.flight/²"), r"format_version '²'; it must be the integer 2"),
     ):
         tampered = dict(data)
         change(tampered)

@@ -278,6 +278,8 @@ def _two(figures):
     (lambda d: (d / "table2.csv").mkdir() or d, True, r"table2.csv' is a folder where reproduce "
                                                       r"writes a file"),
     (lambda d: (d / "link").symlink_to(d / "nowhere") or d / "link", False, "is a broken link"),
+    (lambda d: (d / "link").symlink_to(d / "nowhere") or d / "link" / "sub", False,
+     "lies under .*link', which is a broken link"),
     (lambda d: (d / "keep.txt").write_text("x") and d, False, "is not empty; use --force"),
 ])
 def test_output_paths_are_refused_before_any_work(tmp_path, monkeypatch, make, force, match):

@@ -142,7 +142,7 @@ def test_a_temporary_name_carries_the_process_id():
 
 
 @pytest.mark.parametrize("folder", ["", "data", "data/trajectories", "r50lib", "notebooks",
-                                    "tests"])
+                                    "tests", "requirements"])
 def test_the_packages_own_folders_are_refused(folder):
     repository = Path(_store.__file__).resolve().parent.parent
     with pytest.raises(ValueError, match=r"^--out: .* belongs to r50lib .*choose a folder of "
