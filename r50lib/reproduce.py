@@ -449,16 +449,18 @@ def check_out(out, names: Iterable[str], *, force: bool = False,
 def _install(out: Path, files: dict[str, Callable[[Path], None]]) -> list[Path]:
     """Write ``files`` (relative name to writer) and :data:`MANIFEST` into a staging folder
     inside ``out`` (named by :func:`r50lib._store.temporary_name`), then move each into
-    place, the manifest last (``os.replace``: a link at the target is replaced, not
-    followed). On failure nothing is moved, and a folder ``out`` created here is
-    removed again; a Ctrl-C while the files are moved is held until all are, then
-    reported as :class:`r50lib._store.Interrupted` saying that they are written."""
+    place, the manifest first (``os.replace``: a link at the target is replaced, not
+    followed). A failure while writing moves nothing, and a folder ``out`` created here
+    is removed again; should a move fail part way (an I/O error), the manifest already
+    lists every file, so a later ``--force`` replaces the ones that were moved. A Ctrl-C
+    while the files are moved is held until all are, then reported as
+    :class:`r50lib._store.Interrupted` saying that they are written."""
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     staging = _store.temporary_name(out, _JOB)
     staging.mkdir()
     manifest = {"job": _JOB, "version": 1, "files": sorted({*_recorded(out), *files})}
-    files = {**files, MANIFEST: lambda path: path.write_text(json.dumps(manifest, indent=1))}
+    files = {MANIFEST: lambda path: path.write_text(json.dumps(manifest, indent=1)), **files}
     try:
         for name, writer in files.items():
             (staging / name).parent.mkdir(parents=True, exist_ok=True)

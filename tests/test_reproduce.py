@@ -376,6 +376,26 @@ def test_a_failure_while_writing_leaves_the_folder_as_it_was(tmp_path, stepwise,
     assert not (tmp_path / "new").exists()
 
 
+def test_a_move_that_fails_part_way_leaves_files_a_rerun_may_replace(tmp_path, stepwise, monkeypatch):
+    # The manifest is moved first: the files moved before the failure are recorded.
+    _, result, figures, _ = stepwise
+    real, moved = os.replace, []
+
+    def replace(src, dst):
+        if len(moved) == 3:
+            raise OSError(5, "Input/output error")
+        moved.append(Path(dst).name)
+        real(src, dst)
+
+    monkeypatch.setattr(reproduce.os, "replace", replace)
+    with pytest.raises(OSError, match="Input/output error"):
+        reproduce.write(tmp_path, result, _two(figures))
+    assert moved[0] == reproduce.MANIFEST
+    monkeypatch.setattr(reproduce.os, "replace", real)
+    written = reproduce.write(tmp_path, result, _two(figures), force=True)
+    assert sorted(p.name for p in written) == sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
+
+
 REPOSITORY = Path(reproduce.__file__).resolve().parent.parent
 
 
