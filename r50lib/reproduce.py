@@ -101,8 +101,6 @@ FIGURES = "figures"
 TABLE2_FIGURE = "table2.png"
 #: The figure function of each kind of :data:`r50lib.cases.FIGURE_KINDS`.
 _DRAW = dict(zip(FIGURE_KINDS, (plots.trajectory, plots.velocity, plots.controls), strict=True))
-#: How the CSV files write numbers: the number policy of :mod:`r50lib.digits`.
-_FLOAT_FORMAT = digits.FORMAT
 
 
 @dataclass(frozen=True)
@@ -486,7 +484,7 @@ def _install(out: Path, files: dict[str, Callable[[Path], None]]) -> list[Path]:
 
 
 def _csv(frame: pd.DataFrame) -> Callable[[Path], None]:
-    return lambda path: frame.to_csv(path, index=False, float_format=_FLOAT_FORMAT)
+    return lambda path: frame.to_csv(path, index=False, float_format=digits.FORMAT)
 
 
 def _png(fig: Figure) -> Callable[[Path], None]:
