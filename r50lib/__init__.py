@@ -21,10 +21,11 @@ Data flows one way. A module imports only from the layers above its own (the tes
       ``digits``                                  how many digits a shown number keeps
  2    ``model``, ``trajectories``, ``frames``,    the R-50 model (eqs. 1-14, appendix),
       ``discretize``, ``riccati``, ``_qp``,       references, eqs. 57-58, zero-order hold,
-      ``_store``                                  eqs. 15-33, the box-constrained LQ
-                                                  solver, resumable chunk files
- 3    ``limits``, ``disturbance``                 eqs. 45-48 (degrees in, radians out);
-                                                  Dryden gusts (MIL-F-8785C)
+      ``_output``                                 eqs. 15-33, the box-constrained LQ
+                                                  solver, what a job may write where
+ 3    ``limits``, ``disturbance``, ``_store``     eqs. 45-48 (degrees in, radians out);
+                                                  Dryden gusts (MIL-F-8785C); resumable
+                                                  chunk files
  4    ``tracking``, ``metrics``, ``nonlinear``    eqs. 34-44 and Bryson's rule; every
                                                   per-run rule as an array kernel; the
                                                   quasi-nonlinear R-50 (truth model)

@@ -1,42 +1,39 @@
 """Resumable chunked work: an on-disk store of finished chunks and the scheduler that fills it.
 
-One concept (the files a job writes: its chunks, their manifest, its figure, and the rules
-of its output paths; and the scheduler that fills them), hence one module over 500 lines.
+One concept (a table computed chunk by chunk: its chunk files, the processes or the
+cluster that compute them, and the scaffold every resumable job runs, :func:`run_table`),
+hence one module over 500 lines.
 
 A long computation split into independent chunks (the designs of a weight sweep,
-:mod:`r50lib.sweep`) runs chunk by chunk in this process or in any
-``concurrent.futures.Executor`` (a process pool, a dask cluster), and each finished
-chunk (a DataFrame) is written to disk at once, so that an interruption loses at most
-the chunks in flight and running the same computation again only computes the rest.
+:mod:`r50lib.sweep`; the aircraft of a Monte-Carlo study, :mod:`r50lib.robustness`)
+runs chunk by chunk in this process or in any ``concurrent.futures.Executor`` (a
+process pool, a dask cluster), and each finished chunk (a DataFrame) is written to disk
+at once, so that an interruption loses at most the chunks in flight and running the
+same computation again only computes the rest.
 
 On disk, beside the result file ``out`` (``.parquet`` or ``.csv``)::
 
-    <out>.parts/manifest.json                 fingerprint, number of chunks, format
+    <out>.parts/manifest.json                 fingerprint, number of chunks, format,
+                                              and the other files the job wrote
     <out>.parts/chunk-000000-of-000012.<fmt>  one file per finished chunk
 
-Every file is written to a temporary name unique to the writing process (its pid and a
-random part, :func:`temporary_name`) and renamed into place (:func:`atomic_write`), so
-a chunk file exists only once complete, two runs writing the same file never collide,
-and a link in the file's place is replaced, never written through. The fingerprint is a
+Every file is written by :func:`r50lib._output.atomic_write` (a temporary name unique
+to the writing process, renamed into place), so a chunk file exists only once complete,
+two runs writing the same file never collide, and a link in the file's place is
+replaced, never written through. The paths are checked by the rules of every job's
+output (:func:`check_table`, :func:`r50lib._output.check_out`). The fingerprint is a
 hash of everything that decides the results (:func:`fingerprint`); ``out`` and its parts
 are only ever replaced when they carry the same fingerprint, so an unrelated file is
 never overwritten. The parts folder and its manifest are created with the first
 finished chunk: a computation that fails before leaves nothing behind.
 
-Ctrl-C during :func:`run_chunks` raises :class:`Interrupted`, whose message says how
-many chunks are kept and where; a worker process that dies raises :class:`WorkerLost`,
-saying the same. :func:`process_pool` is the process pool to run chunks in: its workers
-leave Ctrl-C to the parent, are stopped at once when the parent is interrupted, and
-exit when the parent dies (even by SIGKILL), so that they never outlive it.
-
-The rules of every job's output paths (``reproduce``, ``sweep``, ``robustness``), checked
-before any work: a folder is written only if a file can actually be created in it
-(:func:`check_folder`: permission bits say nothing to root or on a read-only file
-system) and if it is not one of r50lib's own (:func:`own_folder`: the repository root,
-its ``data/``, ``r50lib/``, ``notebooks/``, ``tests/``, ...); a file is replaced only if
-the same job wrote it there, as its manifest records (:func:`check_out`,
-:func:`check_figure`, :func:`write_figure`). And the executor of the ``--workers`` /
-``--scheduler`` options (:func:`check_workers`, :func:`pool_size`, :func:`executor`).
+Ctrl-C during :func:`run_chunks` raises :class:`r50lib._output.Interrupted`, whose
+message says how many chunks are kept and where; a worker process that dies raises
+:class:`WorkerLost`, saying the same. :func:`process_pool` is the process pool to run
+chunks in: its workers leave Ctrl-C to the parent, are stopped at once when the parent
+is interrupted, and exit when the parent dies (even by SIGKILL), so that they never
+outlive it. And the executor of the ``--workers`` / ``--scheduler`` options
+(:func:`check_workers`, :func:`pool_size`, :func:`executor`).
 """
 
 from __future__ import annotations
@@ -45,7 +42,6 @@ import hashlib
 import itertools
 import json
 import os
-import secrets
 import signal
 import sys
 import threading
@@ -59,20 +55,16 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from ._paths import DATA_DIR
+from ._output import Interrupted, Manifest, atomic_write, check_out
 from ._validation import as_instance
 
-__all__ = ["FORMATS", "FIGURE_SUFFIXES", "VERSION", "MAX_IN_FLIGHT", "ORPHAN_POLL",
-           "SCHEDULER_TIMEOUT", "REPOSITORY_FOLDERS", "own_folder", "check_folder",
-           "temporary_name", "check_out", "check_figure", "write_figure", "check_workers",
-           "pool_size", "executor", "fingerprint", "NoStore", "Store", "Interrupted",
-           "WorkerLost", "atomic_write", "held_interrupts", "process_pool", "run_chunks",
-           "chunk_progress"]
+__all__ = ["FORMATS", "VERSION", "MAX_IN_FLIGHT", "ORPHAN_POLL", "SCHEDULER_TIMEOUT",
+           "check_table", "parts_manifest", "check_workers", "pool_size", "executor",
+           "fingerprint", "NoStore", "Store", "WorkerLost", "process_pool", "run_chunks",
+           "chunk_progress", "run_table"]
 
 #: Suffixes of the result files a store writes.
 FORMATS = (".parquet", ".csv")
-#: Figure formats the jobs draw beside their result files.
-FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 #: How long a job waits for a dask.distributed scheduler (``--scheduler``) before giving up.
 SCHEDULER_TIMEOUT = "10s"
 #: Version of the on-disk layout (part of every fingerprint).
@@ -82,159 +74,33 @@ VERSION = 1
 MAX_IN_FLIGHT = 256
 #: How often (s) a worker of :func:`process_pool` checks that its parent is alive.
 ORPHAN_POLL = 0.5
-#: The folders of r50lib's repository that belong to the package, refused as output
-#: folders with everything inside them (:func:`own_folder`); the repository root itself is
-#: refused too, but not the folders a user makes in it (``results/``, ``sweeps/``).
-REPOSITORY_FOLDERS = ("r50lib", "data", "notebooks", "tests", "docs", "benchmarks", "requirements",
-                      ".ci", ".git")
-_PACKAGE = Path(__file__).resolve().parent
 
 
-def own_folder(folder) -> str | None:
-    """What ``folder`` is if it belongs to r50lib (None if it is the user's).
+def parts_manifest(out) -> Manifest:
+    """The manifest of the table ``out``: ``<out>.parts/manifest.json``, the chunk store's,
+    which also records the other files the job wrote (its figure)."""
+    out = Path(out)
+    return Manifest(out.with_name(out.name + ".parts") / "manifest.json")
 
-    r50lib's own folders are the package and the data folder
-    (:data:`r50lib._paths.DATA_DIR`) and, when the package lives in its repository (an
-    editable install), its :data:`REPOSITORY_FOLDERS`, each with everything inside it,
-    and the repository root itself (not the folders a user makes in it, such as
-    ``results/``). Links are followed: a link to ``data/`` is ``data/``.
 
-    Examples
-    --------
-    >>> own_folder(_PACKAGE / "figures")
-    "r50lib's package folder r50lib/"
+def check_table(out, name: str = "out", what: str = "this job") -> Path:
+    """``out`` as the path of a table file that a job may write, or ValueError naming ``name``.
+
+    It ends in one of :data:`FORMATS`, and the table and its parts folder obey the rules
+    of every job's output paths (:func:`r50lib._output.check_out`): in an existing folder
+    of the user's that can be written, not a folder, the parts folder not a file or a
+    link; an existing table is this job's only beside a chunk manifest (whether it is
+    the same computation, the fingerprint says: :meth:`Store.done`). ``what`` names the
+    job in the messages (``"this sweep"``).
     """
-    path = Path(folder).resolve()
-    owned = {_PACKAGE: f"r50lib's package folder {_PACKAGE.name}/",
-             Path(DATA_DIR).resolve(): "r50lib's data folder"}
-    root = _PACKAGE.parent
-    if (root / "pyproject.toml").is_file():
-        if path == root:
-            return "the r50lib repository itself"
-        owned.update({root / f: f"r50lib's {f}/ folder" for f in REPOSITORY_FOLDERS
-                      if root / f not in owned})
-    for own, what in owned.items():
-        if path == own or own in path.parents:
-            return what
-    return None
-
-
-def temporary_name(folder: Path, name: str) -> Path:
-    """A hidden name for a temporary ``name`` in ``folder``, unique to this process and
-    this call: ``.<name>.<pid>-<random>.tmp``."""
-    return Path(folder) / f".{name}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
-
-
-def check_folder(folder, name: str, *, writes=None) -> None:
-    """Refuse an output folder of a job unless it is the user's and can be written.
-
-    Parameters
-    ----------
-    folder : path-like
-        An existing folder.
-    name : str
-        The option the folder comes from, e.g. ``"--out"``.
-    writes : path-like, optional
-        The folder the job writes, when it is still to be made inside ``folder``
-        (default ``folder`` itself): the one that must not be r50lib's own.
-
-    Raises
-    ------
-    ValueError
-        Naming ``name``: ``folder`` is one of r50lib's own (:func:`own_folder`), or a file
-        cannot be created in it. Tried by writing a temporary file (:func:`temporary_name`)
-        and removing it: permission bits say nothing to root or on a read-only file system.
-    """
-    target = folder if writes is None else writes
-    own = own_folder(target)
-    if own is not None:
-        raise ValueError(f"{name}: {str(target)!r} belongs to r50lib ({own}), which no job "
-                         f"writes into; choose a folder of your own, e.g. results/ or sweeps/ "
-                         f"(both ignored by git)")
-    probe = temporary_name(Path(folder), "writable")
-    try:
-        with open(probe, "xb") as file:
-            file.write(b"r50lib")
-    except OSError as exc:
-        raise ValueError(f"{name}: cannot write in {folder} ({exc.strerror or exc})") from None
-    finally:
-        try:
-            probe.unlink()
-        except OSError:
-            pass
-
-
-def check_out(out, name: str = "out") -> Path:
-    """``out`` as a path ending in one of :data:`FORMATS` in an existing folder of the user's
-    that can be written (:func:`check_folder`), not itself a folder, and whose parts folder
-    is not a file or a link; or ValueError naming ``name``."""
     path = Path(out)
     if path.suffix.lower() not in FORMATS:
         raise ValueError(f"{name} must end in {' or '.join(FORMATS)}, got {str(out)!r}")
-    if not path.parent.is_dir():
-        raise ValueError(f"{name}: directory {path.parent} does not exist")
-    check_folder(path.parent, name)
-    if path.is_dir():
-        raise ValueError(f"{name} must be a file path, {path} is a directory")
-    parts = path.with_name(path.name + ".parts")
-    if parts.is_symlink():
-        raise ValueError(f"{name}: {parts} (where the finished chunks go) is a link; remove it "
-                         f"or choose another path")
-    if parts.exists() and not parts.is_dir():
-        raise ValueError(f"{name}: {parts} (where the finished chunks go) is a file")
+    manifest = parts_manifest(path)
+    check_out(path.parent, [path.name, manifest.path.relative_to(path.parent)], manifest,
+              what=what, name=name, create=False,
+              owned=[path] if manifest.path.is_file() else [])
     return path
-
-
-def _manifest_path(out) -> Path:
-    out = Path(out)
-    return out.with_name(out.name + ".parts") / "manifest.json"
-
-
-def _read_json(path: Path):
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _key(path) -> str:
-    """How a manifest names a file: its folder resolved, its own name kept (a link at the
-    file is not followed)."""
-    path = Path(path)
-    return str(path.parent.resolve() / path.name)
-
-
-def check_figure(figure, out, what: str, name: str = "--figure") -> Path:
-    """The path of a job's figure drawn beside its result file ``out``, or ValueError.
-
-    It must end in one of :data:`FIGURE_SUFFIXES`, in an existing folder of the user's
-    that can be written (:func:`check_folder`); an existing file (or link) there is
-    replaced only when the manifest of ``out`` records that this job wrote it
-    (:func:`write_figure`), otherwise refused, naming ``name`` and ``what`` the job is.
-    """
-    path = Path(figure)
-    if path.suffix.lower() not in FIGURE_SUFFIXES or not path.parent.is_dir():
-        raise ValueError(f"{name} must end in {', '.join(FIGURE_SUFFIXES)} in an existing "
-                         f"folder, got {str(figure)!r}")
-    check_folder(path.parent, name)
-    if path.is_dir() and not path.is_symlink():
-        raise ValueError(f"{name}: {str(figure)!r} is a folder")
-    manifest = _read_json(_manifest_path(out)) or {}
-    if os.path.lexists(path) and _key(path) not in manifest.get("figures", []):
-        raise ValueError(f"{name}: {str(figure)!r} exists and was not written by this {what}; "
-                         f"remove it or choose another path")
-    return path
-
-
-def write_figure(figure: Path, out, write: Callable[[Path], None]) -> None:
-    """Write a job's figure (checked by :func:`check_figure`) with :func:`atomic_write`
-    and record it in the manifest of ``out``, so that the same job run again replaces it."""
-    atomic_write(Path(figure), write)
-    path = _manifest_path(out)
-    manifest = _read_json(path)
-    if manifest is not None and _key(figure) not in manifest.setdefault("figures", []):
-        manifest["figures"].append(_key(figure))
-        atomic_write(path, lambda p: p.write_text(json.dumps(manifest, indent=1)))
 
 
 def check_workers(workers, scheduler) -> None:
@@ -330,7 +196,7 @@ class Store:
     Parameters
     ----------
     out : path-like
-        The result file, checked by :func:`check_out`.
+        The result file, checked by :func:`check_table`.
     fingerprint : str
         :func:`fingerprint` of the computation.
     n_chunks : int
@@ -355,8 +221,8 @@ class Store:
     def _chunk_path(self, index: int) -> Path:
         return self.parts / f"chunk-{index:06d}-of-{self.n_chunks:06d}.{self.format}"
 
-    def _manifest(self):
-        return _read_json(self.parts / "manifest.json")
+    def _manifest(self) -> dict | None:
+        return parts_manifest(self.out).read()
 
     def done(self) -> set[int]:
         """Indices of finished chunks; raise ValueError if ``out`` is not ours."""
@@ -380,10 +246,9 @@ class Store:
         """Store a finished chunk; the first creates the parts folder and its manifest."""
         self.parts.mkdir(exist_ok=True)
         if self._manifest() is None:
-            manifest = {"fingerprint": self.fingerprint, "n_chunks": self.n_chunks,
-                        "format": self.format, "version": VERSION, "figures": []}
-            atomic_write(self.parts / "manifest.json",
-                         lambda p: p.write_text(json.dumps(manifest, indent=1)))
+            parts_manifest(self.out).write({"fingerprint": self.fingerprint,
+                                            "n_chunks": self.n_chunks, "format": self.format,
+                                            "version": VERSION, "files": []})
         atomic_write(self._chunk_path(index), lambda p: self._write_frame(frame, p, index=False))
 
     def read(self, index: int) -> pd.DataFrame:
@@ -408,37 +273,6 @@ class Store:
             frame.to_parquet(path, index=index)
         else:
             frame.to_csv(path, index=index)
-
-
-def atomic_write(path: Path, write) -> None:
-    """Write ``path`` through a temporary file in the same directory and rename it into
-    place: a reader never sees a partial file, a link at ``path`` is replaced, not
-    written through, and two processes (or threads) writing ``path`` at once never share
-    a temporary name (:func:`temporary_name`). ``write(tmp)`` writes the temporary file;
-    if it fails, the temporary file is removed."""
-    tmp = temporary_name(path.parent, path.name)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-class Interrupted(KeyboardInterrupt):
-    """Ctrl-C in a job; the message says exactly what is kept, and where.
-
-    Parameters
-    ----------
-    message : str
-        What is kept, e.g. ``"3 of 12 chunks are kept in s.csv.parts"``.
-    then : str, optional
-        What the user can do next; default: run the same command again to resume.
-    """
-
-    def __init__(self, message: str, then: str = "run the same command again to resume"):
-        super().__init__(message)
-        self.then = then
 
 
 class WorkerLost(RuntimeError):
@@ -579,22 +413,6 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
     return [results[i] for i in range(len(chunks))]
 
 
-@contextmanager
-def held_interrupts() -> Iterator[list]:
-    """Hold Ctrl-C while a step that must not stop halfway runs (moving a job's files into
-    place): the list it yields records each Ctrl-C, for the caller to act on after the
-    step. Only the main thread receives Ctrl-C; elsewhere nothing is held."""
-    came: list[bool] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield came
-        return
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: came.append(True))
-    try:
-        yield came
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 #: The bar of the chunk :func:`run_chunks` runs in this thread (see :func:`chunk_progress`).
 _CURRENT = threading.local()
 
@@ -649,3 +467,62 @@ def _run_in(executor: Executor, fn: Callable, shared, chunks: Sequence, pending:
         if not isinstance(executor, _Pool):
             for future in futures:
                 future.cancel()
+
+
+def run_table(fn: Callable, problem, chunks: Sequence, fingerprint: Callable[[], str], *,
+              out=None, dtypes: Mapping[str, type], what: str, writer: str, inputs: str,
+              assemble: Callable[[pd.DataFrame], pd.DataFrame] = lambda table: table,
+              executor: Executor | None = None, progress: bool = True, desc: str = "chunks",
+              unit: str = "chunk", sizes: Sequence[int] | None = None) -> pd.DataFrame:
+    """A table computed chunk by chunk, resumable through ``out``: the scaffold of every job.
+
+    Checks ``executor``, ``progress`` and ``out`` (:func:`check_table`), opens the store
+    of ``out`` (:class:`Store`, or :class:`NoStore` without ``out``), runs ``fn(problem,
+    chunk)`` for every chunk not yet stored (:func:`run_chunks`), and writes the chunks'
+    rows, in order and passed through ``assemble``, to ``out``.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(problem, chunk) -> pandas.DataFrame``, a module-level function (an executor
+        pickles it).
+    problem
+        The data every chunk needs.
+    chunks : sequence
+    fingerprint : callable
+        ``fingerprint() -> str``: :func:`fingerprint` of everything that decides the rows;
+        called only with ``out``.
+    out : str or path-like, optional
+        ``.parquet`` or ``.csv`` file of the table (and its parts, see the module
+        docstring).
+    dtypes, what, writer, inputs
+        As for :class:`Store`.
+    assemble : callable, optional
+        ``assemble(table) -> table``: the concatenated rows of the chunks (a fresh index)
+        made the job's table (its index, columns of its own).
+    executor, progress, desc, unit, sizes
+        As for :func:`run_chunks`.
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``executor``, ``progress`` or ``out``, before any chunk; ValueError also when
+        ``out`` exists and is not this computation.
+    r50lib._output.Interrupted, WorkerLost
+        See :func:`run_chunks`.
+    """
+    if executor is not None:
+        as_instance(executor, "executor", Executor, "a concurrent.futures.Executor or None")
+    as_instance(progress, "progress", bool, "True or False")
+    store = NoStore() if out is None else Store(
+        check_table(out, what=f"this {what}"), fingerprint(), len(chunks), dtypes=dtypes,
+        what=what, writer=writer, inputs=inputs)
+    results = run_chunks(fn, problem, chunks, store=store, executor=executor,
+                         progress=progress, desc=desc, unit=unit, sizes=sizes)
+    table = assemble(pd.concat(results, ignore_index=True))
+    store.finish(table)
+    return table

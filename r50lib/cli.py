@@ -29,7 +29,7 @@ import argparse
 import os
 import sys
 
-from . import _store, robustness_job, sweep_job
+from . import _output, _store, robustness_job, sweep_job
 from . import reproduce as _reproduce
 from .cases import MAX_DT, METHODS
 from .disturbance import INTENSITIES
@@ -181,7 +181,7 @@ def main(argv=None) -> int:
     except (OSError, _store.WorkerLost) as err:
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 1
-    except _store.Interrupted as err:
+    except _output.Interrupted as err:
         print(f"interrupted: {_one_line(err)}" + (f"; {err.then}" if err.then else ""),
               file=sys.stderr)
         return 130

@@ -39,8 +39,9 @@ Each step is a function that a notebook can call on its own::
 output path is checked first (:func:`check_out`), then everything is computed and
 drawn, and only then written, through a staging folder, so that a failure leaves the
 folder as it was. The folder is never one of r50lib's own (the repository root, its
-``data/``, ``r50lib/``, ``notebooks/``, ... : :func:`r50lib._store.own_folder`), and it
-is tried by writing a temporary file, as every job's (:func:`r50lib._store.check_folder`).
+``data/``, ``r50lib/``, ``notebooks/``, ... : :func:`r50lib._output.own_folder`), and it
+is tried by writing a temporary file: the rules of every job's output paths
+(:func:`r50lib._output.check_out`).
 Beside the results, :data:`MANIFEST` lists the files the job wrote: ``force`` replaces
 only those (a file of the same name that reproduce did not write is refused), and a
 link in their place is replaced by a file: a link's target is never written.
@@ -48,9 +49,6 @@ link in their place is replaced by a file: a link's target is never written.
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
 import sys
 import threading
 from collections.abc import Callable, Iterable
@@ -62,7 +60,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from . import _store, claims, digits, flight, metrics, plots
+from . import _output, claims, digits, flight, metrics, plots
 from ._validation import as_instance, as_names, check_memory
 from .cases import (
     FIGURE_KINDS,
@@ -338,34 +336,25 @@ def draw(result: Reproduction, *, progress: bool = False) -> dict[str, Figure]:
     return drawn
 
 
-def _recorded(out: Path) -> set[str]:
-    """The files :data:`MANIFEST` in ``out`` says reproduce wrote there (none without one);
-    ValueError if it is not reproduce's."""
-    path = out / MANIFEST
-    if not os.path.lexists(path):
-        return set()
-    try:
-        manifest = json.loads(path.read_text())
-        files = manifest["files"] if manifest.get("job") == _JOB else None
-    except (OSError, ValueError, TypeError, KeyError, AttributeError):
-        files = None
-    if not isinstance(files, list):
-        raise ValueError(f"--out: {str(path)!r} is not a manifest of reproduce (the list of "
-                         f"the files it wrote there); remove it or choose another --out")
-    return {str(f) for f in files}
+def _manifest(out) -> _output.Manifest:
+    """The job's record in the folder ``out``, :data:`MANIFEST`."""
+    return _output.Manifest(Path(out) / MANIFEST, _JOB)
 
 
 def check_out(out, names: Iterable[str], *, force: bool = False,
               force_option: str = "--force") -> Path:
     """Check that the files ``names`` may be written into the folder ``out``; create nothing.
 
+    The rules of every job's output paths (:func:`r50lib._output.check_out`), with the
+    files that reproduce wrote there recorded in :data:`MANIFEST`.
+
     Parameters
     ----------
     out : str or path-like
         The output folder: an existing folder, empty unless ``force``, or a path whose
         nearest existing ancestor is a folder; not one of r50lib's own
-        (:func:`r50lib._store.own_folder`), and a folder in which a file can be created
-        (tried: :func:`r50lib._store.check_folder`).
+        (:func:`r50lib._output.own_folder`), and a folder in which a file can be created
+        (tried: :func:`r50lib._output.check_folder`).
     names : iterable of str
         Paths relative to ``out`` (e.g. :attr:`Plan.outputs`); their folders are
         created, their files written.
@@ -387,100 +376,12 @@ def check_out(out, names: Iterable[str], *, force: bool = False,
     ValueError
         Naming ``--out`` and the path: a file or broken link where the folder goes, a
         folder under a file, one of r50lib's own folders, a folder that cannot be
-        written, a non-empty folder without ``force``, a file that reproduce did not
-        write where it writes one, or a folder (or a file) where a file (or a folder)
-        must go.
+        written, a non-empty folder without ``force``, a manifest that is not
+        reproduce's, a file that reproduce did not write where it writes one, or a
+        folder (or a file) where a file (or a folder) must go.
     """
-    out = Path(out)
-    if out.is_symlink() and not out.exists():
-        raise ValueError(f"--out: {str(out)!r} is a broken link")
-    if out.exists():
-        if not out.is_dir():
-            raise ValueError(f"--out: {str(out)!r} exists and is not a folder")
-        _store.check_folder(out, "--out")
-        if any(out.iterdir()) and not force:
-            raise ValueError(f"--out: folder {str(out)!r} is not empty; use {force_option} to "
-                             f"write into it (it replaces only the files an earlier reproduce "
-                             f"wrote there) or choose another folder")
-    else:
-        ancestor = next(p for p in out.parents if p.exists())
-        broken = next((p for p in out.parents if p.is_symlink() and not p.exists()), None)
-        if broken is not None:
-            raise ValueError(f"--out: {str(out)!r} lies under {str(broken)!r}, which is a broken "
-                             f"link")
-        if not ancestor.is_dir():
-            raise ValueError(f"--out: {str(out)!r} lies under {str(ancestor)!r}, which is a file, "
-                             f"not a folder")
-        _store.check_folder(ancestor, "--out", writes=out)
-        return out
-    names = [Path(n) for n in names]
-    recorded = _recorded(out)
-    linked = set()
-    for folder in sorted({n.parent for n in names if n.parent != Path(".")}):
-        path = out / folder
-        if path.is_symlink():
-            if not any(Path(f).parent == folder for f in recorded):
-                raise ValueError(f"--out: {str(path)!r} is a link where reproduce puts its "
-                                 f"{folder} folder, and not one it made; remove it or choose "
-                                 f"another --out")
-            linked.add(folder)            # replaced by a folder of our own
-        elif path.exists() and not path.is_dir():
-            raise ValueError(f"--out: {str(path)!r} is a file where reproduce puts its "
-                             f"{folder} folder; remove it or choose another --out")
-        elif path.is_dir():
-            _store.check_folder(path, "--out")
-    for name in names:
-        path = out / name
-        if name.parent not in linked and path.is_dir() and not path.is_symlink():
-            raise ValueError(f"--out: {str(path)!r} is a folder where reproduce writes a file; "
-                             f"remove it or choose another --out")
-    for name in names:
-        path = out / name
-        if os.path.lexists(path) and str(name) not in recorded:
-            raise ValueError(f"--out: {str(path)!r} exists and was not written by reproduce; "
-                             f"{force_option} replaces only the files an earlier reproduce "
-                             f"wrote there ({MANIFEST} lists them): move it away or choose "
-                             f"another --out")
-    return out
-
-
-def _install(out: Path, files: dict[str, Callable[[Path], None]]) -> list[Path]:
-    """Write ``files`` (relative name to writer) and :data:`MANIFEST` into a staging folder
-    inside ``out`` (named by :func:`r50lib._store.temporary_name`), then move each into
-    place, the manifest first (``os.replace``: a link at the target is replaced, not
-    followed). A failure while writing moves nothing, and a folder ``out`` created here
-    is removed again; should a move fail part way (an I/O error), the manifest already
-    lists every file, so a later ``--force`` replaces the ones that were moved. A Ctrl-C
-    while the files are moved is held until all are, then reported as
-    :class:`r50lib._store.Interrupted` saying that they are written."""
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    staging = _store.temporary_name(out, _JOB)
-    staging.mkdir()
-    manifest = {"job": _JOB, "version": 1, "files": sorted({*_recorded(out), *files})}
-    files = {MANIFEST: lambda path: path.write_text(json.dumps(manifest, indent=1)), **files}
-    try:
-        for name, writer in files.items():
-            (staging / name).parent.mkdir(parents=True, exist_ok=True)
-            writer(staging / name)
-        with _store.held_interrupts() as interrupted:
-            for folder in sorted({Path(n).parent for n in files if Path(n).parent != Path(".")}):
-                if (out / folder).is_symlink():
-                    (out / folder).unlink()
-                (out / folder).mkdir(parents=True, exist_ok=True)
-            for name in files:
-                os.replace(staging / name, out / name)
-    except BaseException:
-        if created:
-            shutil.rmtree(out, ignore_errors=True)
-        raise
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    if interrupted:
-        raise _store.Interrupted(f"the {len(files)} files of reproduce were written to {out} "
-                                 f"before the interruption took effect (README.md there says "
-                                 f"what each is)", then="")
-    return [out / name for name in files]
+    return _output.check_out(out, names, _manifest(out), what=_JOB, force=force,
+                             force_option=force_option)
 
 
 def _csv(frame: pd.DataFrame) -> Callable[[Path], None]:
@@ -511,7 +412,7 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
     Returns
     -------
     list of pathlib.Path
-        The files written, :data:`MANIFEST` last.
+        The files written, :data:`MANIFEST` first.
     """
     as_instance(result, "result", Reproduction, "a Reproduction (see reproduce.run)")
     names = [*FILES, *(f"{FIGURES}/{name}" for name in figures)]
@@ -520,7 +421,8 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
              "cases.csv": _csv(result.rows), "nonlinear.csv": _csv(result.nonlinear),
              "README.md": lambda path: path.write_text(readme(result, figures)),
              **{f"{FIGURES}/{name}": _png(fig) for name, fig in figures.items()}}
-    return _install(out, files)
+    return _output.install(out, files, _manifest(out), what=_JOB,
+                           note=" (README.md there says what each is)")
 
 
 def _sampling_note(result: Reproduction) -> str:
@@ -755,7 +657,7 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     ValueError
         Before any work, for an output path that cannot be written (:func:`check_out`),
         ``dt`` out of range, or methods that leave out a case's paper method.
-    r50lib._store.Interrupted
+    r50lib._output.Interrupted
         On Ctrl-C once the files are written, saying so (before, nothing is written).
     """
     as_instance(progress, "progress", bool, "True or False")
@@ -768,7 +670,7 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     try:
         print(report(result), file=stream)
     except KeyboardInterrupt:
-        raise _store.Interrupted(f"reproduce had written its {len(written)} files to {out} "
+        raise _output.Interrupted(f"reproduce had written its {len(written)} files to {out} "
                                  f"(README.md there says what each is); only the printed "
                                  f"report is missing", then="") from None
     print(f"\nwrote {len(written)} files to {out}: {', '.join(FILES)}, {len(figures)} "

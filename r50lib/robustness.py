@@ -94,7 +94,6 @@ from __future__ import annotations
 import copy
 import numbers
 from collections.abc import Sequence
-from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
@@ -660,11 +659,6 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     track_bound = as_finite_float(track_bound, "track_bound", positive=True)
     samples, sigma, chunk_size = check_study(names, samples, sigma, chunk_size, ref.t.size,
                                              gusts=intensity is not None)
-    if executor is not None:
-        as_instance(executor, "executor", Executor, "a concurrent.futures.Executor or None")
-    as_instance(progress, "progress", bool, "True or False")
-    if out is not None:
-        out = _store.check_out(out)
 
     factors = draw_factors(names, samples, sigma, seed)
     per_sample = wind is not None and wind.ndim == 3
@@ -674,17 +668,13 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
                        track_bound=track_bound, substeps=flight.min_substeps(heli, controller.dt))
     chunks = [(i, factors[i:i + chunk_size], wind[i:i + chunk_size] if per_sample else None)
               for i in range(0, samples, chunk_size)]
-    store = (_store.NoStore() if out is None else _store.Store(
-        out, _fingerprint(problem, samples, sigma, chunk_size, wind), len(chunks),
-        dtypes={"sample": int} | {c: bool if c in VERDICTS else float for c in columns(names)},
+    return _store.run_table(
+        _run_chunk, problem, chunks, lambda: _fingerprint(problem, samples, sigma, chunk_size, wind),
+        out=out, dtypes={"sample": int} | {c: bool if c in VERDICTS else float for c in columns(names)},
         what="Monte-Carlo study", writer="r50lib.robustness.monte_carlo",
-        inputs="model, controller, reference, samples, sigma, seed, wind or chunk_size"))
-    results = _store.run_chunks(_run_chunk, problem, chunks, store=store, executor=executor,
-                                progress=progress, desc="monte carlo", unit="aircraft",
-                                sizes=[c[1].shape[0] for c in chunks])
-    table = pd.concat(results, ignore_index=True).set_index("sample")
-    store.finish(table)
-    return table
+        inputs="model, controller, reference, samples, sigma, seed, wind or chunk_size",
+        assemble=lambda table: table.set_index("sample"), executor=executor, progress=progress,
+        desc="monte carlo", unit="aircraft", sizes=[c[1].shape[0] for c in chunks])
 
 
 def nominal(heli, controller, reference, wind=None, *, track_bound=TRACK_BOUND) -> pd.Series:

@@ -10,7 +10,8 @@ dask.distributed cluster), writes the table to a ``.csv`` or ``.parquet`` file
 parameters that matter most (with a warning when the samples are too few to trust the
 ranking). Every argument and output path is checked before any flight, the memory of
 the study estimated before anything is drawn, and ``--workers`` capped by the work and
-the cores.
+the cores. The table and the figure obey the rules of every job's output paths
+(:func:`r50lib._output.check_out`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from contextlib import ExitStack
 
 import pandas as pd
 
-from . import _store, digits, flight, plots, robustness, trajectories
+from . import _output, _store, digits, flight, plots, robustness, trajectories
 from ._validation import as_choice
 from .cases import load_cases
 from .disturbance import INTENSITIES
@@ -37,6 +38,8 @@ DESIGN_MODELS = ("hover", "cruise")
 DT = 0.01
 #: How many of the ranked parameters the job prints.
 SHOWN_PARAMETERS = 6
+#: The job in the messages about its files.
+_WHAT = "this study"
 
 
 def _design_note(controller: str, design_model: str) -> str | None:
@@ -124,15 +127,15 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
     ------
     TypeError, ValueError
         For an invalid argument or output path, before any flight.
-    r50lib._store.Interrupted
+    r50lib._output.Interrupted
         On Ctrl-C, saying how many chunks are kept (or that the table is written and the
         figure is not); the same call resumes.
     r50lib._store.WorkerLost
         When a worker process dies, saying how many chunks are kept.
     """
-    out = _store.check_out(out, "--out")
-    figure = _store.check_figure(out.with_suffix(".robustness.png") if figure is None else figure,
-                                 out, "study")
+    out = _store.check_table(out, "--out", _WHAT)
+    figure = _output.check_figure(out.with_suffix(".robustness.png") if figure is None else figure,
+                                  _store.parts_manifest(out), _WHAT)
     as_choice(controller, "--controller", CONTROLLERS)
     cases = load_cases()
     if case is not None and case not in cases:
@@ -170,7 +173,7 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         _report(table, out, figure, (heli, ctl, reference), label,
                 _design_note(controller, design_model), title, weather, stream)
     except KeyboardInterrupt:
-        raise _store.Interrupted(f"the table {out} is written, the figure {figure} and the "
+        raise _output.Interrupted(f"the table {out} is written, the figure {figure} and the "
                                  f"summary are not") from None
     return table
 
@@ -182,8 +185,9 @@ def _report(table: pd.DataFrame, out, figure, flown: tuple, label: str, note: st
     calm = robustness.nominal(*flown)["rms"]
     fig = plots.robustness_histograms(table, nominal=calm, track_bound=robustness.TRACK_BOUND,
                                       title=title)
-    _store.write_figure(figure, out, lambda tmp: fig.savefig(
-        tmp, dpi=110, format=figure.suffix.lstrip(".").lower()))
+    _output.install(figure.parent, {figure.name: lambda tmp: fig.savefig(
+        tmp, dpi=110, format=figure.suffix.lstrip(".").lower())}, _store.parts_manifest(out),
+        what=_WHAT)
     print(f"{label}; {weather}; nominal model in calm air: RMS 3-D error {digits.short(calm)} ft",
           file=stream)
     if note is not None:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from concurrent.futures import Executor
 
 import numpy as np
 import pandas as pd
@@ -219,7 +218,7 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
         For any argument out of range (``dt`` too small for the memory included), before
         any work is done or any file written; also when ``out`` exists and is not this
         sweep.
-    r50lib._store.Interrupted
+    r50lib._output.Interrupted
         On Ctrl-C (a KeyboardInterrupt), saying how many chunks ``out``'s parts keep.
 
     Notes
@@ -260,11 +259,6 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
     as_choice(bounds, "bounds", BOUNDS)
     lower, upper = to_bounds(limits)
     chunk_size = _chunk_size(chunk_size)
-    if executor is not None:
-        as_instance(executor, "executor", Executor, "a concurrent.futures.Executor or None")
-    as_instance(progress, "progress", bool, "True or False")
-    if out is not None:
-        out = _store.check_out(out)
     check_memory(8.0 * _engine.FLOATS_PER_SAMPLE * reference.samples(dt), "dt", dt)
     ref = reference.resample(dt)
     Phi, Gamma = zoh(A_p, B_p, dt)
@@ -274,17 +268,17 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
                               lower=lower, upper=upper, saturate=bounds == "saturate")
     loops, inverse = _engine.distinct(items)
     chunks = [loops[i:i + chunk_size] for i in range(0, len(loops), chunk_size)]
-    store = (_store.NoStore() if out is None else _store.Store(
-        out, _fingerprint(problem, items, chunk_size), len(chunks),
-        dtypes={c: float for c in _engine.FLOAT_COLUMNS} | {"stable": bool, "error": str},
+
+    def assemble(table: pd.DataFrame) -> pd.DataFrame:
+        table = table.iloc[inverse].reset_index(drop=True)
+        table[["eta", "q", "r"]] = [(g.eta, g.q, g.r) if isinstance(g, _engine.Gain) else g
+                                    for g in items]
+        table.index.name = "design"
+        return table
+
+    return _store.run_table(
+        _engine.run_chunk, problem, chunks, lambda: _fingerprint(problem, items, chunk_size),
+        out=out, dtypes={c: float for c in _engine.FLOAT_COLUMNS} | {"stable": bool, "error": str},
         what="sweep", writer="r50lib.sweep.run",
-        inputs="plant, reference, weights, dt, bounds or chunk_size"))
-    results = _store.run_chunks(_engine.run_chunk, problem, chunks, store=store,
-                                executor=executor, progress=progress, desc="sweep")
-    table = pd.concat(results, ignore_index=True)
-    table = table.iloc[inverse].reset_index(drop=True)
-    table[["eta", "q", "r"]] = [(g.eta, g.q, g.r) if isinstance(g, _engine.Gain) else g
-                                for g in items]
-    table.index.name = "design"
-    store.finish(table)
-    return table
+        inputs="plant, reference, weights, dt, bounds or chunk_size", assemble=assemble,
+        executor=executor, progress=progress, desc="sweep")

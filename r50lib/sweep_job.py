@@ -9,7 +9,8 @@ and prints the front, and why the designs that are not stable are not. Every arg
 and output path is checked before a cluster is contacted or a file written, and
 ``workers`` capped by the work and the cores. Worker processes (``workers > 1``) never
 outlive the job (:func:`r50lib._store.process_pool`); Ctrl-C keeps the finished chunks
-and says so (:class:`r50lib._store.Interrupted`).
+and says so (:class:`r50lib._output.Interrupted`). The table and the figure obey the
+rules of every job's output paths (:func:`r50lib._output.check_out`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import _store, digits, model, plots, trajectories
+from . import _output, _store, digits, model, plots, trajectories
 from . import sweep as _sweep
 from ._validation import as_choice
 from .cases import sample_period
@@ -33,6 +34,8 @@ __all__ = ["SWEEP_DEFAULTS", "LAWS", "weight_sweep"]
 SWEEP_DEFAULTS = {"eta": (0.01, 0.1, 1.0, 5.0), "q": (0.01, 0.1, 1.0), "r": (0.01, 0.1, 1.0)}
 #: The law each ``bounds`` flies, as the figure and the summary name it.
 LAWS = {None: "unbounded LQR", "saturate": "clamped LQR"}
+#: The job in the messages about its files.
+_WHAT = "this sweep"
 #: Columns of the Pareto front that :func:`weight_sweep` prints.
 _SHOWN = ("eta", "q", "r", "energy", "mse_n", "mse_e", "mse_a", "max_abs_lat_deg",
           "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg")
@@ -95,15 +98,15 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     TypeError, ValueError
         Before any work, for an invalid argument or an output path that cannot be
         written (naming the option: ``--out``, ``--figure``, ``--scheduler``, ...).
-    r50lib._store.Interrupted
+    r50lib._output.Interrupted
         On Ctrl-C, saying how many chunks are kept (or that the table is written and the
         figure is not); the same call resumes.
     r50lib._store.WorkerLost
         When a worker process dies, saying how many chunks are kept.
     """
-    out = _store.check_out(out, "--out")
-    figure = _store.check_figure(out.with_suffix(".pareto.png") if figure is None else figure,
-                                 out, "sweep")
+    out = _store.check_table(out, "--out", _WHAT)
+    figure = _output.check_figure(out.with_suffix(".pareto.png") if figure is None else figure,
+                                  _store.parts_manifest(out), _WHAT)
     dt = sample_period(dt)
     _store.check_workers(workers, scheduler)
     if Path(trajectory).exists() and Path(trajectory).resolve() == out.resolve():
@@ -123,7 +126,7 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
         _report(table, out, figure, f"R-50 weight sweep: {trajectory}, dt = {dt:g} s, {law}",
                 law, stream)
     except KeyboardInterrupt:
-        raise _store.Interrupted(f"the table {out} is written, the figure {figure} and the "
+        raise _output.Interrupted(f"the table {out} is written, the figure {figure} and the "
                                  f"summary are not") from None
     return table
 
@@ -145,8 +148,9 @@ def _report(table: pd.DataFrame, out, figure, title: str, law: str, stream) -> N
               f"error column of {out}", file=stream)
         return
     fig = plots.pareto(table, law=law, title=title)
-    _store.write_figure(figure, out, lambda tmp: fig.savefig(
-        tmp, dpi=110, format=figure.suffix.lstrip(".").lower()))
+    _output.install(figure.parent, {figure.name: lambda tmp: fig.savefig(
+        tmp, dpi=110, format=figure.suffix.lstrip(".").lower())}, _store.parts_manifest(out),
+        what=_WHAT)
     why = ("" if table["stable"].all() else
            f" (not stable: {_why_not(table)}; the error column of {out} says more)")
     print(f"{len(table)} designs, {int(table['stable'].sum())} stable{why}; Pareto front "

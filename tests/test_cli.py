@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from r50lib import _store, cli, sweep_job
+from r50lib import _output, cli, sweep_job
 from r50lib import reproduce as reproduce_job
 
 FAST_DT = "0.025"
@@ -77,7 +77,7 @@ def test_help_says_what_the_program_does_in_plain_sentences():
     (TypeError("progress must be True or False"), 2, "error: progress must be True or False"),
     (OSError(28, "No space left on device"), 1, "error: [Errno 28] No space left on device"),
     (KeyboardInterrupt(), 130, "interrupted: nothing was written"),
-    (_store.Interrupted("3 of 12 chunks are kept in s.csv.parts"), 130,
+    (_output.Interrupted("3 of 12 chunks are kept in s.csv.parts"), 130,
      "interrupted: 3 of 12 chunks are kept in s.csv.parts; run the same command again to "
      "resume"),
 ])

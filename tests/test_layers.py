@@ -17,8 +17,8 @@ PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
     ("_validation", "_paths", "digits"),
-    ("model", "trajectories", "frames", "discretize", "riccati", "_qp", "_store"),
-    ("limits", "disturbance"),
+    ("model", "trajectories", "frames", "discretize", "riccati", "_qp", "_output"),
+    ("limits", "disturbance", "_store"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled"),
     ("bounded", "sweep", "tracker"),

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from r50lib import claims, metrics, reproduce
+from r50lib import _output, claims, metrics, reproduce
 from r50lib.cases import METHODS, ROW_COLUMNS, load_cases, run_case
 
 # receding horizon (the slowest method, tested in test_bounded.py) is left out here
@@ -387,11 +387,11 @@ def test_a_move_that_fails_part_way_leaves_files_a_rerun_may_replace(tmp_path, s
         moved.append(Path(dst).name)
         real(src, dst)
 
-    monkeypatch.setattr(reproduce.os, "replace", replace)
+    monkeypatch.setattr(os, "replace", replace)
     with pytest.raises(OSError, match="Input/output error"):
         reproduce.write(tmp_path, result, _two(figures))
     assert moved[0] == reproduce.MANIFEST
-    monkeypatch.setattr(reproduce.os, "replace", real)
+    monkeypatch.setattr(os, "replace", real)
     written = reproduce.write(tmp_path, result, _two(figures), force=True)
     assert sorted(p.name for p in written) == sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
 
@@ -460,7 +460,7 @@ def test_ctrl_c_after_the_files_are_written_says_they_are(tmp_path, monkeypatch)
         raise KeyboardInterrupt
 
     monkeypatch.setattr(reproduce, "report", interrupted)
-    with pytest.raises(reproduce._store.Interrupted, match=r"^reproduce had written its 1 "
+    with pytest.raises(_output.Interrupted, match=r"^reproduce had written its 1 "
                                                            r"files to .*report is missing$"):
         reproduce.reproduce(tmp_path / "new", progress=False, methods=("lqr", "optimal"))
 
@@ -478,8 +478,8 @@ def test_ctrl_c_while_the_files_are_moved_into_place_waits_for_all(tmp_path, ste
         calls.append(dst)
         real(src, dst)
 
-    monkeypatch.setattr(reproduce.os, "replace", replace_after_ctrl_c)
-    with pytest.raises(reproduce._store.Interrupted, match=r"^the 8 files of reproduce were "
+    monkeypatch.setattr(os, "replace", replace_after_ctrl_c)
+    with pytest.raises(_output.Interrupted, match=r"^the 8 files of reproduce were "
                                                            r"written to .* before the "
                                                            r"interruption took effect"):
         reproduce.write(tmp_path / "out", result, figures)

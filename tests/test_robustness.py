@@ -188,7 +188,7 @@ def test_a_resumed_run_equals_an_uninterrupted_one(ctl, tmp_path, monkeypatch, s
     assert out.read_bytes() == before
     mine = tmp_path / f"mine{suffix}"
     mine.write_text("a\n1\n")
-    with pytest.raises(ValueError, match="is not a Monte-Carlo study"):
+    with pytest.raises(ValueError, match="exists and was not written by this Monte-Carlo study"):
         _mc(ctl, out=mine)
     assert mine.read_text() == "a\n1\n"
 

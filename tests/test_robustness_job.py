@@ -10,7 +10,7 @@ import matplotlib
 import pandas as pd
 import pytest
 
-from r50lib import _store, cli, flight, robustness, robustness_job
+from r50lib import _output, _store, cli, flight, robustness, robustness_job
 from r50lib import trajectories as tr
 from r50lib.nonlinear import R50
 
@@ -97,7 +97,7 @@ def test_files_of_others_are_never_overwritten(tmp_path, capsys):
     table = tmp_path / "other.csv"
     table.write_text("a,b\n1,2\n")
     assert cli.main(_argv(table)) == 2
-    assert "is not a Monte-Carlo study" in capsys.readouterr().err
+    assert "exists and was not written by this study" in capsys.readouterr().err
     assert table.read_text() == "a,b\n1,2\n"
 
 
@@ -165,7 +165,7 @@ def test_ctrl_c_after_the_table_is_written_says_so(tmp_path, capsys, monkeypatch
     (_store.WorkerLost("a worker process died (killed, or out of memory); 1 of 2 chunks are "
                        "kept in mc.csv.parts; run the same command again to resume"), 1,
      "error: a worker process died"),
-    (_store.Interrupted("done", then=""), 130, "interrupted: done\n"),
+    (_output.Interrupted("done", then=""), 130, "interrupted: done\n"),
 ])
 def test_a_lost_worker_and_a_kept_result_are_one_line(monkeypatch, capsys, error, status,
                                                      message):

@@ -1,4 +1,7 @@
-"""Tests of r50lib._store: chunk files, fingerprints and the scheduler, on toy chunks."""
+"""Tests of r50lib._store: chunk files, fingerprints, the scheduler and the scaffold, on toy chunks.
+
+The rules of the output paths themselves are tested in test_output.py.
+"""
 
 import os
 import signal
@@ -12,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from r50lib import _store
+from r50lib import _output, _store
 
 DTYPES = {"x": float, "ok": bool, "note": str}
 
@@ -64,19 +67,17 @@ def test_fingerprint_depends_on_meta_and_arrays():
 
 
 @pytest.mark.parametrize("out, match", [("t.xlsx", "must end in"), ("no/t.csv", "directory")])
-def test_check_out(tmp_path, monkeypatch, out, match):
+def test_check_table(tmp_path, monkeypatch, out, match):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ValueError, match=f"^out.*{match}"):
-        _store.check_out(out)
+        _store.check_table(out)
 
 
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
 def test_an_unwritable_folder_is_refused_before_any_work():
     # /proc takes no new files, not even from root (whom permission bits do not stop)
     with pytest.raises(ValueError, match=r"^out: cannot write in /proc"):
-        _store.check_out("/proc/table.csv")
-    with pytest.raises(ValueError, match=r"^--figure: cannot write in /proc"):
-        _store.check_figure("/proc/figure.png", "/proc/table.csv", "toy")
+        _store.check_table("/proc/table.csv")
 
 
 def test_executor_gets_a_bounded_number_of_chunks_at_a_time(monkeypatch):
@@ -107,38 +108,7 @@ def test_executor_gets_a_bounded_number_of_chunks_at_a_time(monkeypatch):
     assert [float(r["x"].iloc[0]) for r in results] == [3.0 * i for i in range(7)]
 
 
-# ------------------------------------------------ output folders, temporary names, links
-
-
-def test_two_writers_of_one_file_use_different_temporary_names(tmp_path):
-    # two identical sweeps into one --out write the same chunk at the same time
-    target = tmp_path / "chunk.csv"
-    both_written = threading.Barrier(2, timeout=10)
-    errors = []
-
-    def writer(text):
-        def write(tmp):
-            tmp.write_text(text)
-            both_written.wait()      # both temporary files exist before either is renamed
-
-        try:
-            _store.atomic_write(target, write)
-        except Exception as exc:     # a shared temporary name: one rename finds nothing
-            errors.append(exc)
-
-    threads = [threading.Thread(target=writer, args=(t,)) for t in ("a", "b")]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    assert errors == [] and target.read_text() in ("a", "b")
-    assert [p.name for p in tmp_path.iterdir()] == ["chunk.csv"]
-
-
-def test_a_temporary_name_carries_the_process_id():
-    name = _store.temporary_name(Path("/x"), "table.csv")
-    assert name.parent == Path("/x") and name.name.startswith(f".table.csv.{os.getpid()}-")
-    assert name != _store.temporary_name(Path("/x"), "table.csv")
+# ----------------------------------------------------------- the table's paths, links
 
 
 @pytest.mark.parametrize("folder", ["", "data", "data/trajectories", "r50lib", "notebooks",
@@ -147,24 +117,16 @@ def test_the_packages_own_folders_are_refused(folder):
     repository = Path(_store.__file__).resolve().parent.parent
     with pytest.raises(ValueError, match=r"^--out: .* belongs to r50lib .*choose a folder of "
                                          r"your own"):
-        _store.check_out(repository / folder / "table.csv", "--out")
-    with pytest.raises(ValueError, match=r"^--figure: .* belongs to r50lib"):
-        _store.check_figure(repository / folder / "f.png", "/tmp/t.csv", "toy")
-
-
-def test_a_subfolder_of_the_repository_root_is_the_users(tmp_path):
-    repository = Path(_store.__file__).resolve().parent.parent
-    assert _store.own_folder(repository / "sweeps") is None
-    assert _store.own_folder(repository) is not None
-    assert _store.own_folder(tmp_path) is None
+        _store.check_table(repository / folder / "table.csv", "--out")
 
 
 def test_a_link_in_place_of_the_parts_folder_is_refused(tmp_path):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     (tmp_path / "t.csv.parts").symlink_to(elsewhere, target_is_directory=True)
-    with pytest.raises(ValueError, match=r"t.csv.parts \(where the finished chunks go\) is a link"):
-        _store.check_out(tmp_path / "t.csv")
+    with pytest.raises(ValueError, match=r"t.csv.parts' is a link where this toy puts its "
+                                         r"t.csv.parts folder, and not one it made"):
+        _store.check_table(tmp_path / "t.csv", what="this toy")
 
 
 def test_a_link_in_place_of_the_table_is_refused_unless_the_job_wrote_it(tmp_path):
@@ -194,42 +156,48 @@ def test_an_interruption_says_exactly_what_is_kept(tmp_path):
             raise KeyboardInterrupt
         return _square(shared, chunk)
 
-    with pytest.raises(_store.Interrupted, match=r"^no chunk had finished: nothing is kept$") as nothing:
+    with pytest.raises(_output.Interrupted, match=r"^no chunk had finished: nothing is kept$") as nothing:
         _store.run_chunks(interrupted, 1.0, [[2.0]], store=_store_at(out, n_chunks=1))
     assert list(tmp_path.iterdir()) == [] and nothing.value.then.endswith("to start over")
-    with pytest.raises(_store.Interrupted, match=rf"^1 of 2 chunks are kept in {out}.parts$"):
+    with pytest.raises(_output.Interrupted, match=rf"^1 of 2 chunks are kept in {out}.parts$"):
         _store.run_chunks(interrupted, 1.0, [[1.0], [2.0]], store=_store_at(out, n_chunks=2))
 
 
-def test_a_figure_is_replaced_only_when_its_job_wrote_it(tmp_path):
+def test_a_table_is_the_jobs_only_beside_its_chunk_manifest(tmp_path):
     out = tmp_path / "t.csv"
-    figure = tmp_path / "t.png"
-    figure.write_text("mine")
+    out.write_text("mine")
+    with pytest.raises(ValueError, match=r"^out: .*t.csv' exists and was not written by this toy"):
+        _store.check_table(out, what="this toy")
+    out.unlink()
     _store.run_chunks(_square, 1.0, [[1.0]], store=_store_at(out, n_chunks=1))
-    with pytest.raises(ValueError, match=r"^--figure: .*t.png' exists and was not written by "
-                                         r"this toy"):
-        _store.check_figure(figure, out, "toy")
-    _store.write_figure(figure, out, lambda tmp: tmp.write_text("drawn"))
-    assert _store.check_figure(figure, out, "toy") == figure
-    link = tmp_path / "link.png"
-    link.symlink_to(figure)
-    with pytest.raises(ValueError, match="link.png' exists and was not written"):
-        _store.check_figure(link, out, "toy")
+    _store_at(out, n_chunks=1).finish(pd.DataFrame({"x": [1.0]}))
+    assert _store.check_table(out, what="this toy") == out
 
 
-def test_a_figure_link_is_replaced_never_written_through(tmp_path):
+def test_run_table_resumes_and_assembles(tmp_path):
     out = tmp_path / "t.csv"
-    _store.run_chunks(_square, 1.0, [[1.0]], store=_store_at(out, n_chunks=1))
-    precious = tmp_path / "precious.png"
-    precious.write_text("do not touch")
-    figure = tmp_path / "t.png"
-    _store.write_figure(figure, out, lambda tmp: tmp.write_text("drawn"))
-    figure.unlink()
-    figure.symlink_to(precious)                 # someone put a link where the figure was
-    _store.write_figure(_store.check_figure(figure, out, "toy"), out,
-                        lambda tmp: tmp.write_text("again"))
-    assert precious.read_text() == "do not touch" and not figure.is_symlink()
-    assert figure.read_text() == "again"
+    calls = []
+
+    def counted(shared, chunk):
+        calls.append(chunk)
+        return _square(shared, chunk)
+
+    def run(fn):
+        return _store.run_table(fn, 2.0, [[1.0], [2.0]], lambda: "abc", out=out, dtypes=DTYPES,
+                                what="toy", writer="test_store", inputs="the chunks",
+                                assemble=lambda t: t.rename_axis("row"), progress=False)
+
+    first = run(counted)
+    assert calls == [[1.0], [2.0]] and first.index.name == "row"
+    assert first["x"].tolist() == pytest.approx([2.0, 4.0], rel=1e-12)
+    pd.testing.assert_frame_equal(run(counted), first)
+    assert len(calls) == 2                       # every chunk was stored: none flown again
+    with pytest.raises(TypeError, match="^progress must be"):
+        _store.run_table(counted, 2.0, [[1.0]], lambda: "abc", dtypes=DTYPES, what="toy",
+                         writer="test_store", inputs="the chunks", progress="yes")
+    with pytest.raises(ValueError, match="^out must end in"):
+        _store.run_table(counted, 2.0, [[1.0]], lambda: "abc", out=tmp_path / "t.txt",
+                         dtypes=DTYPES, what="toy", writer="test_store", inputs="the chunks")
 
 
 def _dies(shared, chunk):

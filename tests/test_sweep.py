@@ -172,7 +172,7 @@ def test_resume_after_interruption(plant, reference, tmp_path, monkeypatch, suff
 def test_out_of_another_kind_is_never_overwritten(plant, reference, tmp_path):
     mine = tmp_path / "results.csv"
     mine.write_text("a,b\n1,2\n")
-    with pytest.raises(ValueError, match="out: .* is not a sweep"):
+    with pytest.raises(ValueError, match="out: .* exists and was not written by this sweep"):
         _small(plant, reference, out=mine)
     assert mine.read_text() == "a,b\n1,2\n"
     assert not (tmp_path / "results.csv.parts").exists()

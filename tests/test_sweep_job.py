@@ -83,9 +83,9 @@ def test_sweep_command_rejects_bad_arguments(tmp_path, reference_csv, capsys, mo
 
 
 @pytest.mark.parametrize("make, option, message", [
-    (lambda d: (d / "s.csv").mkdir(), "--out", "--out must be a file path"),
-    (lambda d: (d / "s.csv.parts").write_text("x"), "--out", "s.csv.parts (where the finished "
-                                                             "chunks go) is a file"),
+    (lambda d: (d / "s.csv").mkdir(), "--out", "s.csv' is a folder where this sweep writes a file"),
+    (lambda d: (d / "s.csv.parts").write_text("x"), "--out", "s.csv.parts' is a file where this "
+                                                             "sweep puts its s.csv.parts folder"),
     (lambda d: (d / "s.pareto.png").mkdir(), "--figure", "--figure: "),
 ])
 def test_sweep_command_checks_its_output_paths_first(tmp_path, reference_csv, capsys, make,
