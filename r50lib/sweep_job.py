@@ -104,14 +104,14 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     r50lib._store.WorkerLost
         When a worker process dies, saying how many chunks are kept.
     """
+    if Path(trajectory).exists() and Path(trajectory).resolve() == Path(out).resolve():
+        raise ValueError(f"--out: {str(out)!r} is the --trajectory the sweep reads; choose "
+                         f"another path")
     out = _store.check_table(out, "--out", _WHAT)
     figure = _output.check_figure(out.with_suffix(".pareto.png") if figure is None else figure,
                                   _store.parts_manifest(out), _WHAT)
     dt = sample_period(dt)
     _store.check_workers(workers, scheduler)
-    if Path(trajectory).exists() and Path(trajectory).resolve() == out.resolve():
-        raise ValueError(f"--out: {str(out)!r} is the --trajectory the sweep reads; choose "
-                         f"another path")
     reference = _reference(trajectory)
     chunks = _sweep.chunk_count(eta, q, r, chunk_size)  # checked before a cluster is contacted
     law = LAWS[as_choice(bounds, "--bounds", tuple(LAWS))]

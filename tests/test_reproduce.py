@@ -461,7 +461,7 @@ def test_ctrl_c_after_the_files_are_written_says_they_are(tmp_path, monkeypatch)
 
     monkeypatch.setattr(reproduce, "report", interrupted)
     with pytest.raises(_output.Interrupted, match=r"^reproduce had written its 1 "
-                                                           r"files to .*report is missing$"):
+                                                  r"files to .*report is missing$"):
         reproduce.reproduce(tmp_path / "new", progress=False, methods=("lqr", "optimal"))
 
 
@@ -480,8 +480,8 @@ def test_ctrl_c_while_the_files_are_moved_into_place_waits_for_all(tmp_path, ste
 
     monkeypatch.setattr(os, "replace", replace_after_ctrl_c)
     with pytest.raises(_output.Interrupted, match=r"^the 8 files of reproduce were "
-                                                           r"written to .* before the "
-                                                           r"interruption took effect"):
+                                                  r"written to .* before the "
+                                                  r"interruption took effect"):
         reproduce.write(tmp_path / "out", result, figures)
     monkeypatch.undo()
     assert len(calls) == 8
