@@ -9,7 +9,8 @@ with :func:`check_out`, before any work, by one set of rules:
   package, its data, and in its repository the root and its :data:`REPOSITORY_FOLDERS`),
   and a file can actually be created in it (:func:`check_folder`: permission bits say
   nothing to root or on a read-only file system);
-- a folder still to be made lies under a folder, not under a file or a broken link;
+- the folder is not a broken link, and one still to be made lies under a folder, not
+  under a file or a broken link;
   a job that writes into an existing folder only (a table's) says so, and a missing one
   is refused;
 - a folder (not a link) where a file goes, or a file where a folder goes, is refused;

@@ -360,7 +360,7 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
 
     Raises
     ------
-    Interrupted
+    r50lib._output.Interrupted
         On Ctrl-C: ``"3 of 12 chunks are kept in s.csv.parts"`` (or that nothing is
         kept: no chunk had finished, or there is no store).
     WorkerLost
