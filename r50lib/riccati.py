@@ -24,7 +24,8 @@ independent implementation of the Hamiltonian-matrix Schur method of Laub (1979)
 followed by Newton-Kleinman refinement, used to cross-check it. For many small
 problems at once (a weight sweep) :func:`care_eig` solves a whole stack from the
 eigenvectors of the Hamiltonian matrices and reports each solution's residual. The
-sampled-data trackers use the discrete ARE of the zero-order-hold model, :func:`dare`.
+sampled-data trackers use the discrete ARE of the zero-order-hold model, :func:`dare`,
+and its optimal gain, :func:`dlqr` (every discrete LQR design of the package).
 
 Every solver checks what it returns, the same way (:data:`MARGIN`,
 :data:`MAX_RESIDUAL`): before solving, that no mode on or beyond the stability
@@ -53,7 +54,7 @@ from ._validation import (
     as_weight_stack,
 )
 
-__all__ = ["care", "care_schur", "care_eig", "dare", "residual", "riccati_ode", "RiccatiSolution",
+__all__ = ["care", "care_schur", "care_eig", "dare", "dlqr", "residual", "riccati_ode", "RiccatiSolution",
            "METHODS", "MARGIN", "MAX_RESIDUAL"]
 
 #: ARE solvers accepted by :func:`care`.
@@ -533,6 +534,54 @@ def dare(Phi, Gamma, Q, R) -> np.ndarray:
             raise ValueError(f"(Phi, Gamma, Q) is not stabilizable/detectable: {exc}") from None
 
     return _solve_checked(Phi, Gamma, Q, R, solve, ("Phi", "Gamma", "Q"), discrete=True)
+
+
+def dlqr(Phi, Gamma, Q, R) -> tuple[np.ndarray, np.ndarray]:
+    """The discrete linear-quadratic regulator: the gain of the discrete eq. (33) and its ARE.
+
+    For ``x_{k+1} = Phi x_k + Gamma u_k`` and the cost ``sum_k x_k' Q x_k + u_k' R u_k``
+    the optimal control is ``u_k = -K x_k`` with
+
+        K = (R + Gamma' P Gamma)^-1 Gamma' P Phi,
+
+    ``P`` the stabilizing solution of the discrete ARE (:func:`dare`, checked there).
+    The same pair as ``control.dlqr`` returns (without the poles).
+
+    Parameters
+    ----------
+    Phi : (n, n) array_like
+    Gamma : (n, m) array_like
+    Q : scalar, (n,) or (n, n) array_like
+        State weight, positive semi-definite (a scalar means ``Q I``).
+    R : scalar, (m,) or (m, m) array_like
+        Input weight, positive definite.
+
+    Returns
+    -------
+    K : (m, n) numpy.ndarray
+        The gain; every pole of ``Phi - Gamma K`` has a modulus below ``1 - MARGIN``.
+    P : (n, n) numpy.ndarray
+        The solution of :func:`dare`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`dare`, naming the argument (``Phi``, ``Gamma``, ``Q``, ``R``).
+
+    Examples
+    --------
+    ``x_{k+1} = 2 x_k + u_k`` with ``Q = R = 1``: ``P = 2 + sqrt(5)``,
+    ``K = 2 P / (1 + P)``:
+
+    >>> K, P = dlqr([[2.0]], [[1.0]], 1.0, 1.0)
+    >>> round(float(K[0, 0]), 6), round(float(2 - K[0, 0]), 6)
+    (1.618034, 0.381966)
+    """
+    Phi, Gamma = as_system(Phi, Gamma, ("Phi", "Gamma"))
+    Q = as_weight(Q, Phi.shape[0], "Q", definite=False)
+    R = as_weight(R, Gamma.shape[1], "R", definite=True)
+    P = dare(Phi, Gamma, Q, R)
+    return _discrete_gain(Phi, Gamma, R, P), P
 
 
 @dataclass(frozen=True)

@@ -416,12 +416,6 @@ def _grid(values: np.ndarray, step: float) -> np.ndarray:
     return step * np.arange(lo, max(hi, lo + 1) + 1)
 
 
-def _dlqr(Phi, Gamma, Q, R) -> tuple[np.ndarray, np.ndarray]:
-    P = riccati.dare(Phi, Gamma, Q, R)
-    K = np.linalg.solve(R + Gamma.T @ P @ Gamma, Gamma.T @ P @ Phi)
-    return K, P
-
-
 def _with_integral(Phi, Gamma, dt) -> tuple[np.ndarray, np.ndarray]:
     """The sampled model (..., 17, 17), (..., 17, 4) with the integral of the position
     error, ``xi_k+1 = xi_k + dt (N, E, D)_k``: (..., 20, 20), (..., 20, 4)."""
@@ -445,8 +439,8 @@ def _schedule(heli: R50, sigma, dt, step, Q, R):
     gains = np.empty(F.shape + (_NU, _NX + 3))
     for idx in np.ndindex(F.shape):
         Phi_a, Gamma_a = _with_integral(*zoh(A[idx], B[idx], dt), dt)
-        try:    # dare checks that the sampled loop is stable
-            K, _ = _dlqr(Phi_a, Gamma_a, Q, R)
+        try:    # dlqr checks that the sampled loop is stable
+            K, _ = riccati.dlqr(Phi_a, Gamma_a, Q, R)
         except ValueError as exc:
             raise ValueError(f"the weights give no stable sampled loop at sigma = "
                              f"{velocity[idx][:2].tolist()} ft/s: {exc}") from None
@@ -500,7 +494,7 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
     PreviewLQ
     """
     n = w.shape[0]
-    K_end, P = _dlqr(Phi[-1], Gamma[-1], Q, R)
+    K_end, P = riccati.dlqr(Phi[-1], Gamma[-1], Q, R)
     K = np.empty((n, _NU, _NX))
     u_ff = np.empty((n, _NU))
     Ps, ss = np.empty((n + 1, _NX, _NX)), np.zeros((n + 1, _NX))

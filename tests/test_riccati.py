@@ -178,6 +178,40 @@ def test_dare_matches_control_dlqr_on_the_sampled_r50():
     np.testing.assert_array_equal(P, P.T)
 
 
+def test_dlqr_matches_control_dlqr_on_the_sampled_r50():
+    A, B = tracking.augment(model.r50("cruise"), 5.0)
+    Phi, Gamma = discretize.zoh(A, B, 0.05)
+    Q, R = 0.05 * np.eye(17), 0.05 * np.eye(4)
+    K, P = riccati.dlqr(Phi, Gamma, Q, R)
+    K_ref, P_ref, poles_ref = control.dlqr(Phi, Gamma, Q, R)
+    assert K.shape == (4, 17) and P.shape == (17, 17)
+    assert np.linalg.norm(K - K_ref) <= 1e-8 * np.linalg.norm(K_ref)
+    assert np.linalg.norm(P - P_ref) <= 1e-8 * np.linalg.norm(P_ref)
+    poles = np.linalg.eigvals(Phi - Gamma @ K)
+    np.testing.assert_allclose(np.sort(np.abs(poles)), np.sort(np.abs(poles_ref)), rtol=0,
+                               atol=1e-8)
+
+
+def test_dlqr_scalar_closed_form():
+    # x_k+1 = 2 x_k + u_k, q = r = 1: P = 2 + sqrt 5, K = 2 P / (1 + P) = (1 + sqrt 5) / 2
+    K, P = riccati.dlqr(2.0 * np.eye(1), np.eye(1), 1.0, 1.0)
+    assert P[0, 0] == pytest.approx(2 + np.sqrt(5), rel=1e-14)
+    assert K[0, 0] == pytest.approx((1 + np.sqrt(5)) / 2, rel=1e-14)
+
+
+def test_dlqr_names_bad_input():
+    with pytest.raises(ValueError, match="^Phi must be square"):
+        riccati.dlqr(np.ones((2, 3)), np.ones((2, 1)), 1.0, 1.0)
+    with pytest.raises(ValueError, match="^Gamma must have 2 rows"):
+        riccati.dlqr(np.eye(2), np.ones((3, 1)), 1.0, 1.0)
+    with pytest.raises(ValueError, match="R"):
+        riccati.dlqr(np.eye(2), np.ones((2, 1)), 1.0, -1.0)
+    with pytest.raises(ValueError, match="Q"):
+        riccati.dlqr(np.eye(2), np.ones((2, 1)), -np.eye(2), 1.0)
+    with pytest.raises(ValueError, match=r"^\(Phi, Gamma, Q\) is not stabilizable"):
+        riccati.dlqr(np.diag([1.5, 0.5]), [[0.0], [1.0]], np.eye(2), 1.0)
+
+
 def test_dare_refuses_a_closed_loop_pole_on_the_unit_circle(monkeypatch):
     monkeypatch.setattr(riccati.sla, "solve_discrete_are", lambda *args: np.zeros((2, 2)))
     with pytest.raises(ValueError, match=r"^\(Phi, Gamma, Q\) has no computable stabilizing "
