@@ -9,7 +9,7 @@ are measured side by side in one run, not the absolute times)::
    model), the limits of eqs. (45)-(48), our rectangle (``paper_trajectory("rectangle")``,
    125 s) at dt = 0.05 s: N = 2,500 held inputs, 17 states, 4 inputs, tol = 1e-6.
    :func:`r50lib.bounded.optimal` (structured interior point, best of ``repeat``) against
-   the same problem as one generic sparse QP (``tests/qp_reference.py``) solved by
+   the same problem as one generic sparse QP (``benchmarks/_peers.py``) solved by
    Clarabel (interior point, sparse LDL) and OSQP (ADMM, polishing on), each through its
    own API at the same tolerance, setup + solve wall time, all single-threaded. For each:
    time, iterations, the relative gap of the cost ``J`` to the lowest one, the largest
@@ -22,7 +22,7 @@ are measured side by side in one run, not the absolute times)::
    models linearized along a reference would be), tight cyclic limits (2 deg: the cyclic
    is on a bound in almost every window), a 60-stage (3 s) window slid over a
    sharp-cornered square at 5 ft/s (faster, the loop is lost); each window is warm-started
-   from the previous one moved on by :func:`r50lib._qp.shift`. Median and worst solve.
+   from the previous one moved on by :func:`r50lib.qp.shift`. Median and worst solve.
    Goals: median <= 10 ms, worst <= 50 ms.
 3. :func:`r50lib.bounded.mpc` over the whole rectangle (2 s and 5 s horizons): total and
    per-step solve times, iterations, and whether the loop stays bounded.
@@ -41,22 +41,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from _peers import solve_clarabel, solve_osqp
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from r50lib import _qp, bounded, metrics
+from r50lib import bounded, metrics, qp
 from r50lib.discretize import zoh
 from r50lib.model import r50
 from r50lib.simulation import Simulation, loop_matrices
 from r50lib.tracking import design
 from r50lib.trajectories import Reference, from_waypoints, paper_trajectory
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from qp_reference import solve_clarabel, solve_osqp  # noqa: E402
 
 DT = 0.05
 TOL = 1e-6
@@ -143,7 +139,7 @@ def ltv_reference(samples: int) -> np.ndarray:
     return position[:steps] * [1.0, 1.0, -1.0]
 
 
-def ltv_problem(samples: int, seed: int = 0) -> tuple[_qp.BoxLQ, np.ndarray]:
+def ltv_problem(samples: int, seed: int = 0) -> tuple[qp.BoxLQ, np.ndarray]:
     """The time-varying tracking problem of section 2 over the whole flight.
 
     State ``z = [x (14), p (3), i (3)]`` with ``p_dot = [u, v, w]`` (hover, heading held)
@@ -174,7 +170,7 @@ def ltv_problem(samples: int, seed: int = 0) -> tuple[_qp.BoxLQ, np.ndarray]:
     hz = np.zeros((steps, n))
     hz[:, 14:17] = -DT * 10.0 * r[1:]                    # dt (p - r)' 10 (p - r) / 2
     upper = np.deg2rad([LTV_CYCLIC_DEG, LTV_CYCLIC_DEG, 22.0, 10.0])
-    problem = _qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=np.zeros(n), Hz=DT * np.diag(q), hz=hz,
+    problem = qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=np.zeros(n), Hz=DT * np.diag(q), hz=hz,
                         Hu=DT * np.diag([1e3, 1e3, 1e2, 1e2]), lower=-upper, upper=upper, offset=e)
     return problem, r
 
@@ -187,8 +183,8 @@ def bench_ltv(samples: int) -> None:
     with threadpool_limits(limits=1, user_api="blas"):
         for k in range(samples):
             window = problem.window(k, k + LTV_WINDOW, z)
-            warm = None if sol is None else _qp.shift(sol, window)
-            sol = _qp.solve(window, tol=TOL, warm=warm, warn=False)
+            warm = None if sol is None else qp.shift(sol, window)
+            sol = qp.solve(window, tol=TOL, warm=warm, warn=False)
             times.append(sol.solve_time)
             iterations.append(sol.iterations)
             converged += sol.converged

@@ -27,7 +27,7 @@ hardly excites those modes).
    model as published and on hover) and the flight-worthy tracker
    (:func:`r50lib.flight.tracker`), both at dt = 0.01 s (as the flight-worthy tracker's flights); the
    tracker and the MPC also on the **feasible** rectangle (max_accel = 1 ft/s^2).
-3. Speed peers: (a) Clarabel (generic sparse interior point, ``tests/qp_reference.py``,
+3. Speed peers: (a) Clarabel (generic sparse interior point, ``benchmarks/_peers.py``,
    single-threaded, setup + solve) and our solver from the cold start, on every 25th
    window of the rectangle flight, same tolerance, with Clarabel at tol 1e-10 as the
    accurate optimum of each window (not timed); (b) the solver's own time-varying
@@ -45,21 +45,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
+from _peers import solve_clarabel
 from threadpoolctl import threadpool_limits
 
-from r50lib import _qp, flight, trajectories
+from r50lib import flight, qp, trajectories
 from r50lib.cases import load_cases
+from r50lib.lq import PLAN_MAXIMA
 from r50lib.nonlinear import R50
-from r50lib.tracker import PLAN_MAXIMA
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from qp_reference import solve_clarabel  # noqa: E402
 
 DT = 0.05
 HORIZON = 3.0
@@ -172,7 +168,7 @@ def bench_speed_peers(runs) -> None:
         for k in range(0, fl.u.shape[0], 25):
             problem = ctl.window(k, fl.states[k])
             start = time.perf_counter()
-            sol = _qp.solve(problem, ctl.tol, ctl.max_iter, warn=False)
+            sol = qp.solve(problem, ctl.tol, ctl.max_iter, warn=False)
             times["ours"].append(time.perf_counter() - start)
             u, z, info = solve_clarabel(problem, ctl.tol)
             times["Clarabel"].append(info["solve_time"])
@@ -240,7 +236,7 @@ def main(argv=None) -> int:
     print(f"load average at start: {_load()} ({os.cpu_count()} cores, shared with other work)")
     heli = R50()
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", _qp.ConvergenceWarning)    # counted in the output
+        warnings.simplefilter("ignore", qp.ConvergenceWarning)    # counted in the output
         ok, runs = bench_targets(heli)
         if not args.skip_peers:
             bench_peers(heli, runs)

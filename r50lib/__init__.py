@@ -4,7 +4,10 @@ Design for a Small Scale Helicopter".
 The entry points a reader uses first are here: :func:`r50` (the model, eqs. 1-14 and
 the appendix), :func:`design` (the LQR tracking design, eqs. 34-44), :func:`simulate`
 (a flight of the sampled-data loop, Section 4), :func:`optimal` (the bounded optimum,
-eqs. 45-56) and :mod:`sweep` (``sweep.run``: a grid of weights, Section 5)::
+eqs. 45-56) and :mod:`sweep` (``sweep.run``: a grid of weights, Section 5). Every public
+function refuses an argument of the wrong type with :class:`InputTypeError` (a
+``TypeError``, and a ``ValueError`` for older callers) and a bad value with a
+``ValueError``, both naming the argument::
 
     import r50lib
     from r50lib import trajectories
@@ -20,7 +23,7 @@ Data flows one way. A module imports only from the layers above its own (the tes
  1    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
       ``digits``                                  how many digits a shown number keeps
  2    ``model``, ``trajectories``, ``frames``,    the R-50 model (eqs. 1-14, appendix),
-      ``discretize``, ``riccati``, ``_qp``,       references, eqs. 57-58, zero-order hold,
+      ``discretize``, ``riccati``, ``qp``,        references, eqs. 57-58, zero-order hold,
       ``_store``                                  eqs. 15-33, the box-constrained LQ
                                                   solver, resumable chunk files
  3    ``limits``, ``disturbance``                 eqs. 45-48 (degrees in, radians out);
@@ -30,10 +33,12 @@ Data flows one way. A module imports only from the layers above its own (the tes
                                                   quasi-nonlinear R-50 (truth model)
  5    ``simulation``, ``derivation``,             the sampled loop; sympy checks of
       ``_engine``, ``tradeoff``,                  eqs. 15-33; the sweep's batched loops;
-      ``controller``, ``sampled``                 the Pareto front of a table of runs;
+      ``controller``, ``sampled``, ``lq``         the Pareto front of a table of runs;
                                                   the controllers' interface and the
                                                   paper's law on the truth model; the
-                                                  truth model sampled and linearized
+                                                  truth model sampled and linearized;
+                                                  the trackers' LQ design (Bryson's
+                                                  weights, the preview LQ solution)
  6    ``bounded``, ``sweep``, ``tracker``         eqs. 45-56; grids of weights; the
                                                   flight-worthy tracker
  7    ``cases``, ``mpc_tracker``                  Section 4's four cases and methods; the
@@ -50,6 +55,7 @@ Data flows one way. A module imports only from the layers above its own (the tes
 """
 
 from . import sweep
+from ._validation import InputTypeError
 from .bounded import optimal
 from .model import r50
 from .simulation import simulate
@@ -57,4 +63,4 @@ from .tracking import design
 
 __version__ = "0.1.0"
 
-__all__ = ["r50", "design", "simulate", "optimal", "sweep"]
+__all__ = ["r50", "design", "simulate", "optimal", "sweep", "InputTypeError"]

@@ -5,8 +5,8 @@ raises an exception whose message names the argument and says what is allowed. T
 helpers keep those messages uniform:
 
 - an argument that must be an object of some kind (a design, a reference, an executor,
-  a flag, an integer count) and is not raises :class:`InputTypeError`, a
-  :class:`TypeError` (:func:`as_instance`);
+  a flag, an integer count) and is not raises :class:`InputTypeError` (public as
+  ``r50lib.InputTypeError``), a :class:`TypeError` (:func:`as_instance`);
 - a number or array that cannot be read as one (complex values included: their
   imaginary part is never dropped), or is out of range, raises :class:`ValueError`
   (every other helper);
@@ -35,7 +35,13 @@ __all__ = ["InputTypeError", "as_instance", "as_progress", "as_finite_float", "a
 
 
 class InputTypeError(TypeError, ValueError):
-    """An argument of the wrong type (see the module docstring)."""
+    """An argument of the wrong type (see the module docstring).
+
+    Public as ``r50lib.InputTypeError`` (its ``__module__``, so that a traceback and a
+    pickle name it there): a caller catches it, or :class:`TypeError`.
+    """
+
+    __module__ = "r50lib"
 
 
 def as_instance(value, name: str, kind, what: str):

@@ -59,12 +59,12 @@ Method
 ------
 A primal-dual interior point method (Mehrotra predictor-corrector) on the box, whose
 Newton steps are time-varying LQ problems solved by a backward Riccati recursion over
-partially condensed blocks of stages (:mod:`r50lib._qp`), finished by active-set
+partially condensed blocks of stages (:mod:`r50lib.qp`), finished by active-set
 steps: O(N) per iteration, about 20 iterations, and numerically stable although the
 plant is open-loop unstable over the whole flight. The same problem as one generic
 sparse QP (OSQP, Clarabel; ``tests/qp_reference.py``) is the reference in the tests and
 benchmarks. A solve that does not reach ``tol`` is reported (``converged``, with the
-residuals) and warned about (:class:`r50lib._qp.ConvergenceWarning`), never returned as
+residuals) and warned about (:class:`r50lib.qp.ConvergenceWarning`), never returned as
 the optimum silently. The solves run with a single BLAS thread (``threadpoolctl``):
 their thousands of small products gain nothing from threads and lose a lot to
 contention on a busy machine.
@@ -80,7 +80,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from . import _qp, metrics, riccati
+from . import metrics, qp, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, as_progress
 from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
@@ -128,7 +128,7 @@ class BoundedSolution(Simulation):
     solve_times : numpy.ndarray
         Per-solve wall times in s: one entry for :func:`optimal`, N for :func:`mpc`.
     converged : bool
-        Every solve reached ``tol`` (otherwise a :class:`r50lib._qp.ConvergenceWarning`
+        Every solve reached ``tol`` (otherwise a :class:`r50lib.qp.ConvergenceWarning`
         was issued).
     """
 
@@ -245,11 +245,11 @@ class _Setup:
         self.offsets = offsets                               # c_k, k = 0..N
         self.hz_all = 2.0 * dt * (offsets @ Q) @ self.M       # linear cost of z_k
         self.lower, self.upper = lower, upper
-        self.condenser = _qp.Condenser(self.Phi, self.Gamma, self.Hz, self.Hu, _qp.BLOCK_INVARIANT)
-        self.full = _qp.BoxLQ(Phi=self.Phi, Gamma=self.Gamma, z0=np.zeros(n), Hz=self.Hz,
+        self.condenser = qp.Condenser(self.Phi, self.Gamma, self.Hz, self.Hu, qp.BLOCK_INVARIANT)
+        self.full = qp.BoxLQ(Phi=self.Phi, Gamma=self.Gamma, z0=np.zeros(n), Hz=self.Hz,
                               hz=self.hz_all[1:], Hu=self.Hu, lower=lower, upper=upper)
 
-    def problem(self, z0, first: int, last: int, terminal: np.ndarray | None = None) -> _qp.BoxLQ:
+    def problem(self, z0, first: int, last: int, terminal: np.ndarray | None = None) -> qp.BoxLQ:
         """The window of inputs ``u_first..u_{last-1}`` starting from ``z_first = z0``.
 
         ``terminal`` (17x17, augmented coordinates) adds ``x_aug,last' V x_aug,last``
@@ -284,7 +284,7 @@ class _Setup:
         R = self.design.R
         B = self.M @ self.Gamma / self.dt                     # Gamma_aug / dt
         grad = u @ R + costate_next @ B
-        return _qp.box_residual(u, grad, np.diag(R), self.lower, self.upper)
+        return qp.box_residual(u, grad, np.diag(R), self.lower, self.upper)
 
     def result(self, method, z, u, costate, iterations, times, converged, limits):
         sim = Simulation.from_states(self.design, self.ref, z, u, bounds=method, limits=limits)
@@ -337,7 +337,7 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
 
     Warns
     -----
-    r50lib._qp.ConvergenceWarning
+    r50lib.qp.ConvergenceWarning
         When the solve stops before ``tol`` (``converged`` is then False).
 
     Examples
@@ -355,7 +355,7 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     setup = _Setup(design, ref, dt, lower, upper)
     steps = ref.t.size - 1
     with threadpool_limits(limits=1, user_api="blas"):
-        sol = _qp.solve(setup.problem(z0, 0, steps), tol=tol, condenser=setup.condenser,
+        sol = qp.solve(setup.problem(z0, 0, steps), tol=tol, condenser=setup.condenser,
                         warn=False)
     result = setup.result("optimal", sol.z, sol.u, setup.costate(sol.lam), sol.iterations,
                           [sol.solve_time], sol.converged, limits)
@@ -363,7 +363,7 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
         warnings.warn(f"bounded.optimal did not converge: {sol.iterations} iterations, KKT "
                       f"residual {sol.residual:.2e}, pmp_residual {result.pmp_residual:.2e} rad "
                       f"(tol = {tol:.1e}); the result is not the bounded optimum",
-                      _qp.ConvergenceWarning, stacklevel=2)
+                      qp.ConvergenceWarning, stacklevel=2)
     return result
 
 
@@ -376,7 +376,7 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     reference: the window never runs past it), starting from the current state and
     with the reference previewed over the window; its first input is applied for one
     hold period and the plant advances exactly (ZOH). Each solve is warm-started from
-    the previous window's solution shifted by one step (:func:`r50lib._qp.shift`; and
+    the previous window's solution shifted by one step (:func:`r50lib.qp.shift`; and
     re-solved from a cold start if that fails to converge).
 
     A window that ends before the reference does is closed by a terminal cost
@@ -415,7 +415,7 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
 
     Warns
     -----
-    r50lib._qp.ConvergenceWarning
+    r50lib.qp.ConvergenceWarning
         Once, with their count, when windows stop before ``tol`` (even from a cold
         start); ``converged`` is then False.
 
@@ -448,11 +448,11 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
             start = time.perf_counter()
             closing = V if last < steps else None
             problem = setup.problem(z[k], k, last, closing)
-            warm = None if sol is None else _qp.shift(sol, problem)
-            sol = _qp.solve(problem, tol=tol, warm=warm, condenser=setup.condenser, warn=False)
+            warm = None if sol is None else qp.shift(sol, problem)
+            sol = qp.solve(problem, tol=tol, warm=warm, condenser=setup.condenser, warn=False)
             if not sol.converged and warm is not None:
                 # A warm start can be a poor interior point; the cold start is robust.
-                sol = _qp.solve(problem, tol=tol, condenser=setup.condenser, warn=False)
+                sol = qp.solve(problem, tol=tol, condenser=setup.condenser, warn=False)
             times[k] = time.perf_counter() - start
             iterations += sol.iterations
             failed += not sol.converged
@@ -466,7 +466,7 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
                 progress(k + 1, steps)
     if failed:
         warnings.warn(f"bounded.mpc: {failed} of {steps} windows did not converge (tol = {tol:.1e}); "
-                      f"their inputs are not the window optima", _qp.ConvergenceWarning, stacklevel=2)
+                      f"their inputs are not the window optima", qp.ConvergenceWarning, stacklevel=2)
     return setup.result("mpc", z, u, costate, iterations, times, failed == 0, limits)
 
 

@@ -48,6 +48,7 @@ from . import frames, metrics
 from ._validation import as_finite_array, as_finite_float, as_names
 from .controller import FORMAT_VERSION, PaperLaw, hover_start, load, paper_law
 from .frames import wrap_angle
+from .lq import MAX_STATE, PLAN_MAXIMA, REGULATOR_MAXIMA, bryson_weights
 from .metrics import DIVERGENCE_THRESHOLD
 from .model import INPUT_NAMES, STATE_NAMES
 from .mpc_tracker import MPCTracker, mpc_tracker
@@ -59,11 +60,7 @@ from .tracker import (
     FEEDFORWARDS,
     HEADINGS,
     INTEGRAL_NAMES,
-    MAX_STATE,
-    PLAN_MAXIMA,
-    REGULATOR_MAXIMA,
     Tracker,
-    bryson_weights,
     tracker,
 )
 from .tracking import TrackingDesign

@@ -409,7 +409,7 @@ def as_run(sim, name: str = "sim"):
 
     Raises
     ------
-    r50lib._validation.InputTypeError
+    r50lib.InputTypeError
         (a TypeError) naming ``name`` otherwise, e.g. for None or a DataFrame.
     """
     if not all(hasattr(sim, a) for a in _RUN_ATTRIBUTES):

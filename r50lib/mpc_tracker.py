@@ -40,30 +40,30 @@ a window too.
 with ``l = min(k + H, steps)``, ``H = round(horizon / dt)`` stages, the position error
 inertial (N, E, D states) and the heading error wrapped to +/-180 deg. The first input
 ``u_k = u_bar_k + du_k`` is applied (clamped to the limits against rounding). The
-problem is a :class:`r50lib._qp.BoxLQ` window cut from one checked problem over the
+problem is a :class:`r50lib.qp.BoxLQ` window cut from one checked problem over the
 whole reference (per-stage matrices, offsets and bounds), solved by the structured
-interior point of :mod:`r50lib._qp`.
+interior point of :mod:`r50lib.qp`.
 
 **The terminal cost** ``(P_l, s_l)`` is the optimal cost-to-go of the *unconstrained*
 problem from stage l to the end of the reference: the time-varying Riccati recursion
 and its costate recursion, backward from the discrete ARE at the end
-(:func:`r50lib.tracker.preview_lq`, computed once). On a straight leg a few seconds
+(:func:`r50lib.lq.preview_lq`, computed once). On a straight leg a few seconds
 from the next corner it is the discrete LQR cost-to-go of the linearization at the
 window's end (the closure of :func:`r50lib.bounded.mpc`, since the recursion has
 converged to it); near a corner it also knows the corner beyond the window, as far as
 the limits allow an unconstrained plan to. With a window that reaches the end, it is
 the ARE of the final hover, so a horizon covering the whole reference gives the
-unconstrained time-varying LQ plan of :func:`r50lib.tracker.preview_lq` when the limits
+unconstrained time-varying LQ plan of :func:`r50lib.lq.preview_lq` when the limits
 are wide (the tests check it).
 
-**Weights, Bryson's rule** (:func:`r50lib.tracker.bryson_weights`, its 17 state
+**Weights, Bryson's rule** (:func:`r50lib.lq.bryson_weights`, its 17 state
 entries; each weight one over the square of the largest acceptable deviation): 1 ft of
 horizontal and 0.2 ft of vertical position error, the largest error the flight-worthy
-tracker is designed for (its regulator, :data:`r50lib.tracker.REGULATOR_MAXIMA`:
+tracker is designed for (its regulator, :data:`r50lib.lq.REGULATOR_MAXIMA`:
 the sharp corners make errors of feet unavoidable, and with the plan's RMS maxima of
 0.25 ft a 3 s window loses the sharp rectangle at its start, ``benchmarks/bench_mpc.py``),
 1 ft/s (0.5 ft/s vertically) of velocity, 0.5 rad/s of body rate, 5 deg of roll and
-pitch, 2 deg of heading (:data:`r50lib.tracker.MAX_STATE`; flapping, stabilizer bar and
+pitch, 2 deg of heading (:data:`r50lib.lq.MAX_STATE`; flapping, stabilizer bar and
 yaw-rate feedback unweighted) and the input limits of eqs. (45)-(48). The heading is
 held through its weight, not as a constraint: where both cyclic inputs are on their
 limits the rotor tilts along the diagonal of their square box, and the plan turns the
@@ -73,11 +73,11 @@ nose a few degrees to point more of that tilt where it must accelerate.
 start the controller assumes (``x0``, by default hovering at the reference's first
 point with the heading held), as an onboard computer would before take-off; the
 flight's first window is warm-started from that plan, and every later one from the
-previous window's solution moved on by a stage (:func:`r50lib._qp.shift`), with at
+previous window's solution moved on by a stage (:func:`r50lib.qp.shift`), with at
 most :data:`WARM_ITERATIONS` Newton systems; if that does not reach the tolerance, the
 window is solved again from the cold start, with at most ``max_iter``. A window that
 still does not converge is counted (:attr:`MPCTracker.failures`) and warned about
-(:class:`r50lib._qp.ConvergenceWarning`, which Python shows once per calling line), and
+(:class:`r50lib.qp.ConvergenceWarning`, which Python shows once per calling line), and
 its first input -- an interior-point iterate, inside the limits -- is applied: the
 input is always inside the limits.
 
@@ -105,21 +105,21 @@ import warnings
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from . import _qp
+from . import qp
 from ._validation import InputTypeError, as_finite_array, as_finite_float, as_instance, as_weight
 from .bounded import checked_box
 from .controller import Controller, hover_start
 from .frames import wrap_angle
+from .lq import MAX_STATE, REGULATOR_MAXIMA, bryson_weights, preview_lq
 from .model import INPUT_NAMES, STATE_NAMES
 from .nonlinear import NL_STATE_NAMES, R50
 from .sampled import linearize_along, trim_targets
-from .tracker import MAX_STATE, REGULATOR_MAXIMA, bryson_weights, preview_lq
 from .trajectories import Reference
 
 __all__ = ["MPC_MAXIMA", "WARM_ITERATIONS", "MPCTracker", "mpc_tracker"]
 
-#: Bryson maxima of :func:`mpc_tracker` (keywords of :func:`r50lib.tracker.bryson_weights`;
-#: module docstring): the regulator's position errors, :data:`r50lib.tracker.MAX_STATE`.
+#: Bryson maxima of :func:`mpc_tracker` (keywords of :func:`r50lib.lq.bryson_weights`;
+#: module docstring): the regulator's position errors, :data:`r50lib.lq.MAX_STATE`.
 MPC_MAXIMA = {"max_position_error": REGULATOR_MAXIMA["max_position_error"],
               "max_state": MAX_STATE, "max_input": None}
 #: Newton systems allowed to a warm-started window before it is solved from the cold start
@@ -157,7 +157,7 @@ class MPCTracker(Controller):
     Q : (17, 17) numpy.ndarray
     R : (4, 4) numpy.ndarray
     tol : float
-        KKT tolerance of every window (:func:`r50lib._qp.solve`).
+        KKT tolerance of every window (:func:`r50lib.qp.solve`).
     max_iter : int
         Newton systems allowed to a cold-started window.
     x0 : (17,) numpy.ndarray
@@ -167,7 +167,7 @@ class MPCTracker(Controller):
     target_x : (steps + 1, 17) numpy.ndarray
         The trim target at each sample (and the extension).
     target_u : (steps + 1, 4) numpy.ndarray
-    problem : r50lib._qp.BoxLQ
+    problem : r50lib.qp.BoxLQ
         The bounded problem over the whole reference (``steps`` stages), the windows'
         source.
     terminal_P, terminal_s : numpy.ndarray
@@ -203,10 +203,10 @@ class MPCTracker(Controller):
             self.terminal_P, self.terminal_s = lq.P, lq.s
             self._terminal_H = lq.P - self.Q
             u_bar = self.target_u[:steps]
-            self.problem = _qp.BoxLQ(Phi=Phi[:steps], Gamma=Gamma[:steps], z0=np.zeros(_NX),
+            self.problem = qp.BoxLQ(Phi=Phi[:steps], Gamma=Gamma[:steps], z0=np.zeros(_NX),
                                      Hz=self.Q, hz=np.zeros((steps, _NX)), Hu=self.R,
                                      lower=self.lower - u_bar, upper=self.upper - u_bar, offset=w)
-            self._first = _qp.solve(self.window(0, self.x0), self.tol, self.max_iter, warn=False)
+            self._first = qp.solve(self.window(0, self.x0), self.tol, self.max_iter, warn=False)
         self._warm: list = []
         self._times: list[float] = []
         self._iterations: list[int] = []
@@ -243,14 +243,14 @@ class MPCTracker(Controller):
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < self.steps:
             raise ValueError(f"k must be a sample index in [0, {self.steps}), got {k!r}")
         with _blas().limit(limits=1, user_api="blas"):
-            sol = _qp.solve(self.window(int(k), as_finite_array(x, "x", shape=(_NX,))), self.tol,
+            sol = qp.solve(self.window(int(k), as_finite_array(x, "x", shape=(_NX,))), self.tol,
                             self.max_iter, warn=False)
         last = k + sol.u.shape[0]
         return self.target_x[k:last + 1] + sol.z, self.target_u[k:last] + sol.u
 
-    def window(self, k: int, x) -> _qp.BoxLQ:
+    def window(self, k: int, x) -> qp.BoxLQ:
         """The bounded problem of sample ``k`` from the state ``x`` (17,), unchecked: a
-        :class:`r50lib._qp.BoxLQ` in deviations ``dz = x - x_bar``, ``du = u - u_bar``
+        :class:`r50lib.qp.BoxLQ` in deviations ``dz = x - x_bar``, ``du = u - u_bar``
         (module docstring)."""
         last = min(k + self.horizon_steps, self.steps)
         z0 = x - self.target_x[k]
@@ -260,12 +260,12 @@ class MPCTracker(Controller):
     def _solve(self, t: float, k: int, x, previous):
         start = time.perf_counter()
         problem = self.window(k, x)
-        warm = self._first if k == 0 else None if previous is None else _qp.shift(previous, problem)
-        sol = _qp.solve(problem, self.tol, self.max_iter if warm is None else
+        warm = self._first if k == 0 else None if previous is None else qp.shift(previous, problem)
+        sol = qp.solve(problem, self.tol, self.max_iter if warm is None else
                         min(WARM_ITERATIONS, self.max_iter), warm=warm, warn=False)
         iterations = sol.iterations
         if not sol.converged and warm is not None:
-            sol = _qp.solve(problem, self.tol, self.max_iter, warn=False)
+            sol = qp.solve(problem, self.tol, self.max_iter, warn=False)
             iterations += sol.iterations
         self._times.append(time.perf_counter() - start)
         self._iterations.append(iterations)
@@ -273,7 +273,7 @@ class MPCTracker(Controller):
             self.failures += 1
             warnings.warn(f"mpc_tracker: the window at t = {t:.6g} s did not converge ({iterations} "
                           f"iterations, KKT residual {sol.residual:.2e} > tol = {self.tol:.1e}); its "
-                          f"first input, inside the limits, is applied", _qp.ConvergenceWarning,
+                          f"first input, inside the limits, is applied", qp.ConvergenceWarning,
                           stacklevel=3)
         return sol
 
@@ -404,14 +404,14 @@ def mpc_tracker(heli: R50, reference: Reference, dt=0.05, horizon=3.0, *, hold=0
         Input limits in degrees (:func:`r50lib.limits.to_bounds`), containing zero; the
         plan keeps its inputs within them. Default eqs. (45)-(48).
     tol : float
-        KKT tolerance of every window, in ``[1e-12, 1e-2]`` (:func:`r50lib._qp.solve`).
+        KKT tolerance of every window, in ``[1e-12, 1e-2]`` (:func:`r50lib.qp.solve`).
     max_iter : int
         Newton systems allowed to a cold-started window, >= 0 (module docstring: a window
         that does not converge is counted and warned about).
     label : str, optional
     **weights
         ``max_position_error``, ``max_state``, ``max_input``: Bryson maxima replacing those
-        of :data:`MPC_MAXIMA` (:func:`r50lib.tracker.bryson_weights`); ``Q`` (17 x 17,
+        of :data:`MPC_MAXIMA` (:func:`r50lib.lq.bryson_weights`); ``Q`` (17 x 17,
         symmetric positive semi-definite, or its diagonal) and ``R`` (4 x 4, symmetric
         positive definite, or its diagonal): weights given directly, replacing Bryson's.
 

@@ -17,8 +17,9 @@ The flight-worthy tracker (:func:`tracker`) is a two-degree-of-freedom design:
    ``dx_k+1 = Phi_k dx_k + Gamma_k du_k + w_k``, where ``w_k = F(x_bar_k, u_bar_k) -
    x_bar_k+1`` (F: one RK4 step of the truth model) is what the moving target asks
    beyond trim: the reference acceleration, the velocity turning in body axes. The
-   finite-horizon discrete LQ tracker over the known future (the time-varying Riccati
-   recursion backward from the hover at the end, and its costate recursion for ``w``)
+   finite-horizon discrete LQ tracker over the known future (:func:`r50lib.lq.preview_lq`:
+   the time-varying Riccati recursion backward from the hover at the end, and its
+   costate recursion for ``w``)
    gives ``du_k = -K_k dx_k + du_ff,k``: the feedforward starts every manoeuvre before
    the reference does (the tilt that an acceleration needs takes time to build, see
    :func:`r50lib.trajectories.from_waypoints`), which no causal law can. Rolled out on
@@ -51,24 +52,15 @@ lags each acceleration step: that is ``feedforward="trim"``, the baseline the
 benchmark measures. The linearization along the plan is also what a receding-horizon
 tracker needs (:func:`r50lib.sampled.linearize_along`).
 
-**Weights, Bryson's rule** (:func:`bryson_weights`): each weight is one over the
-square of the largest acceptable deviation. The plan (:data:`PLAN_MAXIMA`) takes the
-tracker's RMS targets as its maxima: 0.25 ft horizontally, 0.05 ft vertically. The regulator
-(:data:`REGULATOR_MAXIMA`) takes the targets' largest error, 1 ft (0.2 ft vertically),
-and the integral over 2 s: four times gentler, because what it corrects is a
-disturbance, and with the plan's weights its gains are so high (some 25 deg of cyclic
-per ft/s) that any gust holds the cyclic on its limits. Both: 1 ft/s (0.5 ft/s
-vertically) of velocity, 0.5 rad/s of body rate, 5 deg of roll and pitch, 2 deg of
-heading (:data:`MAX_STATE`) and the input limits of eqs. (45)-(48); flapping,
-stabilizer bar and yaw-rate feedback unweighted. :func:`r50lib.tracking.bryson` is the
-same rule for the paper's 17-state design (both read the maxima with
-:func:`r50lib.tracking.acceptable_maxima`).
+**Weights, Bryson's rule** (:func:`r50lib.lq.bryson_weights`, shared with the
+receding-horizon tracker, :mod:`r50lib.lq`): the plan takes the tracker's RMS targets
+(:data:`r50lib.lq.PLAN_MAXIMA`), the regulator the targets' largest error and the
+integral over 2 s, four times gentler (:data:`r50lib.lq.REGULATOR_MAXIMA`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import NamedTuple
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -79,25 +71,19 @@ from .controller import Controller, hover_start
 from .discretize import zoh, zoh_stack
 from .frames import wrap_angle
 from .limits import to_bounds
+from .lq import PLAN_MAXIMA, REGULATOR_MAXIMA, bryson_weights, preview_lq
 from .model import INPUT_NAMES, STATE_NAMES
 from .nonlinear import NL_STATE_NAMES, R50
 from .sampled import linearize_along, trim_targets
-from .tracking import acceptable_maxima
 from .trajectories import Reference
 
 __all__ = [
     "HEADINGS",
     "FEEDFORWARDS",
-    "MAX_STATE",
-    "PLAN_MAXIMA",
-    "REGULATOR_MAXIMA",
     "INTEGRAL_NAMES",
     "ERROR_LIMIT",
     "COURSE_MIN_SPEED",
     "Tracker",
-    "PreviewLQ",
-    "bryson_weights",
-    "preview_lq",
     "tracker",
 ]
 
@@ -107,14 +93,6 @@ HEADINGS = ("hold", "course")
 FEEDFORWARDS = ("preview", "trim")
 #: The integrals of the inertial position error that the regulator adds, ft s.
 INTEGRAL_NAMES = ("xi_N", "xi_E", "xi_D")
-#: Bryson maxima of the 14 states for :func:`tracker` (module docstring): ft/s, rad/s, rad.
-MAX_STATE = {"u": 1.0, "v": 1.0, "w": 0.5, "p": 0.5, "q": 0.5, "r": 0.5,
-             "phi": np.deg2rad(5.0), "theta": np.deg2rad(5.0), "psi": np.deg2rad(2.0)}
-#: Bryson maxima of the plan (:func:`bryson_weights` keywords): the targets' RMS errors.
-PLAN_MAXIMA = {"max_position_error": (0.25, 0.05), "max_state": MAX_STATE, "max_input": None}
-#: Bryson maxima of the regulator: the targets' largest error (1 ft), vertically 0.2 ft.
-REGULATOR_MAXIMA = {"max_position_error": (1.0, 0.2), "integral_time": 2.0,
-                    "max_state": MAX_STATE, "max_input": None}
 #: Largest horizontal and vertical position error (ft) the regulator acts on: beyond it
 #: the error is limited (module docstring).
 ERROR_LIMIT = (1.0, 0.5)
@@ -126,52 +104,6 @@ _WEIGHT_KEYS = ("plan_Q", "plan_R", "regulator_Q", "regulator_R")
 _IPSI = STATE_NAMES.index("psi")
 _POS = slice(14, 17)
 _UP = np.array([1.0, 1.0, -1.0])
-
-
-def bryson_weights(max_position_error=PLAN_MAXIMA["max_position_error"], integral_time=2.0,
-                   max_state=None, max_input=None) -> tuple[np.ndarray, np.ndarray]:
-    """Bryson's-rule weights of :func:`tracker`: ``Q_ii = 1 / x_i,max^2``, ``R_jj = 1 / u_j,max^2``.
-
-    Parameters
-    ----------
-    max_position_error : pair of float
-        Largest acceptable horizontal (any direction) and vertical position error, ft, > 0.
-    integral_time : float
-        s, > 0: the integral of the position error is weighted as an error held that long.
-    max_state : mapping, optional
-        Largest acceptable deviation of the 14 states of :data:`r50lib.model.STATE_NAMES`
-        (ft/s, rad/s, rad); a state left out is not weighted. Default :data:`MAX_STATE`.
-    max_input : optional
-        Degrees, as :func:`r50lib.limits.to_radians`; default the limits of eqs. (45)-(48).
-
-    Returns
-    -------
-    Q : (20, 20) numpy.ndarray
-        Diagonal, for ``[x (17: the 14 states, N, E, D); xi (3)]`` (position errors in the
-        heading frame: forward, right, down).
-    R : (4, 4) numpy.ndarray
-        Diagonal, 1/rad^2.
-
-    Examples
-    --------
-    >>> Q, R = bryson_weights()
-    >>> [round(float(v), 1) for v in (Q[14, 14], Q[16, 16], Q[17, 17], R[0, 0])]
-    [16.0, 400.0, 4.0, 131.3]
-    """
-    error = as_finite_array(max_position_error, "max_position_error", shape=(2,))
-    if np.any(error <= 0):
-        raise ValueError(f"max_position_error must be > 0 (horizontal, vertical ft), got "
-                         f"{error.tolist()}")
-    integral_time = as_finite_float(integral_time, "integral_time", positive=True)
-    states = acceptable_maxima(MAX_STATE if max_state is None else max_state,
-                     STATE_NAMES, "max_state")
-    position = error[[0, 0, 1]]
-    try:
-        inputs = to_bounds(max_input)[1]
-    except ValueError as exc:
-        raise ValueError(f"max_input: {exc}") from None
-    Q = np.diag(1.0 / np.concatenate([states, position, integral_time * position]) ** 2)
-    return Q, np.diag(1.0 / inputs ** 2)
 
 
 def _heading_rotation(psi) -> np.ndarray:
@@ -448,72 +380,6 @@ def _schedule(heli: R50, sigma, dt, step, Q, R):
     return grid_f, grid_r, gains, trims.x, trims.u
 
 
-class PreviewLQ(NamedTuple):
-    """The finite-horizon discrete LQ tracker along a linearization (:func:`preview_lq`).
-
-    Attributes
-    ----------
-    K : (n, 4, 17) numpy.ndarray
-        The feedback gains, ``du_k = -K_k dx_k + u_ff_k``.
-    u_ff : (n, 4) numpy.ndarray
-        The feedforward: what the offsets ``w`` ask for.
-    P : (n + 1, 17, 17) numpy.ndarray
-        Hessians of the optimal cost-to-go ``dx' P_k dx + 2 s_k' dx + c_k`` from ``dx_k``
-        (``P_n``: the discrete ARE of the last stage).
-    s : (n + 1, 17) numpy.ndarray
-        Its linear terms (``s_n = 0``).
-    K_end : (4, 17) numpy.ndarray
-        The LQR gain of the last stage (the infinite-horizon law after sample n).
-    """
-
-    K: np.ndarray
-    u_ff: np.ndarray
-    P: np.ndarray
-    s: np.ndarray
-    K_end: np.ndarray
-
-
-def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
-    """The finite-horizon discrete LQ tracker along a linearization (module docstring, step 1).
-
-    Minimizes ``sum_{k<n} (dx_k' Q dx_k + du_k' R du_k) + dx_n' P_n dx_n`` subject to
-    ``dx_k+1 = Phi_k dx_k + Gamma_k du_k + w_k`` (:func:`r50lib.sampled.linearize_along`),
-    with ``P_n`` the discrete ARE of ``(Phi_n, Gamma_n)``: the time-varying Riccati
-    recursion backward from there, and its costate recursion for ``w``.
-
-    Parameters
-    ----------
-    Phi : (n + 1, 17, 17) array_like
-    Gamma : (n + 1, 17, 4) array_like
-    w : (n, 17) array_like
-    Q : (17, 17) numpy.ndarray
-    R : (4, 4) numpy.ndarray
-
-    Returns
-    -------
-    PreviewLQ
-    """
-    n = w.shape[0]
-    K_end, P = riccati.dlqr(Phi[-1], Gamma[-1], Q, R)
-    K = np.empty((n, _NU, _NX))
-    u_ff = np.empty((n, _NU))
-    Ps, ss = np.empty((n + 1, _NX, _NX)), np.zeros((n + 1, _NX))
-    Ps[n] = P
-    s = ss[n]
-    for k in range(n - 1, -1, -1):
-        F, G = Phi[k], Gamma[k]
-        PG = P @ G
-        m = P @ w[k] + s
-        sol = np.linalg.solve(R + G.T @ PG, np.column_stack([PG.T @ F, G.T @ m]))
-        K[k], u_ff[k] = sol[:, :_NX], -sol[:, _NX]
-        closed = F - G @ K[k]
-        s = closed.T @ m
-        P = Q + F.T @ P @ closed
-        P = 0.5 * (P + P.T)
-        Ps[k], ss[k] = P, s
-    return PreviewLQ(K, u_ff, Ps, ss, K_end)
-
-
 def _preview_plan(heli: R50, target_x, target_u, x0, dt, Q, R):
     """The preview plan (module docstring, step 1): the planned states and inputs (n + 1
     samples each), :func:`preview_lq` on the linearization along the target rolled out
@@ -563,8 +429,9 @@ def tracker(heli: R50, reference: Reference, dt=0.01, *, heading: str = "hold",
     schedule_step : float
         Grid spacing of the gain schedule in ft/s, > 0.
     plan, regulator : mapping, optional
-        Bryson maxima (keywords of :func:`bryson_weights`) that replace those of
-        :data:`PLAN_MAXIMA` (the preview plan) and :data:`REGULATOR_MAXIMA` (the gain
+        Bryson maxima (keywords of :func:`r50lib.lq.bryson_weights`) that replace those of
+        :data:`r50lib.lq.PLAN_MAXIMA` (the preview plan) and
+        :data:`r50lib.lq.REGULATOR_MAXIMA` (the gain
         schedule). The plan asks for the targets' accuracy; the regulator is four times
         gentler, so that the errors it sees (a gust, a different aircraft) do not hold
         the cyclic on its limits.

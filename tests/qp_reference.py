@@ -1,7 +1,7 @@
-"""Reference solvers for r50lib._qp: the same problem as one generic sparse QP.
+"""Reference solvers for r50lib.qp: the same problem as one generic sparse QP.
 
-Used by the tests (``from qp_reference import ...``; pytest puts ``tests/`` on the path)
-and by ``benchmarks/bench_bounded.py`` (which adds ``tests/`` to its path). It is the
+Used by the tests (``from qp_reference import ...``; pytest puts ``tests/`` on the path;
+the benchmarks have their own copy of the solvers, ``benchmarks/_peers.py``). It is the
 reference formulation, not the method: OSQP (ADMM) and Clarabel (interior point, sparse
 LDL) solve it without any knowledge of the stage structure. Neither is a runtime
 dependency of r50lib (``pip install r50lib[test]``).
@@ -19,7 +19,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from r50lib._qp import BoxLQ
+from r50lib.qp import BoxLQ
 
 
 def _stages(M, steps):

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from qp_reference import solve_osqp
 
-from r50lib import _qp, bounded, metrics
+from r50lib import bounded, metrics, qp
 from r50lib.limits import to_bounds
 from r50lib.model import r50
 from r50lib.simulation import Simulation, loop_matrices, simulate
@@ -48,7 +48,7 @@ def tracking_qp(d, ref, dt, lower=None, upper=None, z0=None):
     c[:, :3] = d.eta * ref.xyz
     lower = np.full(4, -1e3) if lower is None else lower
     upper = np.full(4, 1e3) if upper is None else upper
-    return _qp.BoxLQ(Phi=Phi, Gamma=G, z0=np.zeros(17) if z0 is None else z0,
+    return qp.BoxLQ(Phi=Phi, Gamma=G, z0=np.zeros(17) if z0 is None else z0,
                      Hz=2 * dt * M.T @ d.Q @ M, hz=(2 * dt * (c @ d.Q) @ M)[1:],
                      Hu=2 * dt * d.R, lower=lower, upper=upper), ref
 
@@ -59,8 +59,8 @@ def unconstrained_lq(d, ref, dt):
     P_N = Hz, p_N = h_N; S = Hu + G'PG, K = S^-1 G'P Phi, k = S^-1 G'p;
     P <- Phi'P(Phi - G K) (+ Hz), p <- (Phi - G K)'p (+ h_k); u = -K z - k.
     """
-    qp, _ = tracking_qp(d, ref, dt)
-    Phi, G, Hz, Hu, h = qp.Phi, qp.Gamma, qp.Hz, qp.Hu, qp.hz
+    problem, _ = tracking_qp(d, ref, dt)
+    Phi, G, Hz, Hu, h = problem.Phi, problem.Gamma, problem.Hz, problem.Hu, problem.hz
     N = h.shape[0]
     P, p = Hz.copy(), h[N - 1].copy()
     gains = [None] * N
@@ -86,8 +86,8 @@ def unconstrained_lq(d, ref, dt):
 def osqp_reference(d, ref, dt, limits, z0=None, tol=1e-9):
     """The same problem solved as one generic sparse QP by OSQP; returns (J, u)."""
     lower, upper = to_bounds(limits)
-    qp, grid = tracking_qp(d, ref, dt, lower, upper, z0)
-    u, z, info = solve_osqp(qp, tol=tol)
+    problem, grid = tracking_qp(d, ref, dt, lower, upper, z0)
+    u, z, info = solve_osqp(problem, tol=tol)
     assert info["status"] == "solved"
     sim = Simulation.from_states(d, grid, z, u, bounds="osqp", limits=limits)
     return metrics.cost(sim), u
@@ -364,7 +364,7 @@ def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(cas
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             sol = bounded.optimal(case3, ref, dt=0.1, limits=limits, initial=z0)
-        warned = any(issubclass(w.category, _qp.ConvergenceWarning) for w in caught)
+        warned = any(issubclass(w.category, qp.ConvergenceWarning) for w in caught)
         assert warned != sol.converged
         if sol.converged:
             # a random start makes the costates huge (|p' B| up to ~3e11 here): measured

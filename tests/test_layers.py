@@ -17,10 +17,10 @@ PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
     ("_validation", "_paths", "digits"),
-    ("model", "trajectories", "frames", "discretize", "riccati", "_qp", "_store"),
+    ("model", "trajectories", "frames", "discretize", "riccati", "qp", "_store"),
     ("limits", "disturbance"),
     ("tracking", "metrics", "nonlinear"),
-    ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled"),
+    ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq"),
     ("bounded", "sweep", "tracker"),
     ("cases", "mpc_tracker"),
     ("flight",),

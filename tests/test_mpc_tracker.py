@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from r50lib import _qp, flight, model, nonlinear, tracking
+from r50lib import flight, model, nonlinear, qp, tracking
 from r50lib import trajectories as tr
 from r50lib.mpc_tracker import MPC_MAXIMA, MPCTracker
 from r50lib.nonlinear import R50
@@ -87,8 +87,8 @@ def test_a_window_is_the_bounded_problem_solved():
     # window's solution satisfies the optimality conditions of the box (eq. 56 form).
     ctl = flight.mpc_tracker(HELI, CORNER, DT)
     problem = ctl.window(0, flight.hover_start(CORNER))
-    sol = _qp.solve(problem, tol=1e-9)
-    assert sol.converged and _qp.projected_residual(problem, sol.u, sol.lam) <= 1e-9
+    sol = qp.solve(problem, tol=1e-9)
+    assert sol.converged and qp.projected_residual(problem, sol.u, sol.lam) <= 1e-9
     states, inputs = ctl.plan(0, flight.hover_start(CORNER))
     np.testing.assert_allclose(inputs, ctl.target_u[:inputs.shape[0]] + sol.u, atol=1e-5)
     assert np.isclose(np.abs(inputs[:, :2]), ctl.upper[:2]).any()   # the limits are active
@@ -146,12 +146,12 @@ def test_a_window_that_does_not_converge_is_counted_warned_and_inside_the_box():
     ctl = flight.mpc_tracker(HELI, CORNER, DT, max_iter=1)
     x = flight.hover_start(CORNER)
     x[[0, 14]] = [-3.0, -4.0]                       # backwards, behind: the cyclic saturates
-    with pytest.warns(_qp.ConvergenceWarning, match=r"window at t = 0 s did not converge"):
+    with pytest.warns(qp.ConvergenceWarning, match=r"window at t = 0 s did not converge"):
         u = ctl(0.0, x)
     assert ctl.failures == 1 and ctl.iterations[0] >= 1
     assert (u >= ctl.lower).all() and (u <= ctl.upper).all()
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", _qp.ConvergenceWarning)
+        warnings.simplefilter("ignore", qp.ConvergenceWarning)
         fl = flight.fly(HELI, ctl, CORNER, DT, x0=x)
     assert ctl.failures >= 1 and _inside(fl) and np.isfinite(fl.states).all()
     ctl.reset()

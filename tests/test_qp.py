@@ -1,4 +1,4 @@
-"""Tests of the structured interior-point engine r50lib._qp on random small problems."""
+"""Tests of the structured interior-point engine r50lib.qp on random small problems."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse as sp
 from qp_reference import riccati_lq, simulate, solve_clarabel, solve_osqp, sparse_qp
 
-from r50lib import _qp
+from r50lib import qp
 
 
 def random_problem(seed, n=5, m=2, N=23, singular_hz=True, terminal=False):
@@ -27,7 +27,7 @@ def random_problem(seed, n=5, m=2, N=23, singular_hz=True, terminal=False):
     if terminal:
         T = rng.normal(size=(n, n))
         extra = (T @ T.T, rng.normal(size=n))
-    return _qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=z0, Hz=Hz, hz=hz, Hu=Hu, lower=lower, upper=upper,
+    return qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=z0, Hz=Hz, hz=hz, Hu=Hu, lower=lower, upper=upper,
                      terminal=extra)
 
 
@@ -55,7 +55,7 @@ def test_newton_step_equals_dense_kkt(block, terminal):
     rng = np.random.default_rng(1)
     sigma = rng.uniform(0, 5, size=(N, m))
     rz, ru, rp = rng.normal(size=(N, n)), rng.normal(size=(N, m)), rng.normal(size=(N, n))
-    cond = _qp.Condenser(problem.Phi, problem.Gamma, problem.Hz, problem.Hu, block)
+    cond = qp.Condenser(problem.Phi, problem.Gamma, problem.Hz, problem.Hu, block)
     HN = problem.terminal[0] if terminal else None
     dz, du, dlam = cond.factor(sigma, HN).solve(rz, ru, rp)
     du_ref, dz_ref, lam_ref = dense_newton(problem, sigma, rz, ru, rp)
@@ -74,10 +74,10 @@ def test_solution_matches_osqp_and_is_block_independent(seed, terminal):
     f_ref = problem.objective(ref_z, ref_u)
     answers = []
     for block in (1, 5, 13):
-        sol = _qp.solve(problem, tol=1e-10, block=block)
+        sol = qp.solve(problem, tol=1e-10, block=block)
         assert sol.converged
         assert np.all(sol.u >= problem.lower) and np.all(sol.u <= problem.upper)
-        assert _qp.projected_residual(problem, sol.u, sol.lam) <= 1e-10
+        assert qp.projected_residual(problem, sol.u, sol.lam) <= 1e-10
         assert abs(problem.objective(sol.z, sol.u) - f_ref) <= 1e-7 * max(1.0, abs(f_ref))
         answers.append(sol.u)
     np.testing.assert_allclose(answers[0], answers[1], rtol=0, atol=1e-8)
@@ -88,13 +88,13 @@ def test_solution_matches_osqp_and_is_block_independent(seed, terminal):
 def test_costate_is_the_cost_gradient():
     # lam[0] = d f* / d z0: compare with a central finite difference of the optimal cost.
     problem = random_problem(5)
-    sol = _qp.solve(problem, tol=1e-11)
+    sol = qp.solve(problem, tol=1e-11)
     direction = np.random.default_rng(6).normal(size=problem.z0.size)
     eps = 1e-5
 
     def f_star(z0):
-        moved = _qp.BoxLQ(**{**problem.__dict__, "z0": z0})
-        s = _qp.solve(moved, tol=1e-11)
+        moved = qp.BoxLQ(**{**problem.__dict__, "z0": z0})
+        s = qp.solve(moved, tol=1e-11)
         return moved.objective(s.z, s.u)
 
     fd = (f_star(problem.z0 + eps * direction) - f_star(problem.z0 - eps * direction)) / (2 * eps)
@@ -103,16 +103,16 @@ def test_costate_is_the_cost_gradient():
 
 def test_projected_residual_detects_a_non_optimal_point():
     problem = random_problem(7)
-    sol = _qp.solve(problem, tol=1e-10)
-    assert _qp.projected_residual(problem, sol.u, sol.lam) <= 1e-10
+    sol = qp.solve(problem, tol=1e-10)
+    assert qp.projected_residual(problem, sol.u, sol.lam) <= 1e-10
     shifted = np.clip(sol.u + 0.05, problem.lower, problem.upper)
-    assert _qp.projected_residual(problem, shifted, sol.lam) > 1e-3
+    assert qp.projected_residual(problem, shifted, sol.lam) > 1e-3
 
 
 def test_warm_start_reaches_the_same_answer_faster():
     problem = random_problem(8, N=40)
-    cold = _qp.solve(problem, tol=1e-9)
-    warm = _qp.solve(problem, tol=1e-9, warm=cold)
+    cold = qp.solve(problem, tol=1e-9)
+    warm = qp.solve(problem, tol=1e-9, warm=cold)
     assert warm.converged
     np.testing.assert_allclose(warm.u, cold.u, rtol=0, atol=1e-7)
     assert warm.iterations < cold.iterations
@@ -120,8 +120,8 @@ def test_warm_start_reaches_the_same_answer_faster():
 
 def test_iteration_limit_is_reported():
     problem = random_problem(9)
-    with pytest.warns(_qp.ConvergenceWarning):
-        sol = _qp.solve(problem, tol=1e-12, max_iter=2)
+    with pytest.warns(qp.ConvergenceWarning):
+        sol = qp.solve(problem, tol=1e-12, max_iter=2)
     assert sol.iterations == 2 and not sol.converged and sol.residual > 1e-12
 
 
@@ -145,7 +145,7 @@ def random_ltv_problem(seed, n=5, m=2, N=23, terminal=True, wide=False):
     if terminal:
         T = rng.normal(size=(n, n))
         extra = (T @ T.T, rng.normal(size=n))
-    return _qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=rng.normal(size=n), Hz=Hz,
+    return qp.BoxLQ(Phi=Phi, Gamma=Gamma, z0=rng.normal(size=n), Hz=Hz,
                      hz=3.0 * rng.normal(size=(N, n)), Hu=Hu, lower=lower, upper=upper,
                      terminal=extra, offset=rng.normal(size=(N, n)))
 
@@ -157,7 +157,7 @@ def test_time_varying_newton_step_equals_dense_kkt(block):
     rng = np.random.default_rng(11)
     sigma = rng.uniform(0, 5, size=(N, m))
     rz, ru, rp = rng.normal(size=(N, n)), rng.normal(size=(N, m)), rng.normal(size=(N, n))
-    cond = _qp.Condenser.for_problem(problem, block)
+    cond = qp.Condenser.for_problem(problem, block)
     dz, du, dlam = cond.factor(sigma, problem.terminal[0]).solve(rz, ru, rp)
     du_ref, dz_ref, lam_ref = dense_newton(problem, sigma, rz, ru, rp)
     np.testing.assert_allclose(du, du_ref, rtol=0, atol=1e-9)
@@ -173,7 +173,7 @@ def test_time_varying_solution_matches_clarabel(seed):
     assert info["status"] == "Solved"
     f_ref = problem.objective(ref_z, ref_u)
     for block in (1, 5, 23):
-        sol = _qp.solve(problem, tol=1e-9, block=block)
+        sol = qp.solve(problem, tol=1e-9, block=block)
         assert sol.converged
         assert np.all(sol.u >= problem.lower) and np.all(sol.u <= problem.upper)
         assert np.any(np.isclose(sol.u, problem.lower)) and np.any(np.isclose(sol.u, problem.upper))
@@ -185,7 +185,7 @@ def test_time_varying_wide_limits_equal_the_riccati_recursion():
     problem = random_ltv_problem(14, wide=True)
     z, u = riccati_lq(problem)
     assert np.all(u > problem.lower) and np.all(u < problem.upper)   # no bound active
-    sol = _qp.solve(problem, tol=1e-11)
+    sol = qp.solve(problem, tol=1e-11)
     assert sol.converged
     np.testing.assert_allclose(sol.u, u, rtol=0, atol=1e-8)
     np.testing.assert_allclose(sol.z, z, rtol=0, atol=1e-8)
@@ -194,10 +194,10 @@ def test_time_varying_wide_limits_equal_the_riccati_recursion():
 def test_identical_stages_equal_the_time_invariant_problem():
     lti = random_problem(15, terminal=True)
     N = lti.steps
-    stacked = _qp.BoxLQ(**{**lti.__dict__, "Phi": np.tile(lti.Phi, (N, 1, 1)),
+    stacked = qp.BoxLQ(**{**lti.__dict__, "Phi": np.tile(lti.Phi, (N, 1, 1)),
                            "Hu": np.tile(lti.Hu, (N, 1, 1)), "lower": np.tile(lti.lower, (N, 1))})
     assert stacked.time_varying and not lti.time_varying
-    a, b = _qp.solve(lti, tol=1e-10), _qp.solve(stacked, tol=1e-10)
+    a, b = qp.solve(lti, tol=1e-10), qp.solve(stacked, tol=1e-10)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.lam, b.lam, rtol=0, atol=1e-7)
 
@@ -206,17 +206,17 @@ def test_singular_cost_to_go_is_factored():
     # No state weight at all: every cost-to-go Hessian is singular (zero), which the
     # square-root recursion handles by its semi-definite branch.
     problem = random_problem(16)
-    problem = _qp.BoxLQ(**{**problem.__dict__, "Hz": np.zeros_like(problem.Hz)})
+    problem = qp.BoxLQ(**{**problem.__dict__, "Hz": np.zeros_like(problem.Hz)})
     ref_u, ref_z, info = solve_osqp(problem, tol=1e-10)
-    sol = _qp.solve(problem, tol=1e-10, block=4)
+    sol = qp.solve(problem, tol=1e-10, block=4)
     assert sol.converged
     assert abs(problem.objective(sol.z, sol.u) - problem.objective(ref_z, ref_u)) <= 1e-7
 
 
 def test_active_set_from_the_optimum_takes_one_step():
     problem = random_ltv_problem(17)
-    sol = _qp.solve(problem, tol=1e-10)
-    again = _qp.solve(problem, tol=1e-10, warm=sol)
+    sol = qp.solve(problem, tol=1e-10)
+    again = qp.solve(problem, tol=1e-10, warm=sol)
     assert again.converged and again.iterations == 1
     np.testing.assert_allclose(again.u, sol.u, rtol=0, atol=1e-9)
 
@@ -228,12 +228,12 @@ def test_receding_horizon_windows_with_shift():
     sol, z0, warm_iters, cold_iters = None, full.z0, 0, 0
     for k in range(10):
         window = full.window(k, k + 20, z0)
-        warm = None if sol is None else _qp.shift(sol, window)
+        warm = None if sol is None else qp.shift(sol, window)
         if warm is not None:
             assert warm.u.shape == (20, 2)
             np.testing.assert_allclose(warm.u[:-1], sol.u[1:])
-        sol = _qp.solve(window, tol=1e-9, warm=warm)
-        cold = _qp.solve(window, tol=1e-9)
+        sol = qp.solve(window, tol=1e-9, warm=warm)
+        cold = qp.solve(window, tol=1e-9)
         assert sol.converged and cold.converged
         np.testing.assert_allclose(sol.u, cold.u, rtol=0, atol=1e-7)
         if k:
@@ -241,7 +241,7 @@ def test_receding_horizon_windows_with_shift():
             cold_iters += cold.iterations
         z0 = sol.z[1]
     assert warm_iters < 0.6 * cold_iters                      # measured: 46 against 90
-    shrunk = _qp.shift(sol, full.window(10, 29, sol.z[1]))
+    shrunk = qp.shift(sol, full.window(10, 29, sol.z[1]))
     assert shrunk.u.shape == (19, 2)
 
 
@@ -272,35 +272,35 @@ def _fields(problem, **changes):
 def test_bad_problem(change, name):
     problem = random_ltv_problem(19)
     with pytest.raises(ValueError, match=name):
-        _qp.BoxLQ(**_fields(problem, **change))
+        qp.BoxLQ(**_fields(problem, **change))
 
 
 def test_bad_solver_arguments():
     problem = random_ltv_problem(20)
     lti = random_problem(20)
     with pytest.raises(ValueError, match="tol"):
-        _qp.solve(problem, tol=0.0)
+        qp.solve(problem, tol=0.0)
     with pytest.raises(ValueError, match="max_iter"):
-        _qp.solve(problem, max_iter=-1)
+        qp.solve(problem, max_iter=-1)
     with pytest.raises(ValueError, match="block"):
-        _qp.solve(problem, block=0)
+        qp.solve(problem, block=0)
     with pytest.raises(ValueError, match="condenser"):
-        _qp.solve(problem, condenser=_qp.Condenser.for_problem(lti))
+        qp.solve(problem, condenser=qp.Condenser.for_problem(lti))
     with pytest.raises(ValueError, match="condenser"):
-        _qp.solve(problem.window(0, 10, problem.z0), condenser=_qp.Condenser.for_problem(problem))
-    sol = _qp.solve(problem)
+        qp.solve(problem.window(0, 10, problem.z0), condenser=qp.Condenser.for_problem(problem))
+    sol = qp.solve(problem)
     with pytest.raises(ValueError, match="warm"):
-        _qp.solve(problem.window(0, 10, problem.z0), warm=sol)
+        qp.solve(problem.window(0, 10, problem.z0), warm=sol)
     with pytest.raises(ValueError, match="window"):
         problem.window(5, 5, problem.z0)
     with pytest.raises(ValueError, match="window"):
         problem.window(0, 24, problem.z0)
     with pytest.raises(ValueError, match="stages"):
-        _qp.shift(sol, problem.window(0, 10, problem.z0))
+        qp.shift(sol, problem.window(0, 10, problem.z0))
 
 
 def test_non_convergence_warns():
     problem = random_ltv_problem(21)
-    with pytest.warns(_qp.ConvergenceWarning, match="not the optimum"):
-        sol = _qp.solve(problem, tol=1e-12, max_iter=3)
+    with pytest.warns(qp.ConvergenceWarning, match="not the optimum"):
+        sol = qp.solve(problem, tol=1e-12, max_iter=3)
     assert not sol.converged and sol.residual > 1e-12

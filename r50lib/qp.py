@@ -1,6 +1,10 @@
 """A structure-exploiting interior-point solver for box-constrained LQ problems.
 
-Engine of :mod:`r50lib.bounded` (one concept, the solver, hence one module over 500
+Engine of :mod:`r50lib.bounded` and of the receding-horizon tracker's windows
+(:meth:`r50lib.mpc_tracker.MPCTracker.window`), public because its types are theirs:
+a caller builds or inspects a :class:`BoxLQ`, solves it with :func:`solve`, reads a
+:class:`BoxLQSolution` and warm-starts the next window with :func:`shift` and filters
+its :class:`ConvergenceWarning` (one concept, the solver, hence one module over 500
 lines). The problem, with stages ``k = 0..N-1`` that may all differ (time-varying),
 
 .. math::
@@ -78,7 +82,12 @@ BLOCK_VARYING = 5
 
 
 class ConvergenceWarning(RuntimeWarning):
-    """A solve stopped before reaching its tolerance: the result is not the optimum."""
+    """A solve stopped before reaching its tolerance: the result is not the optimum.
+
+    Issued by :func:`solve` and, for their windows, by :func:`r50lib.bounded.optimal`,
+    :func:`r50lib.bounded.mpc` and the receding-horizon tracker
+    (:class:`r50lib.mpc_tracker.MPCTracker`).
+    """
 
 
 # --- stage arithmetic: a stage array is shared (2-D) or one matrix per stage (3-D) ----
