@@ -105,7 +105,7 @@ class _LinearTruth:
         self._AT = np.asarray(sys.A, float).T
         self._BT = np.asarray(sys.B, float).T
 
-    def _f(self, x, u, wind=None):
+    def f_unchecked(self, x, u, wind=None):
         return x @ self._AT + u @ self._BT
 
 

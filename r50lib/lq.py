@@ -42,8 +42,7 @@ import numpy as np
 from . import riccati
 from ._validation import as_finite_array, as_finite_float
 from .limits import to_bounds
-from .model import INPUT_NAMES, STATE_NAMES
-from .nonlinear import NL_STATE_NAMES
+from .model import STATE_NAMES
 from .tracking import acceptable_maxima
 
 __all__ = ["MAX_STATE", "PLAN_MAXIMA", "REGULATOR_MAXIMA", "PreviewLQ", "bryson_weights",
@@ -59,9 +58,6 @@ PLAN_MAXIMA = {"max_position_error": (0.25, 0.05), "max_state": MAX_STATE, "max_
 #: (1 ft), vertically 0.2 ft.
 REGULATOR_MAXIMA = {"max_position_error": (1.0, 0.2), "integral_time": 2.0,
                     "max_state": MAX_STATE, "max_input": None}
-
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
-
 
 def bryson_weights(max_position_error=PLAN_MAXIMA["max_position_error"], integral_time=2.0,
                    max_state=None, max_input=None) -> tuple[np.ndarray, np.ndarray]:
@@ -120,16 +116,16 @@ class PreviewLQ(NamedTuple):
 
     Attributes
     ----------
-    K : (n, 4, 17) numpy.ndarray
-        The feedback gains, ``du_k = -K_k dx_k + u_ff_k``.
-    u_ff : (n, 4) numpy.ndarray
+    K : (n, nu, nx) numpy.ndarray
+        The feedback gains, ``du_k = -K_k dx_k + u_ff_k`` (on the truth model 4 x 17).
+    u_ff : (n, nu) numpy.ndarray
         The feedforward: what the offsets ``w`` ask for.
-    P : (n + 1, 17, 17) numpy.ndarray
+    P : (n + 1, nx, nx) numpy.ndarray
         Hessians of the optimal cost-to-go ``dx' P_k dx + 2 s_k' dx + c_k`` from ``dx_k``
         (``P_n``: the discrete ARE of the last stage).
-    s : (n + 1, 17) numpy.ndarray
+    s : (n + 1, nx) numpy.ndarray
         Its linear terms (``s_n = 0``).
-    K_end : (4, 17) numpy.ndarray
+    K_end : (nu, nx) numpy.ndarray
         The LQR gain of the last stage (the infinite-horizon law after sample n).
     """
 
@@ -151,11 +147,13 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
 
     Parameters
     ----------
-    Phi : (n + 1, 17, 17) array_like
-    Gamma : (n + 1, 17, 4) array_like
-    w : (n, 17) array_like
-    Q : (17, 17) numpy.ndarray
-    R : (4, 4) numpy.ndarray
+    Phi : (n + 1, nx, nx) numpy.ndarray
+        On the truth model ``nx = 17`` (:data:`r50lib.nonlinear.NL_STATE_NAMES`).
+    Gamma : (n + 1, nx, nu) numpy.ndarray
+        On the truth model ``nu = 4``.
+    w : (n, nx) numpy.ndarray
+    Q : (nx, nx) numpy.ndarray
+    R : (nu, nu) numpy.ndarray
 
     Returns
     -------
@@ -167,10 +165,11 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
         As :func:`r50lib.riccati.dlqr`, when the last stage has no stabilizing solution.
     """
     n = w.shape[0]
+    nx, nu = Gamma.shape[-2:]
     K_end, P = riccati.dlqr(Phi[-1], Gamma[-1], Q, R)
-    K = np.empty((n, _NU, _NX))
-    u_ff = np.empty((n, _NU))
-    Ps, ss = np.empty((n + 1, _NX, _NX)), np.zeros((n + 1, _NX))
+    K = np.empty((n, nu, nx))
+    u_ff = np.empty((n, nu))
+    Ps, ss = np.empty((n + 1, nx, nx)), np.zeros((n + 1, nx))
     Ps[n] = P
     s = ss[n]
     for k in range(n - 1, -1, -1):
@@ -178,7 +177,7 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
         PG = P @ G
         m = P @ w[k] + s
         sol = np.linalg.solve(R + G.T @ PG, np.column_stack([PG.T @ F, G.T @ m]))
-        K[k], u_ff[k] = sol[:, :_NX], -sol[:, _NX]
+        K[k], u_ff[k] = sol[:, :nx], -sol[:, nx]
         closed = F - G @ K[k]
         s = closed.T @ m
         P = Q + F.T @ P @ closed

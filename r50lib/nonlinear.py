@@ -253,12 +253,28 @@ class R50:
         return out
 
     # ------------------------------------------------------------------ dynamics
-    def _f(self, x, u, wind=None) -> np.ndarray:
-        """The right-hand side without checks (the integrator's inner loop).
+    def f_unchecked(self, x, u, wind=None) -> np.ndarray:
+        """The state derivative of :meth:`f` without its argument checks: an integrator's
+        inner loop (:func:`r50lib.sampled.rk4_step`).
 
         One flight (``x`` of shape (17,) on an unscaled model) is evaluated with Python
         floats for the nonlinear terms, which is several times faster than numpy on
         scalars; a batch with numpy arrays. Both use :func:`_exact_terms`.
+
+        Parameters
+        ----------
+        x : (..., 17) numpy.ndarray
+            Float state, :data:`NL_STATE_NAMES` (ft, ft/s, rad, rad/s); not checked.
+        u : (..., 4) numpy.ndarray
+            Float inputs in rad; not checked.
+        wind : (..., 3) numpy.ndarray, optional
+            Float wind velocity N, E, D in ft/s; not checked.
+
+        Returns
+        -------
+        (..., 17) numpy.ndarray
+            As :meth:`f` for arguments it accepts; for others, whatever numpy makes of
+            them (call :meth:`f` on anything not already checked).
         """
         if x.ndim == 1 and not self.batch_shape:
             ub, vb, p, q, phi, theta, _, _, wb, r = x[:10].tolist()
@@ -340,7 +356,7 @@ class R50:
             The batch shape is the broadcast of those of ``x``, ``u``, ``wind`` and the
             model (:attr:`batch_shape`).
         """
-        return self._f(*self._check(x, u, wind))
+        return self.f_unchecked(*self._check(x, u, wind))
 
     def jacobian(self, x, u) -> tuple[np.ndarray, np.ndarray]:
         """``(df/dx, df/du)`` at ``(x, u)`` without wind, analytic, batched like :meth:`f`.
@@ -512,7 +528,7 @@ class R50:
         for _ in range(_TRIM_MAX_ITERATIONS):
             x, trig, body = self._trim_state(z, velocity, psi, trig_psi)
             u = z[..., 6:]
-            F = self._f(x, u)[..., _TRIM_ROWS]
+            F = self.f_unchecked(x, u)[..., _TRIM_ROWS]
             residual = float(np.max(np.abs(F), initial=0.0))
             if not np.isfinite(residual) or residual <= 0.01 * TRIM_TOLERANCE:
                 break
@@ -531,7 +547,7 @@ class R50:
                 break
         x, _, _ = self._trim_state(z, velocity, psi, trig_psi)
         u = z[..., 6:].copy()
-        xdot = self._f(x, u)
+        xdot = self.f_unchecked(x, u)
         target = np.zeros_like(xdot)
         target[..., 14:] = velocity
         residual = float(np.max(np.abs(xdot - target), initial=0.0))

@@ -45,7 +45,8 @@ def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
     Parameters
     ----------
     heli : R50
-        Or any object with the unchecked right-hand side ``_f(x, u, wind)``.
+        Or any object with the unchecked state derivative ``f_unchecked(x, u, wind)``
+        (:meth:`r50lib.nonlinear.R50.f_unchecked`).
     x : (..., 17) numpy.ndarray
     u : (..., 4) numpy.ndarray
     h : float
@@ -58,10 +59,10 @@ def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
     (..., 17) numpy.ndarray
     """
     w0, wh, w1 = wind
-    k1 = heli._f(x, u, w0)
-    k2 = heli._f(x + (0.5 * h) * k1, u, wh)
-    k3 = heli._f(x + (0.5 * h) * k2, u, wh)
-    k4 = heli._f(x + h * k3, u, w1)
+    k1 = heli.f_unchecked(x, u, w0)
+    k2 = heli.f_unchecked(x + (0.5 * h) * k1, u, wh)
+    k3 = heli.f_unchecked(x + (0.5 * h) * k2, u, wh)
+    k4 = heli.f_unchecked(x + h * k3, u, w1)
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 

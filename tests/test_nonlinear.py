@@ -94,6 +94,18 @@ def test_wind_acts_on_the_air_relative_velocity_only():
     np.testing.assert_allclose(got[14:], 0.0, atol=1e-15)        # no ground velocity, no motion
 
 
+def test_f_unchecked_is_f_on_checked_arguments():
+    # one flight (the scalar path) and a batch (the numpy path), with and without wind
+    rng = np.random.default_rng(3)
+    x = 0.1 * rng.normal(size=(5, 17))
+    u = np.deg2rad(rng.uniform(-3.0, 3.0, size=(5, 4)))
+    wind = rng.normal(size=(5, 3))
+    for args in ((x[0], u[0]), (x[0], u[0], wind[0]), (x, u), (x, u, wind)):
+        np.testing.assert_allclose(HELI.f_unchecked(*args), HELI.f(*args), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(HELI.f_unchecked(x[1], u[1]), HELI.f(x, u)[1], rtol=0,
+                               atol=1e-12)
+
+
 @pytest.mark.parametrize("velocity, heading", [
     ([0, 0, 0], 0.0), ([10, 0, 0], 0.0), ([0, 10, 0], 0.0), ([-10, 0, -0.5], 0.0),
     ([7, 7, 0.3], 1.0), ([0, -10, 0], -2.5), ([20, 5, -2], 3.0),
