@@ -73,7 +73,7 @@ from scipy.linalg import blas, lapack
 from ._validation import as_finite_array, as_weight, as_weight_stack
 
 __all__ = ["BLOCK_INVARIANT", "BLOCK_VARYING", "BoxLQ", "BoxLQSolution", "ConvergenceWarning",
-           "Condenser", "solve", "shift", "projected_residual", "box_residual"]
+           "Condenser", "Factorization", "solve", "shift", "projected_residual", "box_residual"]
 
 
 #: Default stages per condensed block: time-invariant and time-varying stages.
@@ -428,7 +428,7 @@ class Condenser:
             raise ValueError("condenser is time-invariant but the problem's stages vary: use "
                              "Condenser.for_problem(problem)")
 
-    def groups(self, steps: int) -> list[_Group]:
+    def _groups(self, steps: int) -> list[_Group]:
         """The runs of equal-length blocks covering ``steps`` stages (cached)."""
         if steps in self._cache:
             return self._cache[steps]
@@ -468,7 +468,7 @@ class Condenser:
 
         ``terminal`` is the extra terminal Hessian ``H_N`` (the cost-to-go after z_N).
         """
-        return Factorization(self.groups(sigma.shape[0]), sigma, terminal)
+        return Factorization(self._groups(sigma.shape[0]), sigma, terminal)
 
 
 def _inv_upper(U: np.ndarray) -> np.ndarray:
@@ -962,7 +962,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
     if warm is not None and warm.u.shape != (N, m):
         raise ValueError(f"warm must be a solution with {N} stages of {m} inputs, "
                          f"got inputs of shape {warm.u.shape}")
-    groups = condenser.groups(N)
+    groups = condenser._groups(N)
     HN = _terminal_hessian(problem)
     lo, hi = problem.lower, problem.upper
     it, converged, found = 0, False, None

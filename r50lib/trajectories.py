@@ -129,6 +129,63 @@ class Reference:
         return Reference(t=t, position=interp(self.position), velocity=interp(self.velocity),
                          acceleration=interp(self.acceleration))
 
+    def window(self, t0=None, t1=None) -> Reference:
+        """The reference restricted to its samples with ``t0 <= t <= t1``.
+
+        The samples are kept as they are, times included (not shifted to start at 0):
+        a flight along the window starts at ``t0`` of the whole reference's clock, and
+        its figures share the time axis of the whole. The acceleration is the window of
+        the reference's own (not differentiated anew), so a window of a window is a window.
+        A sample within rounding of a bound (``1e-9`` times the larger of 1 s and the
+        duration) counts as on it.
+
+        Parameters
+        ----------
+        t0 : float, optional
+            Start in s, default the reference's start ``t[0]``.
+        t1 : float, optional
+            End in s, default the reference's end ``t[-1]``. Both finite, with
+            ``t[0] <= t0 < t1 <= t[-1]``, and the window must hold at least two samples.
+
+        Returns
+        -------
+        Reference
+
+        Raises
+        ------
+        ValueError
+            For a ``t0`` or ``t1`` that is not finite, outside the reference, not in
+            order, or a window with fewer than two samples, naming the argument and the
+            valid range.
+
+        Examples
+        --------
+        >>> ref = Reference(t=[0.0, 1.0, 2.0, 3.0], position=[[0, 0, 0], [1, 0, 0], [2, 0, 0],
+        ...                 [3, 0, 0]], velocity=[[1, 0, 0]] * 4)
+        >>> part = ref.window(1.0, 3.0)
+        >>> part.t.tolist(), part.position[:, 0].tolist()
+        ([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
+        >>> ref.window(t1=1.5).t.tolist()
+        [0.0, 1.0]
+        """
+        start, end = float(self.t[0]), float(self.t[-1])
+        t0 = start if t0 is None else as_finite_float(t0, "t0")
+        t1 = end if t1 is None else as_finite_float(t1, "t1")
+        tol = 1e-9 * max(1.0, self.duration)
+        for name, value in (("t0", t0), ("t1", t1)):
+            if not start - tol <= value <= end + tol:
+                raise ValueError(f"{name} must be within the reference, in [{start:g}, {end:g}] s, "
+                                 f"got {value:g}")
+        if not t0 < t1:
+            raise ValueError(f"t0 must be before t1 (t0 < t1), got t0 = {t0:g} s and "
+                             f"t1 = {t1:g} s")
+        keep = (self.t >= t0 - tol) & (self.t <= t1 + tol)
+        if keep.sum() < 2:
+            raise ValueError(f"t0 and t1 must hold at least two samples of the reference between "
+                             f"them, [{t0:g}, {t1:g}] s holds {int(keep.sum())}")
+        return Reference(t=self.t[keep], position=self.position[keep],
+                         velocity=self.velocity[keep], acceleration=self.acceleration[keep])
+
     def to_frame(self) -> pd.DataFrame:
         """Columns ``t, N, E, A, V_N, V_E, V_A, A_N, A_E, A_A``."""
         return pd.DataFrame({

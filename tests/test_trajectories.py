@@ -355,3 +355,60 @@ def test_circle_too_fast_for_max_accel():
         tr.feasible_trajectory("rectangle_circle", max_accel=0.9)
     with pytest.raises(ValueError, match="name"):
         tr.feasible_trajectory("eight")
+
+
+# ------------------------------------------------------------------------------ windows
+
+def _ramp():
+    """0..4 s at 1 ft/s north, climbing at 0.5 ft/s, with an acceleration given."""
+    t = np.arange(5.0)
+    return tr.Reference(t=t, position=np.column_stack([t, 0 * t, 0.5 * t]),
+                        velocity=np.tile([1.0, 0.0, 0.5], (5, 1)),
+                        acceleration=np.column_stack([t, -t, 2 * t]))
+
+
+def test_window_keeps_the_samples_and_their_times():
+    ref = _ramp()
+    part = ref.window(1.0, 3.0)
+    np.testing.assert_array_equal(part.t, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(part.position, ref.position[1:4])
+    np.testing.assert_array_equal(part.velocity, ref.velocity[1:4])
+    np.testing.assert_array_equal(part.acceleration, ref.acceleration[1:4])   # not recomputed
+    assert part.duration == pytest.approx(2.0, abs=1e-15)
+
+
+def test_window_bounds_between_samples_and_defaults():
+    ref = _ramp()
+    np.testing.assert_array_equal(ref.window(0.5, 2.5).t, [1.0, 2.0])
+    np.testing.assert_array_equal(ref.window(t1=1.0).t, [0.0, 1.0])
+    np.testing.assert_array_equal(ref.window(3.0).t, [3.0, 4.0])
+    np.testing.assert_array_equal(ref.window().t, ref.t)
+    # a bound within rounding of a sample keeps it
+    np.testing.assert_array_equal(ref.window(1.0 + 1e-12, 3.0 - 1e-12).t, [1.0, 2.0, 3.0])
+    # a window of a window is a window
+    np.testing.assert_array_equal(ref.window(1.0, 4.0).window(2.0, 3.0).t,
+                                  ref.window(2.0, 3.0).t)
+
+
+def test_window_of_a_resampled_paper_trajectory():
+    ref = tr.paper_trajectory("rectangle").resample(0.01)
+    part = ref.window(115.0)
+    assert part.t[0] == pytest.approx(115.0, abs=1e-9) and part.t[-1] == ref.t[-1]
+    assert part.t.size == round((ref.t[-1] - 115.0) / 0.01) + 1
+    np.testing.assert_array_equal(part.position, ref.position[ref.t >= 115.0 - 1e-7])
+
+
+@pytest.mark.parametrize("t0, t1, match", [
+    (-1.0, 2.0, r"^t0 must be within the reference, in \[0, 4\] s, got -1$"),
+    (1.0, 4.5, r"^t1 must be within the reference, in \[0, 4\] s, got 4.5$"),
+    (3.0, 1.0, r"^t0 must be before t1 \(t0 < t1\), got t0 = 3 s and t1 = 1 s$"),
+    (2.0, 2.0, r"^t0 must be before t1"),
+    (1.2, 1.8, r"^t0 and t1 must hold at least two samples of the reference between them, "
+               r"\[1.2, 1.8\] s holds 0$"),
+    (1.0, 1.5, r"holds 1$"),
+    (np.nan, 2.0, r"^t0"),
+    (0.0, np.inf, r"^t1"),
+])
+def test_window_bad_bounds(t0, t1, match):
+    with pytest.raises(ValueError, match=match):
+        _ramp().window(t0, t1)
