@@ -1,6 +1,6 @@
 """The flight-worthy tracker: a preview plan along the reference and a gain-scheduled regulator.
 
-One concept (the flight-worthy tracker: plan, schedule and regulator), hence one module over 500 lines.
+One concept: the flight-worthy tracker (plan, schedule and regulator).
 
 It flies the path on the truth model (:mod:`r50lib.nonlinear`; a controller of the
 interface of :mod:`r50lib.controller`, flown by :func:`r50lib.flight.fly`), judged in
