@@ -56,6 +56,8 @@ Data flows one way. A module imports only from the layers above its own (the tes
 """
 
 from . import sweep
+from ._output import Interrupted
+from ._store import WorkerLost
 from ._validation import InputTypeError
 from .bounded import optimal
 from .model import r50
@@ -64,4 +66,4 @@ from .tracking import design
 
 __version__ = "0.1.0"
 
-__all__ = ["r50", "design", "simulate", "optimal", "sweep", "InputTypeError"]
+__all__ = ["r50", "design", "simulate", "optimal", "sweep", "InputTypeError", "Interrupted", "WorkerLost"]

@@ -343,7 +343,11 @@ class Interrupted(KeyboardInterrupt):
         What is kept, e.g. ``"3 of 12 chunks are kept in s.csv.parts"``.
     then : str, optional
         What the user can do next; default: run the same command again to resume.
+
+    Public as ``r50lib.Interrupted`` (its ``__module__``).
     """
+
+    __module__ = "r50lib"
 
     def __init__(self, message: str, then: str = "run the same command again to resume"):
         super().__init__(message)

@@ -27,7 +27,7 @@ are only ever replaced when they carry the same fingerprint, so an unrelated fil
 never overwritten. The parts folder and its manifest are created with the first
 finished chunk: a computation that fails before leaves nothing behind.
 
-Ctrl-C during :func:`run_chunks` raises :class:`r50lib._output.Interrupted`, whose
+Ctrl-C during :func:`run_chunks` raises :class:`r50lib.Interrupted`, whose
 message says how many chunks are kept and where; a worker process that dies raises
 :class:`WorkerLost`, saying the same. :func:`process_pool` is the process pool to run
 chunks in: its workers leave Ctrl-C to the parent, are stopped at once when the parent
@@ -277,7 +277,12 @@ class Store:
 
 class WorkerLost(RuntimeError):
     """A worker process of :func:`run_chunks` died (killed, or out of memory); the message
-    says which chunks are kept and how to resume."""
+    says which chunks are kept and how to resume.
+
+    Public as ``r50lib.WorkerLost`` (its ``__module__``).
+    """
+
+    __module__ = "r50lib"
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -360,7 +365,7 @@ def run_chunks(fn: Callable, shared, chunks: Sequence, *, store=None, executor: 
 
     Raises
     ------
-    r50lib._output.Interrupted
+    r50lib.Interrupted
         On Ctrl-C: ``"3 of 12 chunks are kept in s.csv.parts"`` (or that nothing is
         kept: no chunk had finished, or there is no store).
     WorkerLost
@@ -512,7 +517,7 @@ def run_table(fn: Callable, problem, chunks: Sequence, fingerprint: Callable[[],
     TypeError, ValueError
         For ``executor``, ``progress`` or ``out``, before any chunk; ValueError also when
         ``out`` exists and is not this computation.
-    r50lib._output.Interrupted, WorkerLost
+    r50lib.Interrupted, WorkerLost
         See :func:`run_chunks`.
     """
     if executor is not None:

@@ -17,7 +17,7 @@ This module only parses the arguments and calls the jobs of the library:
 :func:`main` turns the errors a user can cause into one line on stderr and an exit
 status, in one place: an invalid argument (ValueError, TypeError) exits with 2, a
 file that cannot be read or written (OSError) or a worker process that died
-(:class:`r50lib._store.WorkerLost`, saying how to resume) with 1, an interruption
+(:class:`r50lib.WorkerLost`, saying how to resume) with 1, an interruption
 (Ctrl-C) with 130, saying what was kept. Run by ``make``, the environment variable
 ``R50LIB_MAKE_COMMAND`` (e.g. ``make reproduce``) makes the messages spell options as
 ``make reproduce ARGS=--force``.

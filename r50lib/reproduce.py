@@ -657,7 +657,7 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     ValueError
         Before any work, for an output path that cannot be written (:func:`check_out`),
         ``dt`` out of range, or methods that leave out a case's paper method.
-    r50lib._output.Interrupted
+    r50lib.Interrupted
         On Ctrl-C once the files are written, saying so (before, nothing is written).
     """
     as_instance(progress, "progress", bool, "True or False")

@@ -127,10 +127,10 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
     ------
     TypeError, ValueError
         For an invalid argument or output path, before any flight.
-    r50lib._output.Interrupted
+    r50lib.Interrupted
         On Ctrl-C, saying how many chunks are kept (or that the table is written and the
         figure is not); the same call resumes.
-    r50lib._store.WorkerLost
+    r50lib.WorkerLost
         When a worker process dies, saying how many chunks are kept.
     """
     out = _store.check_table(out, "--out", _WHAT)

@@ -218,7 +218,7 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
         For any argument out of range (``dt`` too small for the memory included), before
         any work is done or any file written; also when ``out`` exists and is not this
         sweep.
-    r50lib._output.Interrupted
+    r50lib.Interrupted
         On Ctrl-C (a KeyboardInterrupt), saying how many chunks ``out``'s parts keep.
 
     Notes

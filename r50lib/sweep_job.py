@@ -9,7 +9,7 @@ and prints the front, and why the designs that are not stable are not. Every arg
 and output path is checked before a cluster is contacted or a file written, and
 ``workers`` capped by the work and the cores. Worker processes (``workers > 1``) never
 outlive the job (:func:`r50lib._store.process_pool`); Ctrl-C keeps the finished chunks
-and says so (:class:`r50lib._output.Interrupted`). The table and the figure obey the
+and says so (:class:`r50lib.Interrupted`). The table and the figure obey the
 rules of every job's output paths (:func:`r50lib._output.check_out`).
 """
 
@@ -98,10 +98,10 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     TypeError, ValueError
         Before any work, for an invalid argument or an output path that cannot be
         written (naming the option: ``--out``, ``--figure``, ``--scheduler``, ...).
-    r50lib._output.Interrupted
+    r50lib.Interrupted
         On Ctrl-C, saying how many chunks are kept (or that the table is written and the
         figure is not); the same call resumes.
-    r50lib._store.WorkerLost
+    r50lib.WorkerLost
         When a worker process dies, saying how many chunks are kept.
     """
     if Path(trajectory).exists() and Path(trajectory).resolve() == Path(out).resolve():
