@@ -13,7 +13,7 @@ N, E, D states against the reference).
    <= 0.25 ft in N and E, <= 0.05 ft in A, largest 3-D error <= 1 ft, heading within
    2 deg of its reference, at a bound <= 5 % of the time; and the baseline, the same
    gain-scheduled LQR with trim feedforward only (``feedforward="trim"``).
-2. The paper's Cases 1-4 on the same flights (:func:`r50lib.flight.case_flights`): the
+2. The paper's Cases 1-4 on the same flights (:func:`r50lib.truth_cases.fly_case`): the
    law as published (cruise design; Cases 3-4 clamped by eq. 56) and designed on hover.
 3. The tracker in a steady 10 ft/s crosswind, and from a start 5 ft off the path (what
    the regulator is for; no target).
@@ -37,7 +37,7 @@ import os
 import numpy as np
 from _timing import best_of
 
-from r50lib import flight, simulation, trajectories
+from r50lib import controller, flight, simulation, tracker, trajectories, truth_cases
 from r50lib.cases import load_cases
 from r50lib.nonlinear import R50
 
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
     for name in trajectories.PAPER_TRAJECTORIES:
         ref = trajectories.feasible_trajectory(name, max_accel=MAX_ACCEL, dt=DT)
         for feedforward in ("preview", "trim"):
-            design_s, ctl = best_of(lambda r=ref, f=feedforward: flight.tracker(heli, r, DT,
+            design_s, ctl = best_of(lambda r=ref, f=feedforward: tracker.tracker(heli, r, DT,
                                                                                feedforward=f), 1)
             s = flight.summary(flight.fly(heli, ctl, ref, DT))
             if feedforward == "preview":
@@ -130,7 +130,7 @@ def main(argv=None) -> int:
 
     print("\n2. The paper's Cases 1-4 on the same flights (feasible trajectory of each case)")
     for number, case in load_cases().items():
-        runs = flight.case_flights(case, DT, max_accel=MAX_ACCEL, heli=heli,
+        runs = truth_cases.fly_case(case, DT, max_accel=MAX_ACCEL, heli=heli,
                                    controller=trackers[case.trajectory])
         for key, fl in runs.items():
             s = flight.summary(fl)
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     ref = trajectories.feasible_trajectory("rectangle", max_accel=MAX_ACCEL, dt=DT)
     windy = flight.fly(heli, trackers["rectangle"], ref, DT, wind=[0.0, 10.0, 0.0])
     print(f"  steady 10 ft/s wind from the west: {_line(flight.summary(windy))}")
-    x0 = flight.hover_start(ref)
+    x0 = controller.hover_start(ref)
     x0[14:17] += [3.0, -4.0, 0.0]
     late = flight.fly(heli, trackers["rectangle"], ref, DT, x0=x0)
     after = late.t >= 20.0

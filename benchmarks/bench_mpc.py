@@ -17,7 +17,7 @@ flapping modes (|lambda| up to 21 1/s) have h |lambda| = 0.21 there, against 1.0
 step per sample. Section 4 measures what the choice changes (little: the closed loop
 hardly excites those modes).
 
-1. :func:`r50lib.flight.mpc_tracker` (dt 0.05 s, 3 s horizon, default Bryson weights) on
+1. :func:`r50lib.mpc_tracker.mpc_tracker` (dt 0.05 s, 3 s horizon, default Bryson weights) on
    the sharp rectangle and rectangle + circle. Targets: inertial RMS error <= 4 ft in N
    and E, finite, inside the limits of eqs. (45)-(48); median solve <= 10 ms, worst
    <= 50 ms (``ctl.solve_times``: ``time.perf_counter`` around each window's solve inside
@@ -25,7 +25,7 @@ hardly excites those modes).
 2. Peers on the same paths, in the same run: the paper's clamped LQR (eq. 56; Case 3
    weights on the rectangle, Case 4 on the rectangle + circle, designed on the cruise
    model as published and on hover) and the flight-worthy tracker
-   (:func:`r50lib.flight.tracker`), both at dt = 0.01 s (as the flight-worthy tracker's flights); the
+   (:func:`r50lib.tracker.tracker`), both at dt = 0.01 s (as the flight-worthy tracker's flights); the
    tracker and the MPC also on the **feasible** rectangle (max_accel = 1 ft/s^2).
 3. Speed peers: (a) Clarabel (generic sparse interior point, ``tests/qp_reference.py``,
    single-threaded, setup + solve) and our solver from the cold start, on every 25th
@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from r50lib import _qp, flight, trajectories
+from r50lib import _qp, controller, flight, mpc_tracker, sampled, tracker, trajectories
 from r50lib.cases import load_cases
 from r50lib.nonlinear import R50
 from r50lib.tracker import PLAN_MAXIMA
@@ -99,7 +99,7 @@ def _after(fl, t0: float) -> np.ndarray:
 
 def fly_mpc(heli, ref, dt=DT, horizon=HORIZON, x0=None, substeps=SUBSTEPS, **weights):
     start = time.perf_counter()
-    ctl = flight.mpc_tracker(heli, ref, dt, horizon, x0=x0, **weights)
+    ctl = mpc_tracker.mpc_tracker(heli, ref, dt, horizon, x0=x0, **weights)
     built = time.perf_counter() - start
     fl = flight.fly(heli, ctl, ref, dt, x0=x0, substeps=substeps)
     return ctl, fl, built, time.perf_counter() - start - built
@@ -145,15 +145,15 @@ def bench_peers(heli, runs) -> None:
         ref = trajectories.paper_trajectory(name)
         case = cases[CASE_OF[name]]
         for condition in ("cruise", "hover"):
-            law = flight.paper_law(case.design(condition), ref, FLIGHT_DT, bounds="saturate")
+            law = controller.paper_law(case.design(condition), ref, FLIGHT_DT, bounds="saturate")
             fl = flight.fly(heli, law, ref, FLIGHT_DT)
             print(f"  {name}: Case {case.number} clamped LQR (eq. 56), {condition} design: "
                   f"{_lost(fl, flight.summary(fl))}")
-        fl = flight.fly(heli, flight.tracker(heli, ref, FLIGHT_DT), ref, FLIGHT_DT)
+        fl = flight.fly(heli, tracker.tracker(heli, ref, FLIGHT_DT), ref, FLIGHT_DT)
         print(f"  {name}: flight-worthy tracker: {_lost(fl, flight.summary(fl))}")
         print(f"  {name}: MPC tracker (section 1): {_line(flight.summary(runs[name][1]))}")
     feasible = trajectories.feasible_trajectory("rectangle", dt=FLIGHT_DT)
-    fl = flight.fly(heli, flight.tracker(heli, feasible, FLIGHT_DT), feasible, FLIGHT_DT)
+    fl = flight.fly(heli, tracker.tracker(heli, feasible, FLIGHT_DT), feasible, FLIGHT_DT)
     print(f"  feasible rectangle (max_accel = 1 ft/s^2): flight-worthy tracker: {_line(flight.summary(fl))}")
     ctl, fl, _, _ = fly_mpc(heli, trajectories.feasible_trajectory("rectangle", dt=DT))
     ms = 1e3 * ctl.solve_times
@@ -212,7 +212,7 @@ def bench_substeps(heli) -> None:
 def bench_scan(heli) -> None:
     ref = trajectories.paper_trajectory("rectangle")
     print(f"\n5. Scan on the sharp rectangle: what it takes to get <= {SCAN_GOAL:g} ft RMS in N and E")
-    flying = flight.trim_start(heli, ref)
+    flying = sampled.trim_start(heli, ref)
     plan = {"max_position_error": PLAN_MAXIMA["max_position_error"]}
     configs = [(DT, h, None, "hover start", {}) for h in (2.0, 4.0, 6.0)]
     configs += [(d, HORIZON, None, "hover start", {}) for d in (0.025, 0.1)]

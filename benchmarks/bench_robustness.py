@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_info
 
-from r50lib import flight, robustness, trajectories
+from r50lib import controller, flight, robustness, tracker, trajectories
 from r50lib.cases import load_cases
 from r50lib.nonlinear import R50
 
@@ -84,9 +84,9 @@ def main(argv=None) -> int:
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())} "
           f"({os.cpu_count()} cores); BLAS: {_blas()}")
     start = time.perf_counter()
-    tracker = flight.tracker(heli, ref, DT)
+    ctl = tracker.tracker(heli, ref, DT)
     design_s = time.perf_counter() - start
-    calm = robustness.nominal(heli, tracker, ref)
+    calm = robustness.nominal(heli, ctl, ref)
     print(f"tracker designed in {design_s:.1f} s; nominal model, calm air: RMS N/E/A "
           f"{calm['rms_n']:.4f}/{calm['rms_e']:.4f}/{calm['rms_a']:.4f} ft, 3-D {calm['rms']:.4f} ft")
 
@@ -94,12 +94,12 @@ def main(argv=None) -> int:
         print(f"\n2./3. {n} aircraft at sigma = {100 * SIGMA:g} %, calm air")
         cruise = {k: load_cases()[k].design("cruise") for k in (1, 3)}
         hover = {k: load_cases()[k].design("hover") for k in (1, 3)}
-        controllers = {"tracker": tracker}
+        controllers = {"tracker": ctl}
         for number in (1, 3):
             bounds = "saturate" if load_cases()[number].bounded else None
             for model, designs in (("hover", hover), ("cruise", cruise)):
                 controllers[f"paper Case {number} ({'clamped' if bounds else 'unbounded'}), "
-                            f"{model} design"] = flight.paper_law(designs[number], ref, DT,
+                            f"{model} design"] = controller.paper_law(designs[number], ref, DT,
                                                                   bounds=bounds)
         first = None
         for label, ctl in controllers.items():
@@ -125,7 +125,7 @@ def main(argv=None) -> int:
 
         table, wall = first
         single = time.perf_counter()
-        flight.fly(heli, tracker, ref, DT)
+        flight.fly(heli, ctl, ref, DT)
         single = time.perf_counter() - single
         verdict = "ok" if wall <= SPEED_TARGET_S else "TOO SLOW"
         ok &= wall <= SPEED_TARGET_S
@@ -136,7 +136,7 @@ def main(argv=None) -> int:
 
         print(f"\n1. Turbulence: tracker, nominal model, {n} Dryden records each, 20 ft")
         for intensity, target in GUST_TARGETS_FT.items():
-            gusty, wall = _study(heli, tracker, ref, n, workers, pool, sigma=0.0, wind=intensity)
+            gusty, wall = _study(heli, ctl, ref, n, workers, pool, sigma=0.0, wind=intensity)
             horizontal = gusty[["rms_n", "rms_e"]]
             within = float((horizontal <= target).all(axis=1).mean())
             q = robustness.summary(gusty).quantiles
@@ -159,7 +159,7 @@ def main(argv=None) -> int:
     with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        dask_table, wall = _study(heli, tracker, ref, n, workers, client.get_executor(), sigma=SIGMA)
+        dask_table, wall = _study(heli, ctl, ref, n, workers, client.get_executor(), sigma=SIGMA)
     try:
         pd.testing.assert_frame_equal(dask_table, table, check_exact=True)
         same = "identical"

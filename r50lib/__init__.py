@@ -39,9 +39,10 @@ Data flows one way. A module imports only from the layers above its own (the tes
  7    ``cases``, ``mpc_tracker``                  Section 4's four cases and methods; the
                                                   receding-horizon tracker
  8    ``flight``                                  flights on the truth model
- 9    ``plots``, ``claims``, ``robustness``       every figure, by kind; Table 2 and the
-                                                  paper's claims, judged in every frame;
-                                                  Monte Carlo over the model's uncertainty
+ 9    ``plots``, ``claims``, ``robustness``,      every figure, by kind; Table 2 and the
+      ``truth_cases``                             paper's claims, judged in every frame;
+                                                  Monte Carlo over the model's uncertainty;
+                                                  the cases flown on the truth model
 10    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report
       ``robustness_job``
 11    ``cli``                                     parse the command line, call a job

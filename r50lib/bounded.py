@@ -104,11 +104,12 @@ _TOL_RANGE = (1e-12, 1e-2)
 class BoundedSolution(Simulation):
     """A bounded run (:func:`optimal` or :func:`mpc`) with its optimality certificate.
 
-    It is a :class:`r50lib.simulation.Simulation` (same attributes: ``t``, ``x``, ``u``,
-    ``position``, ``error``, ``local_position``, ``local_velocity``, ``reference``,
-    ``design``, ``bounds`` = the method name, ``lower``, ``upper``), so every function of
-    :mod:`r50lib.metrics` and :mod:`r50lib.plots` accepts it. ``spectral_radius`` is NaN
-    (no fixed linear feedback): ``stable`` means the run did not diverge.
+    It is a :class:`r50lib.simulation.Simulation`, hence a :class:`r50lib.metrics.Run`
+    (same attributes: ``t``, ``x``, ``u``, ``position``, ``error``, ``local_position``,
+    ``local_velocity``, ``reference``, ``design``, ``bounds`` = the method name,
+    ``lower``, ``upper``), so every function of :mod:`r50lib.metrics` and
+    :mod:`r50lib.plots` accepts it. ``spectral_radius`` is NaN (no fixed linear
+    feedback): ``stable`` means the run did not diverge.
 
     Attributes
     ----------
@@ -140,12 +141,9 @@ class BoundedSolution(Simulation):
     solve_times: np.ndarray = field(repr=False)
     converged: bool
 
-    def to_frame(self) -> pd.DataFrame:
+    def _signals(self) -> list[tuple[tuple[str, ...], np.ndarray]]:
         """The columns of :meth:`Simulation.to_frame` plus the costate ``p_<state>``."""
-        frame = super().to_frame()
-        costate = pd.DataFrame(self.costate, columns=[f"p_{s}" for s in AUG_STATE_NAMES],
-                               index=frame.index)
-        return pd.concat([frame, costate], axis=1)
+        return [*super()._signals(), (tuple(f"p_{s}" for s in AUG_STATE_NAMES), self.costate)]
 
 
 def saturated(design: TrackingDesign, reference: Reference, dt=0.01, limits=None) -> Simulation:

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from . import digits, flight, metrics
+from . import controller, digits, flight, metrics
 from ._validation import as_instance
 from .cases import METHODS, Case, paper_method, paper_table2
 from .nonlinear import R50
@@ -113,7 +113,7 @@ def paper_law_on_truth(case: Case, reference, dt: float):
     :class:`r50lib.flight.Flight` on ``reference`` at ``dt``.
     """
     bounds = "saturate" if case.bounded else None
-    law = flight.paper_law(case.design(), reference, dt, bounds=bounds)
+    law = controller.paper_law(case.design(), reference, dt, bounds=bounds)
     return flight.fly(R50(), law, reference, dt, substeps=truth_substeps(dt))
 
 

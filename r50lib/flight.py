@@ -1,35 +1,30 @@
-"""Flights on the quasi-nonlinear R-50: the controllers flown along a reference and judged.
+"""Flights on the quasi-nonlinear R-50: a controller flown along a reference and judged.
 
-One concept (flying a controller on the truth model and judging the flight), hence one module over 500 lines.
+The module holds one concept, the flight: every controller is judged on the truth
+model of :mod:`r50lib.nonlinear`, in the inertial frame, while its design model is a
+different, linear one. The
+controllers implement the interface of :mod:`r50lib.controller` and live in their own
+modules: the paper's law (:func:`r50lib.controller.paper_law`), the flight-worthy
+tracker (:func:`r50lib.tracker.tracker`) and the receding-horizon tracker
+(:func:`r50lib.mpc_tracker.mpc_tracker`); :func:`r50lib.controller.load` reads any of
+them back from its file.
 
-Every controller is judged on the truth model of :mod:`r50lib.nonlinear`, in the
-inertial frame; the controller's design model is a different, linear one.
+The controller runs at its sample period ``dt``: at ``t_k = t_0 + k dt`` it reads the
+17-state ``x_k`` and returns ``u_k``, held over ``[t_k, t_k+1)`` (zero-order hold, as
+an onboard computer). Between samples the model is integrated by the classical
+fourth-order Runge-Kutta method with ``substeps`` equal steps
+(:func:`r50lib.sampled.rk4_step`); by default the fewest whose step resolves the truth
+model's fastest mode (:func:`min_substeps`, :func:`fastest_mode`). A flight starts
+hovering at the reference's first point (:func:`r50lib.controller.hover_start`) unless
+told otherwise (e.g. :func:`r50lib.sampled.trim_start`, in trim on the reference: a
+flying start).
 
-**Flying** (:func:`fly`, batched core :func:`integrate`). The controller runs at its
-sample period ``dt``: at ``t_k = t_0 + k dt`` it reads the 17-state ``x_k`` and returns
-``u_k``, held over ``[t_k, t_k+1)`` (zero-order hold, as an onboard computer); between
-samples the model is integrated by the classical fourth-order Runge-Kutta method with
-``substeps`` equal steps (:func:`r50lib.sampled.rk4_step`; by default the fewest whose
-step resolves the truth model's fastest mode, :func:`min_substeps`), from :func:`hover_start`
-(hovering at the reference's first point) unless told otherwise (e.g. :func:`trim_start`,
-in trim on the reference: a flying start). The result is a
-:class:`Flight`, measured by :func:`summary`; :func:`case_flights` and :func:`case_rows`
-fly the paper's cases for ``reproduce``.
-
-**The controllers** implement the interface of :mod:`r50lib.controller` and live in
-their own modules; their constructors are re-exported here, so that ``flight.<name>``
-is the one place to reach them:
-
-- :func:`paper_law` (:mod:`r50lib.controller`): the paper's LQR law of a
-  :class:`r50lib.tracking.TrackingDesign` on the 17-state, unbounded or clamped by
-  eq. (56);
-- :func:`tracker` (:mod:`r50lib.tracker`): the flight-worthy tracker, a preview plan
-  along the reference plus a gain-scheduled discrete LQR regulator;
-- :func:`mpc_tracker` (:mod:`r50lib.mpc_tracker`): the receding-horizon tracker, the
-  bounded problem on the linearization along the reference re-solved at every sample
-  (for the paper's sharp-cornered references);
-- :func:`load`: any of them back from its JSON file (``ctl.export(path)``, format
-  version :data:`FORMAT_VERSION`), every key checked as an argument.
+:func:`fly` checks its arguments (:func:`check_controller`: the controller is planned
+for this reference at this ``dt``) and flies one aircraft; :func:`integrate` is its
+batched core, which flies S aircraft at once (the Monte Carlo study of
+:mod:`r50lib.robustness`). The result is a :class:`Flight`, a
+:class:`r50lib.metrics.Run` like the runs on the linear model, measured by
+:func:`summary`.
 """
 
 from __future__ import annotations
@@ -38,46 +33,26 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import ClassVar
 
 import control
 import numpy as np
-import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from . import frames, metrics
-from ._validation import as_finite_array, as_finite_float, as_names
-from .controller import FORMAT_VERSION, PaperLaw, hover_start, load, paper_law
+from . import metrics
+from ._validation import as_finite_array, as_finite_float
+from .controller import hover_start
 from .frames import wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
 from .model import INPUT_NAMES, STATE_NAMES
-from .mpc_tracker import MPCTracker, mpc_tracker
 from .nonlinear import NL_STATE_NAMES, R50
-from .sampled import linearize_along, rk4_step, trim_start
-from .tracker import (
-    COURSE_MIN_SPEED,
-    ERROR_LIMIT,
-    FEEDFORWARDS,
-    HEADINGS,
-    INTEGRAL_NAMES,
-    MAX_STATE,
-    PLAN_MAXIMA,
-    REGULATOR_MAXIMA,
-    Tracker,
-    bryson_weights,
-    tracker,
-)
+from .sampled import rk4_step
 from .tracking import TrackingDesign
-from .trajectories import Reference, feasible_trajectory
+from .trajectories import Reference
 
-# The controllers' names are re-exported: ``flight.tracker``, ``flight.paper_law``, ...
-__all__ = [
-    "HEADINGS", "FEEDFORWARDS", "MAX_STATE", "PLAN_MAXIMA", "REGULATOR_MAXIMA", "INTEGRAL_NAMES",
-    "ERROR_LIMIT", "COURSE_MIN_SPEED", "Flight", "PaperLaw", "Tracker", "MPCTracker", "hover_start",
-    "trim_start", "rk4_step", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode",
-    "min_substeps", "integrate", "check_controller", "fly", "paper_law",
-    "bryson_weights", "linearize_along", "tracker", "mpc_tracker", "load", "summary",
-    "CASE_ROW_COLUMNS", "CASE_METHODS", "case_flights", "case_rows", "FORMAT_VERSION",
-]
+__all__ = ["Flight", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode", "min_substeps",
+           "integrate", "check_controller", "fly", "summary"]
 
 _NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
 #: The largest ``|h lambda|`` at which an RK4 step ``h`` resolves a mode ``lambda`` of the
@@ -311,24 +286,20 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
 # Results.
 # ---------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Flight:
-    """One flight on the truth model; attributes as :class:`r50lib.simulation.Simulation`
-    where they make sense, so that :mod:`r50lib.metrics` and :mod:`r50lib.plots` apply.
+@dataclass(frozen=True, kw_only=True)
+class Flight(metrics.Run):
+    """One flight on the truth model, a :class:`r50lib.metrics.Run`.
 
-    Sample k is at ``t[k]``; ``u[k]`` is held from ``t[k]`` to ``t[k+1]``. After a
-    divergence the states and inputs are NaN.
+    Its views of the flight and its verdicts are the run record's, with two of the truth
+    model's own: the inertial position is a state (N, E, D) and :meth:`mse` measures in
+    the inertial frame by default. ``spectral_radius`` is NaN: a flight on the nonlinear
+    model is no fixed linear loop. Sample k is at ``t[k]``; ``u[k]`` is held from
+    ``t[k]`` to ``t[k+1]``. After a divergence the states and inputs are NaN.
 
     Attributes
     ----------
-    t : (N + 1,) numpy.ndarray
-        s.
     states : (N + 1, 17) numpy.ndarray
         :data:`r50lib.nonlinear.NL_STATE_NAMES`.
-    u : (N, 4) numpy.ndarray
-        Inputs in rad.
-    reference : Reference
-        On the grid ``t``.
     heading_reference : (N + 1,) numpy.ndarray
         The controller's heading reference, rad.
     label : str
@@ -344,27 +315,28 @@ class Flight:
         The RK4 steps of the truth model per sample (:func:`fly`).
     """
 
-    t: np.ndarray
+    default_frame: ClassVar[str] = "inertial"
+
     states: np.ndarray = field(repr=False)
-    u: np.ndarray = field(repr=False)
-    reference: Reference = field(repr=False)
     heading_reference: np.ndarray = field(repr=False)
     label: str
-    lower: np.ndarray = field(repr=False)
-    upper: np.ndarray = field(repr=False)
     design: TrackingDesign | None = field(default=None, repr=False)
     bounds: str | None = None
     substeps: int = 1
 
     @property
-    def dt(self) -> float:
-        """Sample period in s."""
-        return float(self.t[1] - self.t[0])
-
-    @property
     def x(self) -> np.ndarray:
         """The 14 states of :data:`r50lib.model.STATE_NAMES`, (N + 1, 14)."""
         return self.states[:, :14]
+
+    @cached_property
+    def position(self) -> np.ndarray:
+        """The body-integrated position (eqs. 38-39), z down, ft: ``u, v, w`` integrated by
+        the trapezoidal rule from the first N, E, D (what the paper's law tracks)."""
+        v = self.states[:, _VEL]
+        steps = 0.5 * self.dt * (v[1:] + v[:-1])
+        start = self.states[0, _POS]
+        return np.vstack([start, start + np.cumsum(steps, axis=0)])
 
     @property
     def inertial_position(self) -> np.ndarray:
@@ -382,79 +354,23 @@ class Flight:
         return wrap_angle(self.states[:, _IPSI] - self.heading_reference)
 
     @property
-    def local_velocity(self) -> np.ndarray:
-        """V_N, V_E, V_A: the body velocity rotated by eq. (58) (erratum 8), ft/s."""
-        x = self.states
-        return frames.to_local(x[:, _VEL], x[:, 4], x[:, 5], x[:, _IPSI])
-
-    @property
-    def position(self) -> np.ndarray:
-        """The body-integrated position (eqs. 38-39), z down, ft: ``u, v, w`` integrated by
-        the trapezoidal rule from the first N, E, D (what the paper's law tracks)."""
-        v = self.states[:, _VEL]
-        steps = 0.5 * self.dt * (v[1:] + v[:-1])
-        start = self.states[0, _POS]
-        return np.vstack([start, start + np.cumsum(steps, axis=0)])
-
-    @property
-    def body_position(self) -> np.ndarray:
-        """The body-integrated position as (x, y, -z), ft."""
-        return self.position * _UP
-
-    @property
-    def body_velocity(self) -> np.ndarray:
-        """``(u, v, -w)``, ft/s."""
-        return self.states[:, _VEL] * _UP
-
-    @property
-    def local_position(self) -> np.ndarray:
-        """Eq. (58) applied to the body-integrated position (the paper's presentation)."""
-        x = self.states
-        return frames.to_local(self.position, x[:, 4], x[:, 5], x[:, _IPSI])
-
-    @property
-    def error(self) -> np.ndarray:
-        """The error states of eq. (41), ``eta (r - position)`` (paper's law only)."""
-        if self.design is None:
-            raise ValueError("error: this flight has no TrackingDesign (not the paper's law)")
-        return self.design.eta * (self.reference.xyz - self.position)
-
-    @property
-    def x_aug(self) -> np.ndarray:
-        """``[error; x]`` of eq. (41) (paper's law only), for :func:`r50lib.metrics.cost`."""
-        return np.hstack([self.error, self.x])
-
-    @property
-    def divergence_time(self) -> float:
-        """First time (s) with a non-finite state or one beyond the divergence threshold
-        (:func:`r50lib.metrics.divergence_time`); NaN when the flight never diverges."""
-        return float(metrics.divergence_time(self.t, self.states))
-
-    @property
-    def diverged(self) -> bool:
-        """True when the flight diverged (:attr:`divergence_time`)."""
-        return not np.isnan(self.divergence_time)
-
-    @property
     def stable(self) -> bool:
-        """Not diverged, and (paper's law) a stable continuous design."""
+        """Not diverged, and (paper's law) a stable continuous design: on the truth model
+        there is no sampled linear loop whose spectral radius would count."""
         return bool(not self.diverged and (self.design is None or self.design.is_stable))
 
-    def mse(self, frame: str = "inertial") -> pd.Series:
-        """Mean square errors per axis, :func:`r50lib.metrics.tracking_mse`."""
-        return metrics.tracking_mse(self, frame=frame)
+    def _integrated_states(self) -> np.ndarray:
+        """The 17 states of the truth model."""
+        return self.states
 
-    def to_frame(self) -> pd.DataFrame:
-        """Every signal as columns indexed by ``t``: the 17 states, the inputs (NaN in the
-        last row), the inertial N, E, A, the local velocity and the reference."""
-        u = np.vstack([self.u, np.full((1, _NU), np.nan)])
-        ref = np.hstack([self.reference.position, self.reference.velocity])
-        names = ("N", "E", "A", "V_N", "V_E", "V_A")
-        columns = (list(NL_STATE_NAMES) + list(INPUT_NAMES) + [f"{c}_inertial" for c in names[:3]]
-                   + list(names[3:]) + [f"{c}_ref" for c in names] + ["psi_ref"])
-        data = np.hstack([self.states, u, self.inertial_position, self.local_velocity, ref,
-                          self.heading_reference[:, None]])
-        return pd.DataFrame(data, columns=columns, index=pd.Index(self.t, name="t"))
+    def _signals(self) -> list[tuple[tuple[str, ...], np.ndarray]]:
+        """Columns of :meth:`to_frame`: the 17 states, the inputs (NaN in the last row), the
+        inertial N, E, A as ``<name>_inertial``, the local velocity, the reference and its
+        heading ``psi_ref``."""
+        return [(NL_STATE_NAMES, self.states), self._held_inputs(),
+                (("N_inertial", "E_inertial", "A_inertial"), self.inertial_position),
+                (("V_N", "V_E", "V_A"), self.local_velocity), self._reference_signals(),
+                (("psi_ref",), self.heading_reference[:, None])]
 
 
 def summary(flight: Flight) -> dict[str, float | bool]:
@@ -517,7 +433,7 @@ def _check_reference(controller, ref: Reference) -> None:
 
 
 def check_controller(controller, reference, dt) -> Reference:
-    """Check that ``controller`` implements the interface (module docstring) and is planned
+    """Check that ``controller`` implements the interface of :mod:`r50lib.controller` and is planned
     for ``reference`` at ``dt``; return the reference resampled to ``dt``.
 
     A controller with a ``reference_position`` (those of r50lib) must be planned for
@@ -540,8 +456,9 @@ def check_controller(controller, reference, dt) -> Reference:
     missing = [a for a in ("dt", "t0", "steps", "heading", "lower", "upper", "label", "reset")
                if not hasattr(controller, a)]
     if missing or not callable(controller):
-        raise ValueError(f"controller must be a controller of r50lib.flight (callable, with "
-                         f"dt, t0, steps, heading, lower, upper, label, reset); lacks {missing}")
+        raise ValueError(f"controller must implement the interface of r50lib.controller "
+                         f"(callable, with dt, t0, steps, heading, lower, upper, label, reset); "
+                         f"lacks {missing}")
     if abs(float(controller.dt) - dt) > 1e-12 * max(1.0, dt):
         raise ValueError(f"controller: its sample period {controller.dt:g} s differs from "
                          f"fly's dt = {dt:g} s")
@@ -573,7 +490,7 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *,
     wind : optional
         See :func:`integrate`: None, (3,), (N + 1, 3) on the grid, or ``wind(t)``.
     x0 : (17,) array_like, optional
-        Default :func:`hover_start` (hovering at the reference's start, heading 0).
+        Default :func:`r50lib.controller.hover_start` (hovering at the reference's start, heading 0).
     substeps : int, optional
         RK4 steps per sample, at least :func:`min_substeps` (the step ``dt / substeps``
         must resolve the truth model's fastest mode, or the integration diverges on its
@@ -617,96 +534,3 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *,
                   label=controller.label, lower=controller.lower, upper=controller.upper,
                   design=getattr(controller, "design", None),
                   bounds=getattr(controller, "bounds", None), substeps=substeps)
-
-# ---------------------------------------------------------------------------------
-# The paper's cases on the truth model (rows for ``reproduce``).
-# ---------------------------------------------------------------------------------
-
-#: Columns of :func:`case_rows`: the case, what was flown, and the inertial measures.
-CASE_ROW_COLUMNS = (
-    "case", "method", "design_model", "trajectory", "truth_model", "frame",
-    "mse_vx", "mse_vy", "mse_vz", "mse_n", "mse_e", "mse_a",
-    "rms_n", "rms_e", "rms_a", "max_error", "max_heading_error_deg",
-    "max_abs_lat_deg", "max_abs_lon_deg", "max_abs_ped_deg", "max_abs_col_deg",
-    "saturated_fraction", "stable", "divergence_time", "dt",
-)
-#: Keys of :func:`case_flights`, in row order.
-CASE_METHODS = ("paper_cruise", "paper_hover", "tracker")
-
-
-def case_flights(case, dt=0.01, *, max_accel=1.0, heli: R50 | None = None,
-                 controller: Tracker | None = None, methods=CASE_METHODS,
-                 substeps: int | None = None) -> dict[str, Flight]:
-    """One of the paper's cases flown on the truth model, by the paper's law and the tracker.
-
-    All three fly the **feasible** version of the case's trajectory
-    (:func:`r50lib.trajectories.feasible_trajectory` at ``max_accel``) on the hover
-    quasi-nonlinear model, from hover at its start:
-
-    - ``"paper_cruise"``: the paper's law as published, designed on the cruise model
-      (``case.design()``), unbounded for Cases 1-2, clamped by eq. (56) for Cases 3-4
-      (the bounded optimum is an open-loop plan, not a law: not flown);
-    - ``"paper_hover"``: the same weights designed on the hover model, the model of the
-      flight (so the difference to the first is the design model, not the frame);
-    - ``"tracker"``: the flight-worthy tracker with its defaults.
-
-    Parameters
-    ----------
-    case : r50lib.cases.Case
-        Used through ``number``, ``trajectory``, ``bounded`` and ``design(condition)``.
-    dt : float
-        Sample period in s, > 0.
-    max_accel : float
-        Of the feasible trajectory, ft/s^2 (>= 1 for the circle of Cases 2 and 4).
-    heli : R50, optional
-        The truth model; default ``R50()``.
-    controller : Tracker, optional
-        A tracker already designed for this feasible trajectory and ``dt`` (e.g. shared
-        by Cases 1 and 3); default: designed here (when ``"tracker"`` is flown).
-    methods : sequence of str
-        The keys of :data:`CASE_METHODS` to fly (default all).
-    substeps : int, optional
-        RK4 steps of the truth model per sample period (:func:`fly`: at least
-        :func:`min_substeps`; default that smallest number).
-
-    Returns
-    -------
-    dict of str to Flight
-        Keyed by ``methods``, in the order of :data:`CASE_METHODS`.
-    """
-    methods = as_names(methods, "methods", CASE_METHODS)
-    heli = R50() if heli is None else heli
-    dt = as_finite_float(dt, "dt", positive=True)
-    reference = feasible_trajectory(case.trajectory, max_accel=max_accel, dt=dt)
-    bounds = "saturate" if case.bounded else None
-    controllers = {}
-    for key in CASE_METHODS:
-        if key not in methods:
-            continue
-        if key == "tracker":
-            controllers[key] = tracker(heli, reference, dt) if controller is None else controller
-        else:
-            condition = key.removeprefix("paper_")
-            controllers[key] = paper_law(case.design(condition), reference, dt, bounds=bounds)
-    return {key: fly(heli, ctl, reference, dt, substeps=substeps)
-            for key, ctl in controllers.items()}
-
-
-def case_rows(case, flights: dict[str, Flight], *, max_accel=1.0) -> pd.DataFrame:
-    """The rows of :func:`case_flights`' flights, columns :data:`CASE_ROW_COLUMNS`.
-
-    The MSE columns are Table 2's (:func:`r50lib.metrics.tracking_mse`) in the
-    **inertial** frame, against the feasible reference; the other measures are those of
-    :func:`summary`.
-    """
-    rows = []
-    for fl in flights.values():
-        design_model = fl.design.plant.name if fl.design is not None else "R-50 hover (nonlinear)"
-        mse = metrics.tracking_mse(fl, frame="inertial").to_numpy()
-        rows.append({"case": case.number, "method": fl.label, "design_model": design_model,
-                     "trajectory": f"{case.trajectory}, feasible at max_accel = {max_accel:g} "
-                                   f"ft/s^2",
-                     "truth_model": "quasi-nonlinear R-50 (hover)", "frame": "inertial",
-                     **dict(zip(CASE_ROW_COLUMNS[6:12], mse, strict=True)), **summary(fl),
-                     "dt": fl.dt})
-    return pd.DataFrame(rows, columns=list(CASE_ROW_COLUMNS))

@@ -1,6 +1,7 @@
 """Performance measures of a flight: Table 2, control expenditure, limits and stability.
 
-One concept (the per-run rules), hence one module over 500 lines.
+One concept (the per-run rules and the run record they read), hence one module over
+500 lines.
 
 Each rule is written once, as an **array kernel** that takes plain arrays with any
 number of leading batch axes (one run, the designs of a sweep, the draws of a Monte
@@ -25,8 +26,12 @@ A run has samples k = 0..N at ``t_k = t_0 + k dt`` and inputs ``u_k`` held over
 
 The functions of a single run (:func:`flown_path`, :func:`tracking_mse`,
 :func:`control_energy`, :func:`peak_input_deg`, :func:`saturated_fraction`,
-:func:`cost`, :func:`summary`) take a :class:`r50lib.simulation.Simulation` or any
-object with its attributes (:func:`as_run`; anything else is a TypeError). A run
+:func:`cost`, :func:`summary`) take a :class:`Run`, the one record of a flown run
+that the sampled loop (:class:`r50lib.simulation.Simulation`), the bounded optimum
+(:class:`r50lib.bounded.BoundedSolution`) and a flight on the truth model
+(:class:`r50lib.flight.Flight`) derive from (:func:`as_run`; anything else is a
+TypeError). The record's own views and verdicts (its position in each frame, its
+divergence, stability and Table 2 errors) are these rules applied once. A run
 that diverged (:func:`divergence_index`) is a result, but not one to average: its
 Table 2 errors and :func:`summary` measures are NaN (empty cells in a CSV), as the
 sweep's are.
@@ -42,17 +47,23 @@ take theirs from it: :data:`SUMMARY_COLUMNS` (``cases.csv``,
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import pandas as pd
 
+from . import frames
 from ._validation import InputTypeError, as_choice, as_finite_array, as_finite_float
 from .limits import PAPER_LIMITS_DEG
-from .model import INPUT_NAMES
+from .model import INPUT_NAMES, STATE_NAMES
+from .trajectories import Reference
 
 if TYPE_CHECKING:
-    from .simulation import Simulation
+    from .tracking import TrackingDesign
 
 __all__ = [
     "TABLE2_COLUMNS",
@@ -74,6 +85,7 @@ __all__ = [
     "spectral_radius",
     "loop_stable",
     "quadratic_cost",
+    "Run",
     "as_run",
     "flown_path",
     "tracking_mse",
@@ -396,41 +408,228 @@ def quadratic_cost(x, u, Q, R, dt) -> np.ndarray:
     return np.where(np.isfinite(total), total, np.inf)
 
 
+# ------------------------------------------------------------------- the run record
+
+
+_STATE = {name: i for i, name in enumerate(STATE_NAMES)}
+_VELOCITY = [_STATE[s] for s in ("u", "v", "w")]
+_UP = np.array([1.0, 1.0, -1.0])
+_LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Run(ABC):
+    """One flown run, whatever flew it: the record every rule of one run reads.
+
+    The sampled linear loop (:class:`r50lib.simulation.Simulation`), the bounded optimum
+    (:class:`r50lib.bounded.BoundedSolution`) and a flight on the truth model
+    (:class:`r50lib.flight.Flight`) derive from it; :func:`as_run` accepts exactly its
+    instances. It holds what every run has (the fields below) and derives, once for all
+    of them, the views of the flight in each frame of :data:`FRAMES` and the verdicts
+    (divergence, stability, Table 2).
+
+    A frozen dataclass, like the peer ``control.TimeResponseData`` of python-control: a
+    run is data (numpy arrays on one time grid) that nothing changes once flown, and a
+    subclass adds its own fields (a certificate, a controller's label) as fields. It is
+    also an abstract base class: a subclass provides ``x`` and ``position`` (as fields or
+    derived from its states) and says which states it integrated
+    (:meth:`_integrated_states`) and which columns it shows (:meth:`_signals`). It lives
+    with the rules (layer 4) because :func:`as_run` checks its type and it judges itself
+    by those rules: the two could not sit in different layers without a cycle.
+
+    Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from ``t[k]`` to
+    ``t[k+1]``.
+
+    Attributes
+    ----------
+    t : (N + 1,) numpy.ndarray
+        Times in s.
+    u : (N, 4) numpy.ndarray
+        Inputs (:data:`r50lib.model.INPUT_NAMES`) in rad.
+    reference : r50lib.trajectories.Reference
+        The reference on the grid ``t``.
+    design : r50lib.tracking.TrackingDesign or None
+        The design whose weights define the cost of eq. (44) and the error states of
+        eq. (41); None for a controller that has none.
+    bounds : str or None
+        How the inputs were bounded (``"saturate"``: eq. 56 with p = K x; a bounded
+        method names itself); None for none.
+    lower, upper : (4,) numpy.ndarray
+        Input limits of eqs. (45)-(48) in rad, used by the rules even when the run did
+        not enforce them.
+    spectral_radius : float
+        Spectral radius of the discrete closed loop ``Phi - Gamma K M`` (< 1: the
+        sampled-data linear loop is stable); NaN when the run is not a fixed linear
+        feedback (the default).
+    x : (N + 1, 14) numpy.ndarray
+        Model states (:data:`r50lib.model.STATE_NAMES`), ft/s, rad/s, rad (in a
+        subclass).
+    position : (N + 1, 3) numpy.ndarray
+        The body-integrated position, the integral of (u, v, w) of eqs. (38)-(39), ft, z
+        down (in a subclass).
+    """
+
+    #: The frame :meth:`mse` measures in by default (:data:`FRAMES`).
+    default_frame: ClassVar[str] = "local"
+
+    t: np.ndarray
+    u: np.ndarray = field(repr=False)
+    reference: Reference = field(repr=False)
+    design: TrackingDesign | None = field(repr=False)
+    bounds: str | None
+    lower: np.ndarray = field(repr=False)
+    upper: np.ndarray = field(repr=False)
+    spectral_radius: float = float("nan")
+
+    @abstractmethod
+    def _integrated_states(self) -> np.ndarray:
+        """Every state the run integrated, (N + 1, n): what :attr:`divergence_time` judges."""
+
+    @abstractmethod
+    def _signals(self) -> list[tuple[Sequence[str], np.ndarray]]:
+        """The column blocks of :meth:`to_frame`, each ``(names, (N + 1, len(names)))``."""
+
+    @property
+    def dt(self) -> float:
+        """Sample period in s."""
+        return float(self.t[1] - self.t[0])
+
+    @cached_property
+    def error(self) -> np.ndarray:
+        """The error states of eq. (41), ``eta (r - position)`` with r the reference as
+        (N, E, -A), shape (N + 1, 3); a ValueError for a run without a design."""
+        if self.design is None:
+            raise ValueError("error: this run has no TrackingDesign (not the paper's law)")
+        return self.design.eta * (self.reference.xyz - self.position)
+
+    @property
+    def x_aug(self) -> np.ndarray:
+        """The augmented state of eq. (41), ``[error; x]``, shape (N + 1, 17)."""
+        return np.hstack([self.error, self.x])
+
+    def _attitude(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.x[:, _STATE["phi"]], self.x[:, _STATE["theta"]], self.x[:, _STATE["psi"]]
+
+    @cached_property
+    def local_position(self) -> np.ndarray:
+        """N, E, A in ft: eq. (58) (erratum 8) applied to the body-integrated position,
+        the paper's presentation. Shape (N + 1, 3)."""
+        return frames.to_local(self.position, *self._attitude())
+
+    @cached_property
+    def local_velocity(self) -> np.ndarray:
+        """V_N, V_E, V_A (climb rate) in ft/s: the body velocity rotated by eq. (58)
+        (erratum 8). Shape (N + 1, 3)."""
+        return frames.to_local(self.x[:, _VELOCITY], *self._attitude())
+
+    @property
+    def body_position(self) -> np.ndarray:
+        """The body-integrated position as (x, y, -z), ft: what the controller compares
+        with the reference (N, E, A) (eqs. 38-39); equal to :attr:`local_position` at
+        zero attitude. Shape (N + 1, 3)."""
+        return self.position * _UP
+
+    @property
+    def body_velocity(self) -> np.ndarray:
+        """The body velocity as (u, v, -w), ft/s, shape (N + 1, 3); equal to
+        :attr:`local_velocity` at zero attitude."""
+        return self.x[:, _VELOCITY] * _UP
+
+    @cached_property
+    def inertial_position(self) -> np.ndarray:
+        """Where the helicopter physically flies: N, E, A in ft, shape (N + 1, 3).
+
+        The local velocity of eq. (58), ``T^T [u, v, w]`` (which is right at any
+        attitude), integrated in time by the trapezoidal rule from the starting point.
+        Eq. (58) applied to the *position* rotates the body-integrated position by the
+        current attitude, which is only a position while the heading stays near zero;
+        the controller itself tracks the body-integrated position (eqs. 38-39). All
+        three agree while the attitude is small.
+        """
+        v = self.local_velocity
+        steps = 0.5 * np.diff(self.t)[:, None] * (v[1:] + v[:-1])
+        start = self.body_position[0]
+        return np.vstack([start, start + np.cumsum(steps, axis=0)])
+
+    @cached_property
+    def divergence_time(self) -> float:
+        """First time in s at which a state is non-finite or exceeds
+        :data:`DIVERGENCE_THRESHOLD` (:func:`divergence_time`); NaN when the run never
+        does."""
+        return float(divergence_time(self.t, self._integrated_states()))
+
+    @property
+    def diverged(self) -> bool:
+        """True when a state is non-finite or exceeds :data:`DIVERGENCE_THRESHOLD`."""
+        return not np.isnan(self.divergence_time)
+
+    @property
+    def stable(self) -> bool:
+        """True when the run did not diverge and, for a fixed linear feedback, both the
+        continuous design and the sampled-data loop are stable (spectral radius < 1):
+        :func:`loop_stable`.
+
+        A clamped law (``bounds="saturate"``) can diverge although its linear loop is
+        stable: saturation opens the loop.
+        """
+        return bool(loop_stable(self.diverged, self.spectral_radius,
+                                self.design.closed_loop_poles.real.max()))
+
+    def mse(self, frame: str | None = None) -> pd.Series:
+        """Mean square tracking errors as in Table 2 (:func:`tracking_mse`), in ``frame``
+        (default :attr:`default_frame`: ``"local"``, ``"inertial"`` on the truth model)."""
+        return tracking_mse(self, frame=self.default_frame if frame is None else frame)
+
+    def _held_inputs(self) -> tuple[Sequence[str], np.ndarray]:
+        """The inputs as a column block, NaN in the last row (no input after the last sample)."""
+        return INPUT_NAMES, np.vstack([self.u, np.full((1, self.u.shape[1]), np.nan)])
+
+    def _reference_signals(self) -> tuple[Sequence[str], np.ndarray]:
+        """The reference N, E, A, V_N, V_E, V_A as ``<name>_ref`` columns."""
+        return ([f"{c}_ref" for c in _LOCAL_NAMES],
+                np.hstack([self.reference.position, self.reference.velocity]))
+
+    def to_frame(self) -> pd.DataFrame:
+        """Every signal as columns of a DataFrame indexed by ``t`` (s); the columns are the
+        subclass's (:meth:`_signals`), the inputs with NaN in the last row."""
+        blocks = self._signals()
+        columns = [name for names, _ in blocks for name in names]
+        return pd.DataFrame(np.hstack([block for _, block in blocks]), columns=columns,
+                            index=pd.Index(self.t, name="t"))
+
+
 # ------------------------------------------------------------------- one run
 
 
-#: The attributes a run must have for the functions of one run (:func:`as_run`).
-_RUN_ATTRIBUTES = ("t", "x", "u", "reference", "design", "lower", "upper", "position",
-                   "local_position", "local_velocity")
-
-
-def as_run(sim, name: str = "sim"):
-    """``sim`` if it has the attributes of a :class:`r50lib.simulation.Simulation`.
+def as_run(sim, name: str = "sim") -> Run:
+    """``sim`` if it is a :class:`Run`.
 
     Raises
     ------
     r50lib._validation.InputTypeError
         (a TypeError) naming ``name`` otherwise, e.g. for None or a DataFrame.
     """
-    if not all(hasattr(sim, a) for a in _RUN_ATTRIBUTES):
-        raise InputTypeError(f"{name} must be a Simulation (r50lib.simulation.simulate, "
-                             f"r50lib.bounded.optimal, ...), got {type(sim).__name__}")
+    if not isinstance(sim, Run):
+        raise InputTypeError(f"{name} must be a Run (r50lib.metrics.Run: a Simulation of "
+                             f"r50lib.simulation.simulate, a BoundedSolution of "
+                             f"r50lib.bounded.optimal, a Flight of r50lib.flight.fly), "
+                             f"got {type(sim).__name__}")
     return sim
 
 
-def flown_path(sim: Simulation, frame: str = "local") -> tuple[np.ndarray, np.ndarray]:
+def flown_path(sim: Run, frame: str = "local") -> tuple[np.ndarray, np.ndarray]:
     """The flown position (N, E, A in ft) and velocity (ft/s) of a run in ``frame``.
 
     Parameters
     ----------
-    sim : Simulation
+    sim : Run
     frame : {"local", "body", "inertial"}, optional
         ``"local"`` (Table 2, the default): position and velocity mapped to the local
         horizon frame by eq. (58) (erratum 8). ``"body"``: the body-integrated
         position (x, y, -z) and velocity (u, v, -w) that the controller itself
         compares with the reference (eqs. 38-39). ``"inertial"``: the physical flight
         path, the local velocity of eq. (58) integrated in time
-        (:attr:`Simulation.inertial_position`), with the local velocity. The three
+        (:attr:`Run.inertial_position`), with the local velocity. The three
         agree while the attitude, above all the heading, stays small.
 
     Returns
@@ -446,7 +645,7 @@ def flown_path(sim: Simulation, frame: str = "local") -> tuple[np.ndarray, np.nd
     return sim.body_position, sim.body_velocity
 
 
-def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
+def tracking_mse(sim: Run, frame: str = "local") -> pd.Series:
     """Mean square tracking errors per axis, as in the paper's Table 2 (:func:`mse`).
 
     The flown position N, E, A (ft^2) against the reference's, and the velocities
@@ -455,7 +654,7 @@ def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
 
     Parameters
     ----------
-    sim : Simulation
+    sim : Run
     frame : {"local", "body", "inertial"}, optional
         See :func:`flown_path`; default ``"local"``, the frame of Table 2.
 
@@ -473,7 +672,7 @@ def tracking_mse(sim: Simulation, frame: str = "local") -> pd.Series:
     return pd.Series(values, index=list(TABLE2_COLUMNS), name="mse")
 
 
-def control_energy(sim: Simulation) -> pd.Series:
+def control_energy(sim: Run) -> pd.Series:
     """Control energy per input, :math:`\\sum_k u_{i,k}^2\\, dt` in rad^2 s
     (:func:`energy`).
 
@@ -486,7 +685,7 @@ def control_energy(sim: Simulation) -> pd.Series:
     return pd.Series(energy(as_run(sim).u, sim.dt), index=list(INPUT_NAMES), name="energy")
 
 
-def peak_input_deg(sim: Simulation) -> pd.Series:
+def peak_input_deg(sim: Run) -> pd.Series:
     """Largest :math:`|u_i|` over the run (:func:`peak_abs`), in degrees (compare eqs. 45-48).
 
     Returns
@@ -498,7 +697,7 @@ def peak_input_deg(sim: Simulation) -> pd.Series:
                      name="peak_deg")
 
 
-def saturated_fraction(sim: Simulation, rtol=SATURATION_RTOL) -> float:
+def saturated_fraction(sim: Run, rtol=SATURATION_RTOL) -> float:
     """Fraction of the steps at which at least one input is at or beyond its bound
     (:func:`saturation_mask`).
 
@@ -507,7 +706,7 @@ def saturated_fraction(sim: Simulation, rtol=SATURATION_RTOL) -> float:
 
     Parameters
     ----------
-    sim : Simulation
+    sim : Run
     rtol : float, optional
         An input within ``rtol * (upper - lower)`` of a bound counts as on it, >= 0.
 
@@ -520,7 +719,7 @@ def saturated_fraction(sim: Simulation, rtol=SATURATION_RTOL) -> float:
     return float(np.mean(saturation_mask(sim.u, sim.lower, sim.upper, rtol)))
 
 
-def cost(sim: Simulation) -> float:
+def cost(sim: Run) -> float:
     """The cost J of eq. (44) of one run (:func:`quadratic_cost`).
 
     With the design's Q and R and ``x_aug = [eta (r - position); x]`` (eq. 41): the
@@ -538,7 +737,7 @@ def cost(sim: Simulation) -> float:
     return float(quadratic_cost(sim.x_aug[1:], sim.u, sim.design.Q, sim.design.R, sim.dt))
 
 
-def summary(sim: Simulation) -> dict[str, float | bool]:
+def summary(sim: Run) -> dict[str, float | bool]:
     """Every measure of one run, keyed as the columns of ``cases.csv``.
 
     Returns

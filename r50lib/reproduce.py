@@ -18,7 +18,7 @@ case in every frame (:mod:`r50lib.claims`) and writes to a folder:
   (:func:`r50lib.trajectories.feasible_trajectory`, ``max_accel`` =
   :data:`NONLINEAR_MAX_ACCEL`): the paper's law as published (cruise design), the same
   weights designed on hover, and the flight-worthy tracker (:func:`r50lib.flight.
-  case_flights`; columns :data:`r50lib.flight.CASE_ROW_COLUMNS`, inertial frame);
+  case_flights`; columns :data:`r50lib.truth_cases.ROW_COLUMNS`, inertial frame);
 - ``figures/fig02.png`` ... ``figures/fig13.png``: our analogs of Figs. 2-13,
   ``figures/table2.png``: Table 2 as bars, and ``figures/nonlinear_caseN.png``: the flights
   of ``nonlinear.csv`` (plan view, altitude, heading, inertial error);
@@ -62,7 +62,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from . import _store, claims, digits, flight, metrics, plots
+from . import _store, claims, digits, flight, metrics, plots, tracker, truth_cases
 from ._validation import as_instance, as_names, check_memory
 from .cases import (
     FIGURE_KINDS,
@@ -152,7 +152,7 @@ class Reproduction:
     rows : pandas.DataFrame
         ``cases.csv``.
     truth : dict of int to dict of str to r50lib.flight.Flight
-        Per case, the flights on the truth model of :func:`r50lib.flight.case_flights`.
+        Per case, the flights on the truth model of :func:`r50lib.truth_cases.fly_case`.
     nonlinear : pandas.DataFrame
         ``nonlinear.csv``.
     table2 : pandas.DataFrame
@@ -257,7 +257,7 @@ def run(planned: Plan, *, progress: bool = False) -> Reproduction:
     paper = paper_table2()
     runs: dict[int, dict[str, Simulation]] = {}
     truth: dict[int, dict[str, flight.Flight]] = {}
-    trackers: dict[str, flight.Tracker] = {}
+    trackers: dict[str, tracker.Tracker] = {}
     heli = R50()
     total = planned.n_runs + len(planned.cases) + len(claims.FRAMES) - len(metrics.FRAMES)
     with tqdm(total=total, desc="flying cases", unit="run", disable=not progress,
@@ -281,8 +281,8 @@ def run(planned: Plan, *, progress: bool = False) -> Reproduction:
                 if case.trajectory not in trackers:
                     reference = feasible_trajectory(case.trajectory, max_accel=NONLINEAR_MAX_ACCEL,
                                                     dt=planned.dt)
-                    trackers[case.trajectory] = flight.tracker(heli, reference, planned.dt)
-                truth[number] = flight.case_flights(
+                    trackers[case.trajectory] = tracker.tracker(heli, reference, planned.dt)
+                truth[number] = truth_cases.fly_case(
                     case, planned.dt, max_accel=NONLINEAR_MAX_ACCEL, heli=heli,
                     controller=trackers[case.trajectory],
                     substeps=claims.truth_substeps(planned.dt))
@@ -293,7 +293,7 @@ def run(planned: Plan, *, progress: bool = False) -> Reproduction:
         bar.update(total - bar.n)
     rows = pd.concat([case_rows(planned.cases[n], r) for n, r in runs.items()],
                      ignore_index=True)
-    nonlinear = pd.concat([flight.case_rows(planned.cases[n], f, max_accel=NONLINEAR_MAX_ACCEL)
+    nonlinear = pd.concat([truth_cases.case_rows(planned.cases[n], f, max_accel=NONLINEAR_MAX_ACCEL)
                            for n, f in truth.items()], ignore_index=True)
     nonlinear["tracks"] = nonlinear["stable"] & (nonlinear["max_error"] <= TRACK_BOUND)
     return Reproduction(plan=planned, runs=runs, flights=flown, rows=rows, truth=truth,

@@ -32,8 +32,8 @@ and more than i samples, so a study can grow.
 **The flights.** The samples are flown together on :meth:`r50lib.nonlinear.R50.scaled`
 (its batch axis) by :func:`r50lib.flight.integrate` (RK4, one integrator per row, NaN
 after a divergence), from hover at the reference's start, at the controller's sample
-period: the flight-worthy tracker (:func:`r50lib.flight.tracker`) or the paper's law
-(:func:`r50lib.flight.paper_law`; a ``TrackingDesign`` is flown as its unbounded law).
+period: the flight-worthy tracker (:func:`r50lib.tracker.tracker`) or the paper's law
+(:func:`r50lib.controller.paper_law`; a ``TrackingDesign`` is flown as its unbounded law).
 The samples are split into chunks (``chunk_size``) flown in this process or on any
 ``concurrent.futures`` executor (a process pool, a dask.distributed cluster), each
 written to disk as it finishes when ``out`` is given (``r50lib._store``, as the weight
@@ -59,8 +59,8 @@ rms_e, rms_a`` (RMS error of N, E, A against the reference, ft, as
 :func:`r50lib.flight.summary`), ``rms`` (their root sum of squares: the RMS of the 3-D
 error), ``max_error`` (largest 3-D error, ft), ``max_abs_lat_deg`` ... ``max_abs_col_deg``,
 ``saturated_fraction`` (steps with an input on a bound), ``spectral_radius`` (of the
-sampled linear loop on the sample's model: :meth:`r50lib.flight.PaperLaw.loop_radius`,
-:meth:`r50lib.flight.Tracker.loop_radius`; infinite when the sample has no trim the
+sampled linear loop on the sample's model: :meth:`r50lib.controller.PaperLaw.loop_radius`,
+:meth:`r50lib.tracker.Tracker.loop_radius`; infinite when the sample has no trim the
 schedule needs), ``divergence_time`` (s, NaN if none), and two verdicts:
 
 - ``stable``: the spectral radius below 1 and the flight finite
@@ -110,7 +110,9 @@ from ._validation import (
     as_instance,
     check_count_memory,
 )
+from .controller import PaperLaw, hover_start, paper_law
 from .nonlinear import R50
+from .tracker import Tracker
 from .tracking import TrackingDesign
 from .trajectories import Reference
 
@@ -387,12 +389,12 @@ def _seed(value) -> int:
 def _controller(controller, reference):
     """The flight controller and the reference resampled to its dt."""
     if isinstance(controller, TrackingDesign):
-        controller = flight.paper_law(controller, reference)
-    as_instance(controller, "controller", (flight.PaperLaw, flight.Tracker),
-                "an r50lib.flight.PaperLaw or Tracker, or a TrackingDesign")
+        controller = paper_law(controller, reference)
+    as_instance(controller, "controller", (PaperLaw, Tracker),
+                "an r50lib.controller.PaperLaw or Tracker, or a TrackingDesign")
     ref = flight.check_controller(controller, reference, controller.dt)
     shipped = copy.copy(controller)   # without its design (control.StateSpace does not pickle)
-    if isinstance(shipped, flight.PaperLaw):
+    if isinstance(shipped, PaperLaw):
         shipped.design = None
     shipped.reset()
     return shipped, ref
@@ -586,9 +588,9 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     ----------
     heli : R50
         The nominal quasi-nonlinear model (unscaled); its parameters are drawn.
-    controller : r50lib.flight.Tracker, r50lib.flight.PaperLaw or TrackingDesign
+    controller : r50lib.tracker.Tracker, r50lib.controller.PaperLaw or TrackingDesign
         Designed on the nominal model for ``reference``; a ``TrackingDesign`` is flown as
-        :func:`r50lib.flight.paper_law` (unbounded, eq. 33, dt = 0.01 s): for the clamped
+        :func:`r50lib.controller.paper_law` (unbounded, eq. 33, dt = 0.01 s): for the clamped
         law of Cases 3-4 pass ``paper_law(design, reference, bounds="saturate")``.
     reference : Reference
         The path, resampled to the controller's ``dt`` (the one it was planned for).
@@ -640,9 +642,10 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     Examples
     --------
     >>> from r50lib import trajectories
+    >>> from r50lib.tracker import tracker
     >>> hop = trajectories.from_waypoints([(20.0, 0.0, 0.0)], 5.0, 0.01, hold=1.0, max_accel=1.0)
     >>> heli = R50()
-    >>> table = monte_carlo(heli, flight.tracker(heli, hop), hop, samples=4, progress=False)
+    >>> table = monte_carlo(heli, tracker(heli, hop), hop, samples=4, progress=False)
     >>> len(table), bool(table["stable"].all()), bool(table["rms"].max() < 0.1)
     (4, True, True)
     """
@@ -668,7 +671,7 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
 
     factors = draw_factors(names, samples, sigma, seed)
     per_sample = wind is not None and wind.ndim == 3
-    problem = _Problem(heli=heli, controller=controller, t=ref.t, x0=flight.hover_start(ref),
+    problem = _Problem(heli=heli, controller=controller, t=ref.t, x0=hover_start(ref),
                        position=ref.position, names=names, wind=None if per_sample else wind,
                        intensity=intensity, altitude=altitude, airspeed=_airspeed(ref), seed=seed,
                        track_bound=track_bound, substeps=flight.min_substeps(heli, controller.dt))

@@ -20,11 +20,13 @@ from contextlib import ExitStack
 
 import pandas as pd
 
-from . import _store, digits, flight, plots, robustness, trajectories
+from . import _store, digits, plots, robustness, trajectories
 from ._validation import as_choice
 from .cases import load_cases
+from .controller import paper_law
 from .disturbance import INTENSITIES
 from .nonlinear import R50
+from .tracker import tracker
 
 __all__ = ["CONTROLLERS", "DESIGN_MODELS", "DT", "SHOWN_PARAMETERS", "robustness_study"]
 
@@ -52,11 +54,11 @@ def _design_note(controller: str, design_model: str) -> str | None:
 def _controller(kind: str, case_number: int, design_model: str, heli: R50, reference):
     """The nominal controller of the study, and its label."""
     if kind == "tracker":
-        ctl = flight.tracker(heli, reference, DT)
+        ctl = tracker(heli, reference, DT)
         return ctl, ctl.label
     case = load_cases()[case_number]
-    law = flight.paper_law(case.design(design_model), reference, DT,
-                           bounds="saturate" if case.bounded else None)
+    law = paper_law(case.design(design_model), reference, DT,
+                    bounds="saturate" if case.bounded else None)
     return law, f"paper's law, Case {case_number} weights ({case.weights}), {law.label}"
 
 
@@ -82,7 +84,7 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         Spread of the log-normal factors, ``0 <= sigma <=``
         :data:`r50lib.robustness.MAX_SIGMA` (0.2: 20 %).
     controller : {"tracker", "paper"}
-        The flight-worthy tracker (:func:`r50lib.flight.tracker`), or the paper's law of
+        The flight-worthy tracker (:func:`r50lib.tracker.tracker`), or the paper's law of
         Case ``case`` (its weights; clamped by eq. 56 for Cases 3-4).
     case : int, optional
         1-4, for ``controller="paper"`` only (default 3); refused with the tracker,

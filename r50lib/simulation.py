@@ -31,14 +31,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
-from . import frames, metrics
+from . import metrics
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, check_memory
 from .discretize import zoh
 from .limits import to_bounds
 from .model import INPUT_NAMES, STATE_NAMES
-from .tracking import ERROR_NAMES, VELOCITY_INDEX, TrackingDesign, position_augmented
+from .tracking import ERROR_NAMES, TrackingDesign, position_augmented
 from .trajectories import Reference
 
 __all__ = ["BOUNDS", "FLOATS_PER_SAMPLE", "Simulation", "closed_loop", "loop_matrices", "simulate",
@@ -55,7 +54,6 @@ BOUNDS = (None, "saturate")
 FLOATS_PER_SAMPLE = 74
 
 _POSITION_NAMES = ("x_pos", "y_pos", "z_pos")
-_UP = np.array([1.0, 1.0, -1.0])
 _LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
 
 
@@ -168,59 +166,37 @@ def spectral_radius(design: TrackingDesign, dt) -> float:
     return _radius(Phi, Gamma, design.K, M)
 
 
-@dataclass(frozen=True)
-class Simulation:
-    """One simulated flight along a reference (Section 4).
+@dataclass(frozen=True, kw_only=True)
+class Simulation(metrics.Run):
+    """One simulated flight of the sampled linear loop along a reference (Section 4).
 
-    Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from ``t[k]`` to
-    ``t[k+1]``.
+    A :class:`r50lib.metrics.Run`: its fields ``t``, ``u``, ``reference``, ``design``,
+    ``bounds``, ``lower``, ``upper``, ``spectral_radius`` and its views of the flight
+    (``error``, ``local_position``, ``local_velocity``, ``inertial_position``,
+    ``body_position``, ``body_velocity``, ``x_aug``) and verdicts (``divergence_time``,
+    ``diverged``, ``stable``, ``mse``, Table 2 in the local frame by default) are the
+    run record's. Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from
+    ``t[k]`` to ``t[k+1]``.
 
     Attributes
     ----------
-    t : (N + 1,) numpy.ndarray
-        Times in s.
     x : (N + 1, 14) numpy.ndarray
         Model states (:data:`r50lib.model.STATE_NAMES`), ft/s, rad/s, rad.
-    u : (N, 4) numpy.ndarray
-        Inputs (:data:`r50lib.model.INPUT_NAMES`) in rad.
     position : (N + 1, 3) numpy.ndarray
         Integral of (u, v, w), eqs. (38)-(39), in ft (z down).
-    error : (N + 1, 3) numpy.ndarray
-        The error states of eq. (41): ``eta (r - position)``, with r the reference
-        as (N, E, -A).
-    local_position : (N + 1, 3) numpy.ndarray
-        N, E, A in ft by eq. (58) (erratum 8).
-    local_velocity : (N + 1, 3) numpy.ndarray
-        V_N, V_E, V_A (climb rate) in ft/s by eq. (58).
-    reference : Reference
-        The reference on the grid ``t``.
     design : TrackingDesign
         The design whose weights define the cost (eq. 44).
     bounds : {None, "saturate"} or str
         How the inputs were bounded; other methods (e.g. a bounded optimum) name
         themselves.
-    lower, upper : (4,) numpy.ndarray
-        Input limits of eqs. (45)-(48) in rad, used by the metrics even when the run
-        did not enforce them.
     spectral_radius : float
         Spectral radius of the discrete closed loop ``Phi - Gamma K M`` (< 1: the
         sampled-data linear loop is stable); NaN when the run is not a fixed
         linear feedback.
     """
 
-    t: np.ndarray
     x: np.ndarray = field(repr=False)
-    u: np.ndarray = field(repr=False)
     position: np.ndarray = field(repr=False)
-    error: np.ndarray = field(repr=False)
-    local_position: np.ndarray = field(repr=False)
-    local_velocity: np.ndarray = field(repr=False)
-    reference: Reference = field(repr=False)
-    design: TrackingDesign = field(repr=False)
-    bounds: str | None
-    lower: np.ndarray = field(repr=False)
-    upper: np.ndarray = field(repr=False)
-    spectral_radius: float
 
     @classmethod
     def from_states(cls, design: TrackingDesign, reference: Reference, z, u, *,
@@ -261,99 +237,21 @@ class Simulation:
                 raise ValueError(f"{name} must have shape {shape} (the reference has {n} "
                                  f"samples), got {arr.shape}")
         lower, upper = to_bounds(limits)
-        x = z[:, 3:]
-        phi, theta, psi = (x[:, STATE_NAMES.index(s)] for s in ("phi", "theta", "psi"))
-        velocity = x[:, [STATE_NAMES.index(s) for s in ("u", "v", "w")]]
-        return cls(
-            t=reference.t, x=x, u=u, position=z[:, :3],
-            error=design.eta * (reference.xyz - z[:, :3]),
-            local_position=frames.to_local(z[:, :3], phi, theta, psi),
-            local_velocity=frames.to_local(velocity, phi, theta, psi),
-            reference=reference, design=design, bounds=bounds, lower=lower, upper=upper,
-            spectral_radius=float(spectral_radius),
-        )
+        return cls(t=reference.t, x=z[:, 3:], u=u, position=z[:, :3], reference=reference,
+                   design=design, bounds=bounds, lower=lower, upper=upper,
+                   spectral_radius=float(spectral_radius))
 
-    @property
-    def dt(self) -> float:
-        """Sample period in s."""
-        return float(self.t[1] - self.t[0])
+    def _integrated_states(self) -> np.ndarray:
+        """``z = [position; x]``, the 17 states the loop integrated."""
+        return np.hstack([self.position, self.x])
 
-    @property
-    def divergence_time(self) -> float:
-        """First time in s at which a state is non-finite or exceeds
-        :data:`r50lib.metrics.DIVERGENCE_THRESHOLD` (:func:`r50lib.metrics.divergence_time`);
-        NaN when the run never does."""
-        return float(metrics.divergence_time(self.t, np.hstack([self.position, self.x])))
-
-    @property
-    def diverged(self) -> bool:
-        """True when a state is non-finite or exceeds :data:`r50lib.metrics.DIVERGENCE_THRESHOLD`."""
-        return not np.isnan(self.divergence_time)
-
-    @property
-    def stable(self) -> bool:
-        """True when the run did not diverge and, for a fixed linear feedback, both the
-        continuous design and the sampled-data loop are stable (spectral radius < 1):
-        :func:`r50lib.metrics.loop_stable`.
-
-        A clamped law (``bounds="saturate"``) can diverge although its linear loop is
-        stable: saturation opens the loop.
-        """
-        return bool(metrics.loop_stable(self.diverged, self.spectral_radius,
-                                        self.design.closed_loop_poles.real.max()))
-
-    @property
-    def body_position(self) -> np.ndarray:
-        """The body-integrated position as (x, y, -z), ft: what the controller compares
-        with the reference (N, E, A) (eqs. 38-39); equal to :attr:`local_position` at
-        zero attitude. Shape (N + 1, 3)."""
-        return self.position * _UP
-
-    @property
-    def inertial_position(self) -> np.ndarray:
-        """Where the helicopter physically flies: N, E, A in ft, shape (N + 1, 3).
-
-        The local velocity of eq. (58), ``T^T [u, v, w]`` (which is right at any
-        attitude), integrated in time by the trapezoidal rule from the starting point.
-        Eq. (58) applied to the *position* rotates the body-integrated position by the
-        current attitude, which is only a position while the heading stays near zero;
-        the controller itself tracks the body-integrated position (eqs. 38-39). All
-        three agree while the attitude is small.
-        """
-        v = self.local_velocity
-        steps = 0.5 * np.diff(self.t)[:, None] * (v[1:] + v[:-1])
-        start = self.body_position[0]
-        return np.vstack([start, start + np.cumsum(steps, axis=0)])
-
-    @property
-    def body_velocity(self) -> np.ndarray:
-        """The body velocity as (u, v, -w), ft/s, shape (N + 1, 3); equal to
-        :attr:`local_velocity` at zero attitude."""
-        return self.x[:, list(VELOCITY_INDEX)] * _UP
-
-    @property
-    def x_aug(self) -> np.ndarray:
-        """The augmented state of eq. (41), ``[error; x]``, shape (N + 1, 17)."""
-        return np.hstack([self.error, self.x])
-
-    def mse(self, frame: str = "local") -> pd.Series:
-        """Mean square tracking errors as in Table 2, see :func:`r50lib.metrics.tracking_mse`."""
-        return metrics.tracking_mse(self, frame=frame)
-
-    def to_frame(self) -> pd.DataFrame:
-        """Every signal as columns of a DataFrame indexed by ``t`` (s).
-
-        Columns: the error states, the 14 states, the body-integrated position,
-        the inputs in rad (NaN in the last row: no input is applied after the last
-        sample), N, E, A, V_N, V_E, V_A and the reference as ``<name>_ref``.
-        """
-        u = np.vstack([self.u, np.full((1, self.u.shape[1]), np.nan)])
-        ref = np.hstack([self.reference.position, self.reference.velocity])
-        data = np.hstack([self.error, self.x, self.position, u, self.local_position,
-                          self.local_velocity, ref])
-        columns = (list(ERROR_NAMES) + list(STATE_NAMES) + list(_POSITION_NAMES)
-                   + list(INPUT_NAMES) + list(_LOCAL_NAMES) + [f"{c}_ref" for c in _LOCAL_NAMES])
-        return pd.DataFrame(data, columns=columns, index=pd.Index(self.t, name="t"))
+    def _signals(self) -> list[tuple[tuple[str, ...], np.ndarray]]:
+        """Columns of :meth:`to_frame`: the error states, the 14 states, the
+        body-integrated position, the inputs in rad, N, E, A, V_N, V_E, V_A and the
+        reference as ``<name>_ref``."""
+        return [(ERROR_NAMES, self.error), (STATE_NAMES, self.x), (_POSITION_NAMES, self.position),
+                self._held_inputs(), (_LOCAL_NAMES[:3], self.local_position),
+                (_LOCAL_NAMES[3:], self.local_velocity), self._reference_signals()]
 
 
 def simulate(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None,

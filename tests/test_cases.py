@@ -116,7 +116,7 @@ def test_case_rows_have_the_measures_and_when_a_run_diverged():
     assert lqr["stable"] and np.isnan(lqr["diverged_at"]) and lqr["dt"] == 0.025
     np.testing.assert_allclose(rows.loc[1, list(metrics.MSE_COLUMNS)].to_numpy(float),
                                runs["lqr"].mse().to_numpy())
-    with pytest.raises(TypeError, match=r"^runs\['lqr'\] must be a Simulation"):
+    with pytest.raises(TypeError, match=r"^runs\['lqr'\] must be a Run"):
         cases.case_rows(got[3], {"lqr": rows})
 
 

@@ -132,7 +132,7 @@ def test_flights_take_the_paper_method_and_table2_every_frame(all_cases, case3):
     with pytest.raises(ValueError, match=r"runs\[3\] has no run of Case 3's paper method "
                                          r"'optimal'"):
         claims.flights(all_cases, {3: {"lqr": runs[3]["lqr"]}})
-    with pytest.raises(TypeError, match=r"runs\[1\]\['lqr'\] must be a Simulation"):
+    with pytest.raises(TypeError, match=r"runs\[1\]\['lqr'\] must be a Run"):
         claims.flights(all_cases, {1: {"lqr": pd.DataFrame()}})
 
 

@@ -6,7 +6,17 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from r50lib import flight, metrics, model, simulation, tracking
+from r50lib import (
+    controller,
+    flight,
+    metrics,
+    model,
+    mpc_tracker,
+    sampled,
+    simulation,
+    tracker,
+    tracking,
+)
 from r50lib import trajectories as tr
 from r50lib.discretize import zoh, zoh_stack
 from r50lib.nonlinear import R50
@@ -35,12 +45,12 @@ class Zero:
 
 @pytest.fixture(scope="module")
 def hop_tracker():
-    return flight.tracker(HELI, HOP)
+    return tracker.tracker(HELI, HOP)
 
 
 @pytest.fixture(scope="module")
 def hop_baseline():
-    return flight.tracker(HELI, HOP, feedforward="trim")
+    return tracker.tracker(HELI, HOP, feedforward="trim")
 
 
 # ------------------------------------------------------------------------------ integration
@@ -61,7 +71,7 @@ def test_rk4_on_a_linear_model_equals_the_exact_solution():
 def test_a_step_too_long_for_the_truth_model_is_refused_not_flown_as_a_divergence():
     # At dt = 0.5 s one RK4 step per sample diverges on its own (the rotor-fuselage mode,
     # 20.9 1/s, needs h <= 2.5 / 20.9 s); five steps fly the same tracker to 0.1 ft.
-    ctl = flight.tracker(HELI, HOP, dt=0.5)
+    ctl = tracker.tracker(HELI, HOP, dt=0.5)
     assert flight.fastest_mode(HELI) == pytest.approx(20.87, abs=0.01)
     assert flight.min_substeps(HELI, 0.5) == 5 and flight.min_substeps(HELI, DT) == 1
     for given in (1, 4):
@@ -85,7 +95,7 @@ def test_paper_law_on_the_linear_model_is_simulate():
     for weights in ((0.01, 0.01, 0.01), (5.0, 1.0, 1.0)):
         design = tracking.design(model.r50("hover"), *weights)
         sim = simulation.simulate(design, ref, DT)
-        got = flight.fly(HELI.linearize(), flight.paper_law(design, ref), ref)
+        got = flight.fly(HELI.linearize(), controller.paper_law(design, ref), ref)
         np.testing.assert_allclose(got.x, sim.x, atol=1e-4)
         np.testing.assert_allclose(got.states[:, 14:], sim.position, atol=1e-4)   # 20 ft scale
         np.testing.assert_allclose(got.u, sim.u, atol=1e-5)
@@ -100,7 +110,7 @@ def test_paper_law_on_the_nonlinear_model_in_the_linear_limit():
     for scale in (1e-2, 1e-3):
         hop = tr.from_waypoints([(2 * scale, scale, scale)], scale / 2, DT, hold=2.0,
                                 max_accel=scale / 2)
-        law = flight.paper_law(design, hop)
+        law = controller.paper_law(design, hop)
         linear = flight.fly(HELI.linearize(), law, hop).inertial_position
         nonlinear = flight.fly(HELI, law, hop).inertial_position
         gaps.append(np.abs(nonlinear - linear).max() / scale)
@@ -140,7 +150,7 @@ def test_a_wind_that_returns_nan_is_refused_not_flown_as_a_divergence():
 
 def test_batch_flight_is_a_loop_of_flights(hop_tracker):
     t = HOP.resample(DT).t[:201]                  # the first 2 s
-    x0 = np.tile(flight.hover_start(HOP), (3, 1))
+    x0 = np.tile(controller.hover_start(HOP), (3, 1))
     x0[1, 14] += 0.5
     x0[2, 13] += 0.05
 
@@ -172,11 +182,11 @@ def test_batch_flight_is_a_loop_of_flights(hop_tracker):
 def test_observer_sees_every_sample_without_a_history():
     ref = tr.from_waypoints([(2.0, 0.0, 0.0)], 1.0, DT, hold=0.0)
     seen = []
-    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
-    last = flight.integrate(HELI, law, ref.t, flight.hover_start(ref),
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
+    last = flight.integrate(HELI, law, ref.t, controller.hover_start(ref),
                             observer=lambda k, x, u: seen.append((k, u is None)))
     law.reset()
-    states, _ = flight.integrate(HELI, law, ref.t, flight.hover_start(ref))
+    states, _ = flight.integrate(HELI, law, ref.t, controller.hover_start(ref))
     assert [k for k, _ in seen] == list(range(ref.t.size)) and seen[-1][1]
     np.testing.assert_array_equal(last, states[-1])
 
@@ -189,7 +199,7 @@ def test_a_diverging_flight_is_a_result():
             return np.array([0.0, 50.0 * x[3], 0.0, 0.0])
 
     with np.errstate(all="raise"):
-        got = flight.fly(HELI, Destabilizing(ref), ref, x0=flight.hover_start(ref) + 1e-3)
+        got = flight.fly(HELI, Destabilizing(ref), ref, x0=controller.hover_start(ref) + 1e-3)
     assert got.diverged and 0 < got.divergence_time < 20
     assert np.isnan(got.states[-1]).all() and not got.stable
 
@@ -198,14 +208,14 @@ def test_a_diverging_flight_is_a_result():
 
 def test_clamped_paper_law_stays_within_the_limits():
     design = tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
-    law = flight.paper_law(design, HOP, bounds="saturate")
+    law = controller.paper_law(design, HOP, bounds="saturate")
     got = flight.fly(HELI, law, HOP)
     assert np.all(got.u >= got.lower - 1e-15) and np.all(got.u <= got.upper + 1e-15)
     assert got.design is design and got.bounds == "saturate"
 
 
 def test_controller_refuses_samples_out_of_order():
-    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
     law(0.0, np.zeros(17))
     with pytest.raises(ValueError, match="t: the controller expects its next sample t = 0.01"):
         law(0.05, np.zeros(17))
@@ -227,10 +237,10 @@ def test_tracker_flies_a_feasible_path_on_the_nonlinear_model(hop_tracker, hop_b
 
 def test_tracker_rejects_wind_and_an_offset_start(hop_tracker):
     ref = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, DT, hold=10.0, max_accel=1.0)
-    ctl = flight.tracker(HELI, ref)
+    ctl = tracker.tracker(HELI, ref)
     windy = flight.fly(HELI, ctl, ref, wind=[0.0, 10.0, 0.0])
     assert np.abs(windy.inertial_error[-1]).max() < 0.01        # the integral removes the offset
-    x0 = flight.hover_start(ref)
+    x0 = controller.hover_start(ref)
     x0[14:17] += [10.0, -5.0, 2.0]
     late = flight.fly(HELI, ctl, ref, x0=x0)
     assert late.stable and np.abs(late.inertial_error[-1]).max() < 0.5     # from 11.4 ft
@@ -238,12 +248,12 @@ def test_tracker_rejects_wind_and_an_offset_start(hop_tracker):
 
 def test_anti_windup_and_error_limit():
     ref = tr.Reference(t=[0.0, 1.0], position=np.zeros((2, 3)), velocity=np.zeros((2, 3)))
-    x = flight.hover_start(ref)
-    ctl = flight.tracker(HELI, ref)
+    x = controller.hover_start(ref)
+    ctl = tracker.tracker(HELI, ref)
     x[14] = 0.05                                  # 0.05 ft off: integrated as it is
     ctl(0.0, x)
     np.testing.assert_allclose(ctl.integral, [0.05 * DT, 0.0, 0.0])
-    wide = flight.tracker(HELI, ref, limits=[50.0, 50.0, 50.0, 50.0])
+    wide = tracker.tracker(HELI, ref, limits=[50.0, 50.0, 50.0, 50.0])
     x[14], x[15] = 3.0, 4.0                       # 5 ft off: the error seen is 1 ft long
     u = wide(0.0, x)
     np.testing.assert_allclose(wide.integral, [0.6 * DT, 0.8 * DT, 0.0])
@@ -259,8 +269,8 @@ def test_anti_windup_and_error_limit():
 
 def test_course_heading_follows_the_path():
     east = tr.from_waypoints([(0.0, 30.0, 0.0)], 5.0, DT, hold=2.0, max_accel=1.0)
-    ctl = flight.tracker(HELI, east, heading="course")
-    moving = np.hypot(*east.velocity[:, :2].T) > flight.COURSE_MIN_SPEED
+    ctl = tracker.tracker(HELI, east, heading="course")
+    moving = np.hypot(*east.velocity[:, :2].T) > tracker.COURSE_MIN_SPEED
     np.testing.assert_allclose(ctl.heading[moving], np.pi / 2)
     assert ctl.heading[0] == 0.0                  # held from the start until the point moves
     got = flight.fly(HELI, ctl, east)
@@ -269,8 +279,8 @@ def test_course_heading_follows_the_path():
 
 def test_exported_tracker_reproduces_the_controller(tmp_path, hop_tracker):
     path = hop_tracker.export(tmp_path / "tracker.json")
-    loaded = flight.load(path)
-    x0 = flight.hover_start(HOP)
+    loaded = controller.load(path)
+    x0 = controller.hover_start(HOP)
     x0[15] += 0.3
     a = flight.fly(HELI, hop_tracker, HOP, x0=x0, wind=[1.0, 2.0, 0.0])
     b = flight.fly(HELI, loaded, HOP, x0=x0, wind=[1.0, 2.0, 0.0])
@@ -286,9 +296,9 @@ def test_exported_tracker_reproduces_the_controller(tmp_path, hop_tracker):
 
 
 def test_exported_paper_law_reproduces_the_controller(tmp_path):
-    law = flight.paper_law(tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0), HOP,
+    law = controller.paper_law(tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0), HOP,
                            bounds="saturate")
-    loaded = flight.load(law.export(tmp_path / "law.json"))
+    loaded = controller.load(law.export(tmp_path / "law.json"))
     a, b = flight.fly(HELI, law, HOP), flight.fly(HELI, loaded, HOP)
     np.testing.assert_array_equal(a.u, b.u)          # a bit-identical reload, as above
     assert loaded.bounds == "saturate" and loaded.label == law.label
@@ -300,9 +310,9 @@ def test_load_refuses_other_files(tmp_path):
     for name, match in (("x.json", "not a controller"), ("y.json", "not JSON"),
                         ("z.json", "no such file")):
         with pytest.raises(ValueError, match=match):
-            flight.load(tmp_path / name)
+            controller.load(tmp_path / name)
     with pytest.raises(ValueError, match="folder"):
-        flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0),
+        controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0),
                          HOP).export(tmp_path / "missing" / "a.json")
 
 
@@ -310,8 +320,8 @@ def test_a_controller_flies_only_the_reference_it_is_planned_for(tmp_path, hop_t
     # Same duration and samples, another path: a climb of 5 ft more from t = 2 s on.
     other = tr.Reference(t=HOP.t, position=HOP.position + np.outer(HOP.t >= 2.0, [0, 0, 5.0]),
                          velocity=HOP.velocity)
-    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
-    loaded = flight.load(hop_tracker.export(tmp_path / "tracker.json"))
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    loaded = controller.load(hop_tracker.export(tmp_path / "tracker.json"))
     grid = HOP.resample(DT).t
     n = grid.size
     for ctl in (law, hop_tracker, loaded):
@@ -333,12 +343,12 @@ def test_a_controller_flies_only_the_reference_it_is_planned_for(tmp_path, hop_t
 
 def _exported(tmp_path, kind, hop_tracker):
     if kind == "paper_law":
-        ctl = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP,
+        ctl = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP,
                                bounds="saturate")
     elif kind == "tracker":
         ctl = hop_tracker
     else:
-        ctl = flight.mpc_tracker(HELI, SHORT, 0.05, horizon=1.0)
+        ctl = mpc_tracker.mpc_tracker(HELI, SHORT, 0.05, horizon=1.0)
     return json.loads(ctl.export(tmp_path / f"{kind}.json").read_text())
 
 
@@ -456,14 +466,14 @@ def test_a_tampered_controller_file_is_refused_naming_the_key(tmp_path, hop_trac
     path = tmp_path / "tampered.json"
     path.write_text(json.dumps(data))
     with pytest.raises(ValueError, match=match) as info:
-        flight.load(path)
+        controller.load(path)
     assert str(info.value).startswith(f"path: {str(path)!r}")
 
 
 def test_a_controller_file_of_another_format_version_is_refused(tmp_path):
-    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
     data = json.loads(law.export(tmp_path / "law.json").read_text())
-    assert data["format"] == "r50lib.flight" and data["format_version"] == flight.FORMAT_VERSION == 2
+    assert data["format"] == "r50lib.flight" and data["format_version"] == controller.FORMAT_VERSION == 2
     for change, match in (
         (lambda d: d.pop("format_version"), r"format_version: '.*' has none; r50lib writes and "
                                             r"reads controller files of format_version 2"),
@@ -479,11 +489,11 @@ def test_a_controller_file_of_another_format_version_is_refused(tmp_path):
         change(tampered)
         (tmp_path / "v.json").write_text(json.dumps(tampered))
         with pytest.raises(ValueError, match=match):
-            flight.load(tmp_path / "v.json")
+            controller.load(tmp_path / "v.json")
 
 
 def test_bryson_weights_and_linearize_along():
-    Q, R = flight.bryson_weights((0.5, 0.1), 2.0, {"u": 2.0, "psi": 0.1}, [5, 5, 22, 10])
+    Q, R = tracker.bryson_weights((0.5, 0.1), 2.0, {"u": 2.0, "psi": 0.1}, [5, 5, 22, 10])
     np.testing.assert_allclose(np.diag(Q)[[0, 13, 14, 15, 16, 17, 19]],
                                [0.25, 100.0, 4.0, 4.0, 100.0, 1.0, 25.0])
     assert np.diag(Q)[1] == 0.0                   # v not given: no weight
@@ -493,8 +503,8 @@ def test_bryson_weights_and_linearize_along():
     x[0] = HELI.trim([5.0, 0.0, 0.0]).x
     u = np.tile(HELI.trim([5.0, 0.0, 0.0]).u + 0.01, (4, 1))
     for k in range(3):
-        x[k + 1] = flight.rk4_step(HELI, x[k], u[k], DT)
-    Phi, Gamma, w = flight.linearize_along(HELI, x, u, DT)
+        x[k + 1] = sampled.rk4_step(HELI, x[k], u[k], DT)
+    Phi, Gamma, w = sampled.linearize_along(HELI, x, u, DT)
     np.testing.assert_allclose(w, 0.0, atol=1e-13)
     A, B = HELI.jacobian(x[2], u[2])
     np.testing.assert_allclose(Phi[2], zoh(A, B, DT)[0], atol=1e-13)
@@ -527,7 +537,7 @@ def _perturbed_start():
 def test_paper_law_sampled_loop_is_the_flown_linear_loop():
     # On the linear truth model (the hover linearization) the flight from a perturbed start,
     # with the law's own trapezoidal position p, is [x; p]_k = M^k [x_0; p_0] (p_0 = N, E, D).
-    law = flight.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), REST)
+    law = controller.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), REST)
     M = law.sampled_loop(HELI)
     assert M.shape == (17, 17)
     x0 = _perturbed_start()
@@ -550,7 +560,7 @@ def test_paper_law_sampled_loop_is_the_flown_linear_loop():
 def test_tracker_sampled_loop_is_the_flown_linear_loop():
     # At rest the plan is the hover trim (zero) and the schedule uses one point, sigma = 0;
     # on the linear truth model [x; xi]_k = M^k [x_0; 0] while no input reaches a limit.
-    ctl = flight.tracker(HELI, REST)
+    ctl = tracker.tracker(HELI, REST)
     np.testing.assert_array_equal(ctl.schedule_points, [[0.0, 0.0]])
     assert not np.any(ctl.plan_x) and not np.any(ctl.plan_u)
     M = ctl.sampled_loops(HELI)
@@ -584,7 +594,7 @@ def test_tracker_loop_radius_covers_the_schedule_the_flight_uses(hop_tracker):
 # ------------------------------------------------------------------------------ bad input
 
 def _law():
-    return flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    return controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
 
 
 @pytest.mark.parametrize("call, match", [
@@ -594,8 +604,8 @@ def _law():
     (lambda: flight.fly(HELI, _law(), "rectangle"), "reference must be a Reference"),
     (lambda: flight.fly("R-50", _law(), HOP), "heli must be"),
     (lambda: flight.fly(HELI.scaled({"X_u": [1.0]}), _law(), HOP), "heli: fly flies one aircraft"),
-    (lambda: flight.fly(HELI, object(), HOP), "controller must be a controller"),
-    (lambda: flight.fly(HELI, flight.paper_law(tracking.design(model.r50("hover"), 1, 1, 1),
+    (lambda: flight.fly(HELI, object(), HOP), "controller must implement the interface of r50lib.controller"),
+    (lambda: flight.fly(HELI, controller.paper_law(tracking.design(model.r50("hover"), 1, 1, 1),
                                                tr.from_waypoints([(3, 0, 0)], 1, DT, 0)), HOP),
      "controller: planned for"),
     (lambda: flight.fly(HELI, _law(), HOP, x0=np.zeros(14)), "x0 must have shape"),
@@ -606,50 +616,23 @@ def _law():
     (lambda: flight.fly(HELI, _law(), HOP, wind=lambda t: [1.0, 2.0]), r"wind\(t\) must return"),
     (lambda: flight.fly(HELI.linearize(), _law(), HOP, wind=[1.0, 0, 0]), "wind: a linear truth"),
     (lambda: flight.fly(HELI, _law(), HOP, substeps=0), "substeps"),
-    (lambda: flight.paper_law("design", HOP), "design must be a TrackingDesign"),
-    (lambda: flight.paper_law(tracking.design(model.r50("hover"), 1, 1, 1), HOP, bounds="clip"),
+    (lambda: controller.paper_law("design", HOP), "design must be a TrackingDesign"),
+    (lambda: controller.paper_law(tracking.design(model.r50("hover"), 1, 1, 1), HOP, bounds="clip"),
      "bounds"),
-    (lambda: flight.tracker(HELI, HOP, heading="north"), "heading"),
-    (lambda: flight.tracker(HELI, HOP, feedforward="none"), "feedforward"),
-    (lambda: flight.tracker(HELI, HOP, schedule_step=0.0), "schedule_step"),
-    (lambda: flight.tracker(HELI, HOP, dt=-1.0), "dt"),
-    (lambda: flight.tracker(HELI, HOP, plan={"max_position_error": (0.25, -1)}),
+    (lambda: tracker.tracker(HELI, HOP, heading="north"), "heading"),
+    (lambda: tracker.tracker(HELI, HOP, feedforward="none"), "feedforward"),
+    (lambda: tracker.tracker(HELI, HOP, schedule_step=0.0), "schedule_step"),
+    (lambda: tracker.tracker(HELI, HOP, dt=-1.0), "dt"),
+    (lambda: tracker.tracker(HELI, HOP, plan={"max_position_error": (0.25, -1)}),
      "plan: max_position_error must be > 0"),
-    (lambda: flight.tracker(HELI, HOP, regulator={"max_state": {"nope": 1.0}}),
+    (lambda: tracker.tracker(HELI, HOP, regulator={"max_state": {"nope": 1.0}}),
      "regulator: max_state has unknown"),
-    (lambda: flight.tracker(HELI, HOP, plan={"eta": 1.0}), "plan must be a mapping with keys"),
-    (lambda: flight.tracker(HELI, HOP, error_limit=(1.0, 0.0)), "error_limit"),
-    (lambda: flight.tracker(HELI.scaled({"X_u": [1.0]}), HOP), "heli must be an unscaled"),
-    (lambda: flight.tracker(HELI, tr.from_waypoints([(600.0, 0, 0)], 60.0, 0.1, hold=0)),
+    (lambda: tracker.tracker(HELI, HOP, plan={"eta": 1.0}), "plan must be a mapping with keys"),
+    (lambda: tracker.tracker(HELI, HOP, error_limit=(1.0, 0.0)), "error_limit"),
+    (lambda: tracker.tracker(HELI.scaled({"X_u": [1.0]}), HOP), "heli must be an unscaled"),
+    (lambda: tracker.tracker(HELI, tr.from_waypoints([(600.0, 0, 0)], 60.0, 0.1, hold=0)),
      "reference: velocity_ned: no trim"),
 ])
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
-
-
-# ------------------------------------------------------------------------------ the cases
-
-def test_case_flights_and_rows():
-    from r50lib.cases import load_cases
-
-    case = load_cases()[1]
-    runs = flight.case_flights(case, dt=0.05)         # coarse: the rows, not the accuracy
-    assert tuple(runs) == flight.CASE_METHODS
-    rows = flight.case_rows(case, runs)
-    assert list(rows.columns) == list(flight.CASE_ROW_COLUMNS) and len(rows) == 3
-    assert set(rows["frame"]) == {"inertial"} and (rows["case"] == 1).all()
-    assert rows["trajectory"].str.contains("rectangle, feasible at max_accel = 1").all()
-    assert list(rows["design_model"][:2]) == ["R-50 cruise", "R-50 hover"]
-    np.testing.assert_allclose(rows["rms_n"] ** 2, rows["mse_n"])
-    assert rows["rms_n"].iloc[2] < 0.1 and not rows["rms_n"].iloc[0] < 1.0   # (NaN: diverged)
-    assert runs["paper_cruise"].bounds is None                        # Case 1: unbounded
-    with pytest.raises(ValueError, match="controller: its sample period"):
-        flight.case_flights(case, dt=0.05, controller=flight.tracker(HELI, HOP))
-    with pytest.raises(ValueError, match="methods"):
-        flight.case_flights(case, methods=("optimal",))
-    with pytest.raises(ValueError, match="methods must be a sequence of names like "
-                                         r"\['paper_cruise', 'paper_hover'\], got the string"):
-        flight.case_flights(case, methods="tracker")
-    only = flight.case_flights(case, dt=0.05, methods=("paper_hover",))
-    assert tuple(only) == ("paper_hover",)

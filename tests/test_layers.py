@@ -24,7 +24,7 @@ LAYERS = (
     ("bounded", "sweep", "tracker"),
     ("cases", "mpc_tracker"),
     ("flight",),
-    ("plots", "claims", "robustness"),
+    ("plots", "claims", "robustness", "truth_cases"),
     ("reproduce", "sweep_job", "robustness_job"),
     ("cli",),
     ("__main__",),

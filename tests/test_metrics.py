@@ -121,7 +121,7 @@ def test_a_diverged_run_has_no_measures(design):
                                       metrics.control_energy, metrics.flown_path])
 @pytest.mark.parametrize("wrong", [None, pd.DataFrame({"t": [0.0], "u": [1.0]}), "sim"])
 def test_functions_of_one_run_refuse_what_is_not_a_run(function, wrong):
-    with pytest.raises(TypeError, match="^sim must be a Simulation .* got "):
+    with pytest.raises(TypeError, match=r"^sim must be a Run \(.* got "):
         function(wrong)
 
 

@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from r50lib import _qp, flight, model, nonlinear, tracking
+from r50lib import _qp, controller, flight, model, mpc_tracker, nonlinear, sampled, tracker, tracking
 from r50lib import trajectories as tr
 from r50lib.mpc_tracker import MPC_MAXIMA, MPCTracker
 from r50lib.nonlinear import R50
@@ -30,7 +30,7 @@ CORNER = tr.from_waypoints([(15.0, 0.0, 0.0), (15.0, 15.0, 0.0)], 5.0, DT, hold=
 
 @pytest.fixture(scope="module")
 def sharp_flight():
-    ctl = flight.mpc_tracker(HELI, SHARP, DT)
+    ctl = mpc_tracker.mpc_tracker(HELI, SHARP, DT)
     return ctl, flight.fly(HELI, ctl, SHARP, DT, substeps=SUBSTEPS)
 
 
@@ -60,7 +60,7 @@ def test_sharp_rectangle_and_circle_inside_the_limits_and_near_the_path(sharp_fl
 
 
 def test_the_clamped_paper_law_loses_the_same_path(sharp_flight):
-    law = flight.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), SHARP, DT,
+    law = controller.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), SHARP, DT,
                            bounds="saturate")
     paper = flight.fly(HELI, law, SHARP, DT, substeps=SUBSTEPS)
     worst = np.nanmax(np.linalg.norm(paper.inertial_error, axis=1))
@@ -72,33 +72,33 @@ def test_full_horizon_with_wide_limits_is_the_unconstrained_lq_plan():
     # the bounded problem is the finite-horizon time-varying LQ tracker along the same
     # trims (the flight-worthy tracker's preview plan, a Riccati recursion).
     wide = [1000.0] * 4
-    ctl = flight.mpc_tracker(HELI, CORNER, DT, horizon=CORNER.duration, limits=wide, tol=1e-10)
-    plan = flight.tracker(HELI, CORNER, DT, plan=MPC_MAXIMA, limits=wide)
-    states, inputs = ctl.plan(0, flight.hover_start(CORNER))
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT, horizon=CORNER.duration, limits=wide, tol=1e-10)
+    plan = tracker.tracker(HELI, CORNER, DT, plan=MPC_MAXIMA, limits=wide)
+    states, inputs = ctl.plan(0, controller.hover_start(CORNER))
     assert states.shape == (CORNER.resample(DT).t.size, 17)
     assert np.abs(np.rad2deg(inputs)).max() < 100.0                 # the box is inactive
     np.testing.assert_allclose(states, plan.plan_x, atol=1e-7 * np.abs(plan.plan_x).max())
     np.testing.assert_allclose(inputs, plan.plan_u[:-1], atol=1e-9)
-    np.testing.assert_allclose(ctl(0.0, flight.hover_start(CORNER)), inputs[0], atol=1e-9)
+    np.testing.assert_allclose(ctl(0.0, controller.hover_start(CORNER)), inputs[0], atol=1e-9)
 
 
 def test_a_window_is_the_bounded_problem_solved():
     # Inside the limits, a clamp of the unconstrained plan is not the bounded optimum: the
     # window's solution satisfies the optimality conditions of the box (eq. 56 form).
-    ctl = flight.mpc_tracker(HELI, CORNER, DT)
-    problem = ctl.window(0, flight.hover_start(CORNER))
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT)
+    problem = ctl.window(0, controller.hover_start(CORNER))
     sol = _qp.solve(problem, tol=1e-9)
     assert sol.converged and _qp.projected_residual(problem, sol.u, sol.lam) <= 1e-9
-    states, inputs = ctl.plan(0, flight.hover_start(CORNER))
+    states, inputs = ctl.plan(0, controller.hover_start(CORNER))
     np.testing.assert_allclose(inputs, ctl.target_u[:inputs.shape[0]] + sol.u, atol=1e-5)
     assert np.isclose(np.abs(inputs[:, :2]), ctl.upper[:2]).any()   # the limits are active
 
 
 def test_batch_rows_are_flights_of_their_own():
     t = CORNER.resample(DT).t[:41]                  # the first 2 s
-    starts = np.tile(flight.hover_start(CORNER), (2, 1))
+    starts = np.tile(controller.hover_start(CORNER), (2, 1))
     starts[1, 14:16] += [1.0, -2.0]
-    ctl = flight.mpc_tracker(HELI, CORNER, DT)
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT)
     batch, _ = flight.integrate(HELI, ctl, t, starts, substeps=SUBSTEPS)
     assert ctl.solve_times.size == 2 * (t.size - 1)
     for row in range(2):
@@ -116,11 +116,11 @@ def test_batch_rows_are_flights_of_their_own():
 # ------------------------------------------------------------------------------ export
 
 def test_exported_configuration_rebuilds_an_identical_controller(tmp_path):
-    ctl = flight.mpc_tracker(HELI, CORNER, DT, horizon=2.0, hold=0.1, max_position_error=(2.0, 0.5))
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT, horizon=2.0, hold=0.1, max_position_error=(2.0, 0.5))
     path = ctl.export(tmp_path / "mpc.json")
-    loaded = flight.load(path)
+    loaded = controller.load(path)
     assert isinstance(loaded, MPCTracker) and loaded.label == ctl.label
-    x0 = flight.hover_start(CORNER, 0.1)
+    x0 = controller.hover_start(CORNER, 0.1)
     x0[15] += 0.5
     a = flight.fly(HELI, ctl, CORNER, DT, x0=x0, wind=[1.0, 2.0, 0.0], substeps=2)
     b = flight.fly(HELI, loaded, CORNER, DT, x0=x0, wind=[1.0, 2.0, 0.0], substeps=2)
@@ -132,19 +132,19 @@ def test_exported_configuration_rebuilds_an_identical_controller(tmp_path):
     data["model"]["parameters"]["X_u"] *= 1.1
     (tmp_path / "other.json").write_text(json.dumps(data))
     with pytest.raises(ValueError, match=r"model: .* differ from R50\('hover'\) in \['X_u'\]"):
-        flight.load(tmp_path / "other.json")
+        controller.load(tmp_path / "other.json")
     data["kind"] = "nope"
     (tmp_path / "nope.json").write_text(json.dumps(data))
     with pytest.raises(ValueError, match=r"kind 'nope'; the kinds known are \['mpc_tracker', "
                                          r"'paper_law', 'tracker'\]"):
-        flight.load(tmp_path / "nope.json")
+        controller.load(tmp_path / "nope.json")
 
 
 # ------------------------------------------------------------------------------ failures
 
 def test_a_window_that_does_not_converge_is_counted_warned_and_inside_the_box():
-    ctl = flight.mpc_tracker(HELI, CORNER, DT, max_iter=1)
-    x = flight.hover_start(CORNER)
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT, max_iter=1)
+    x = controller.hover_start(CORNER)
     x[[0, 14]] = [-3.0, -4.0]                       # backwards, behind: the cyclic saturates
     with pytest.warns(_qp.ConvergenceWarning, match=r"window at t = 0 s did not converge"):
         u = ctl(0.0, x)
@@ -187,19 +187,19 @@ def test_a_window_that_does_not_converge_is_counted_warned_and_inside_the_box():
 def test_bad_input(kwargs, error, match):
     args = {"heli": HELI, "reference": CORNER, **kwargs}
     with pytest.raises(error, match=match):
-        flight.mpc_tracker(args.pop("heli"), args.pop("reference"), **args)
+        mpc_tracker.mpc_tracker(args.pop("heli"), args.pop("reference"), **args)
 
 
 def test_plan_refuses_a_sample_outside_the_reference():
-    ctl = flight.mpc_tracker(HELI, CORNER, DT, horizon=1.0)
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT, horizon=1.0)
     with pytest.raises(ValueError, match="k must be a sample index"):
-        ctl.plan(ctl.steps, flight.hover_start(CORNER))
+        ctl.plan(ctl.steps, controller.hover_start(CORNER))
     with pytest.raises(ValueError, match="x must have shape"):
         ctl.plan(0, np.zeros(14))
 
 
 def test_trim_start_is_straight_flight_at_the_first_point():
-    x0 = flight.trim_start(HELI, CORNER, heading=0.2)
+    x0 = sampled.trim_start(HELI, CORNER, heading=0.2)
     trim = HELI.trim(CORNER.velocity[0] * [1.0, 1.0, -1.0], 0.2)
     # trim_start trims the first two samples as one batch, trim this one alone: the two
     # Newton runs stop at a residual <= TRIM_TOLERANCE / 100 and may round differently
@@ -208,4 +208,4 @@ def test_trim_start_is_straight_flight_at_the_first_point():
     # the position is the reference's first point with D = -A, copied exactly
     np.testing.assert_array_equal(x0[14:], CORNER.position[0] * [1.0, 1.0, -1.0])
     with pytest.raises(ValueError, match="heading must be a real number"):
-        flight.trim_start(HELI, CORNER, heading="north")
+        sampled.trim_start(HELI, CORNER, heading="north")

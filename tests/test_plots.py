@@ -109,7 +109,7 @@ def test_diverging_run_is_cut_where_it_leaves_the_view(case3):
 @pytest.mark.parametrize("draw", [plots.trajectory, plots.velocity, plots.controls])
 @pytest.mark.parametrize("wrong", [None, pd.DataFrame({"t": [0.0, 1.0]})])
 def test_figures_of_a_run_refuse_what_is_not_a_run(draw, wrong):
-    with pytest.raises(TypeError, match="^sim must be a Simulation"):
+    with pytest.raises(TypeError, match="^sim must be a Run"):
         draw(wrong)
 
 
@@ -180,11 +180,11 @@ def test_pareto_figure_needs_a_stable_design():
 
 
 def test_flight_comparison_draws_the_inertial_flight():
-    from r50lib import flight
+    from r50lib import controller, flight
     from r50lib.nonlinear import R50
 
     ref = trajectories.from_waypoints([(10, 5, 2)], 2.0, 0.01, hold=1.0, max_accel=1.0)
-    law = flight.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
     fl = flight.fly(R50(), law, ref)
     fig = plots.flight_comparison({"paper": fl, "again": fl}, title="t")
     plan, alt, head, err = fig.axes

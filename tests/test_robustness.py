@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from r50lib import _paths, disturbance, flight, metrics, model, robustness, tracking
+from r50lib import _paths, controller, disturbance, flight, metrics, model, robustness, tracker, tracking
 from r50lib import trajectories as tr
 from r50lib.nonlinear import R50
 
@@ -20,7 +20,7 @@ MEASURED = [c for c in robustness.MEASURES if c != "divergence_time"]
 
 @pytest.fixture(scope="module")
 def ctl():
-    return flight.tracker(HELI, HOP, DT)
+    return tracker.tracker(HELI, HOP, DT)
 
 
 def _mc(controller, **kwargs):
@@ -98,7 +98,7 @@ def test_a_batch_equals_the_samples_flown_one_by_one(ctl):
     row = batch.iloc[2]
     one = HELI.scaled({n: [row[f"f_{n}"]] for n in names})
     ctl.reset()
-    states, _ = flight.integrate(one, ctl, HOP.t, flight.hover_start(HOP)[None])
+    states, _ = flight.integrate(one, ctl, HOP.t, controller.hover_start(HOP)[None])
     error = states[:, 0, 14:17] * [1.0, 1.0, -1.0] - HOP.position
     np.testing.assert_allclose(row[["rms_n", "rms_e", "rms_a"]].to_numpy(float),
                                np.sqrt(np.mean(error ** 2, axis=0)), rtol=1e-9)
@@ -137,7 +137,7 @@ def test_paper_law_lost_or_diverged_flights_are_told_apart(ctl):
     assert law["stable"].all() and not law["tracks"].any()
     assert (law["max_error"] > 1e-3).all()
     # q / r = 100 at dt = 0.01 s: the sampled loop is unstable and the flights diverge
-    hot = flight.paper_law(tracking.design(hover, 1.0, 1.0, 0.01), HOP.resample(0.01))
+    hot = controller.paper_law(tracking.design(hover, 1.0, 1.0, 0.01), HOP.resample(0.01))
     table = robustness.monte_carlo(HELI, hot, HOP, samples=2, sigma=0.1, progress=False)
     assert (table["spectral_radius"] > 1).all() and not table["stable"].any()
     assert table["divergence_time"].notna().all()
@@ -300,6 +300,6 @@ def test_a_coarse_sample_period_is_integrated_with_enough_substeps():
     # At dt = 0.5 s one RK4 step per sample diverges by itself (flight.min_substeps): the
     # study integrates with the substeps the nominal model needs, so a tracker that flies
     # the path is not reported as diverging.
-    ctl = flight.tracker(HELI, HOP, dt=0.5)
+    ctl = tracker.tracker(HELI, HOP, dt=0.5)
     table = robustness.monte_carlo(HELI, ctl, HOP, samples=2, sigma=0.01, progress=False)
     assert table["stable"].all() and table["tracks"].all()

@@ -10,7 +10,7 @@ import matplotlib
 import pandas as pd
 import pytest
 
-from r50lib import _store, cli, flight, robustness, robustness_job
+from r50lib import _store, cli, robustness, robustness_job, tracker
 from r50lib import trajectories as tr
 from r50lib.nonlinear import R50
 
@@ -38,7 +38,7 @@ def test_robustness_command_writes_table_and_figure_and_resumes(tmp_path, capsys
     assert "parameters that matter most" in printed
     table = pd.read_parquet(out)
     heli = R50()
-    expected = robustness.monte_carlo(heli, flight.tracker(heli, HOP), HOP, 3, wind="light",
+    expected = robustness.monte_carlo(heli, tracker.tracker(heli, HOP), HOP, 3, wind="light",
                                       chunk_size=2, progress=False)
     pd.testing.assert_frame_equal(table, expected)
     assert (tmp_path / "mc.robustness.png").read_bytes()[:8] == PNG
