@@ -26,8 +26,8 @@ Frames
 ------
 A frame is an entry ``key: Frame(name, meaning, view)`` of :data:`FRAMES`:
 ``view(case, sim)`` takes a case and the flight of its paper method (a
-:class:`r50lib.simulation.Simulation`) and returns the run to measure (anything with
-a Simulation's attributes, :func:`r50lib.metrics.as_run`), the frame of
+:class:`r50lib.simulation.Simulation`) and returns the run to measure (a
+:class:`r50lib.metrics.Run`, :func:`r50lib.metrics.as_run`), the frame of
 :func:`r50lib.metrics.flown_path` to measure it in and the label of the method flown.
 Adding a frame is one entry; Table 2 (:func:`table2`), the claims (:func:`judge`),
 ``claims.csv``, the printed verdicts and the Table 2 figure then carry it. The ``nonlinear``
@@ -57,7 +57,7 @@ from .cases import METHODS, Case, paper_method, paper_table2
 from .nonlinear import R50
 from .simulation import Simulation
 
-__all__ = ["Frame", "FRAMES", "TRUTH_STEP", "Flight", "Finding", "Claim", "CLAIMS", "TABLE2_COLUMNS",
+__all__ = ["Frame", "FRAMES", "TRUTH_STEP", "View", "Finding", "Claim", "CLAIMS", "TABLE2_COLUMNS",
            "truth_substeps", "paper_law_on_truth", "flights", "table2", "judge", "verdict",
            "claim_lines"]
 
@@ -138,19 +138,22 @@ FRAMES: dict[str, Frame] = {
 
 
 @dataclass(frozen=True)
-class Flight:
-    """The flight of one case in one frame: what the claims measure.
+class View:
+    """One case's run seen in one frame: what the claims measure.
 
     Attributes
     ----------
-    run : Simulation
+    run : r50lib.metrics.Run
+        The flight of the case's paper method (:class:`r50lib.simulation.Simulation`) or,
+        for the ``nonlinear`` frame, its flight on the truth model
+        (:class:`r50lib.flight.Flight`).
     frame : str
         The frame of :func:`r50lib.metrics.flown_path` it is measured in.
     method : str
         Label of the method flown (:data:`r50lib.cases.METHODS`).
     """
 
-    run: Simulation
+    run: metrics.Run
     frame: str
     method: str
 
@@ -175,7 +178,7 @@ class Flight:
 
 
 def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulation]]
-            ) -> dict[str, dict[int, Flight]]:
+            ) -> dict[str, dict[int, View]]:
     """Each case's paper method seen in each frame of :data:`FRAMES`.
 
     Parameters
@@ -187,7 +190,7 @@ def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulatio
 
     Returns
     -------
-    dict of str to dict of int to Flight
+    dict of str to dict of int to View
         By frame key, then case number.
 
     Raises
@@ -206,12 +209,12 @@ def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulatio
             raise ValueError(f"runs[{number}] has no run of Case {number}'s paper method "
                              f"{key!r} ({METHODS[key].label}); Table 2 and the claims use it")
         chosen[number] = (case, metrics.as_run(by_method[key], f"runs[{number}][{key!r}]"))
-    out: dict[str, dict[int, Flight]] = {}
+    out: dict[str, dict[int, View]] = {}
     for fkey, frame in FRAMES.items():
         out[fkey] = {}
         for number, (case, sim) in sorted(chosen.items()):
             run, kind, label = frame.view(case, sim)
-            out[fkey][number] = Flight(run=metrics.as_run(run, f"the {fkey} view of Case {number}"),
+            out[fkey][number] = View(run=metrics.as_run(run, f"the {fkey} view of Case {number}"),
                                        frame=kind, method=label)
     return out
 
@@ -220,12 +223,12 @@ def _as_flights(flown) -> None:
     """TypeError unless ``flown`` is what :func:`flights` returns."""
     as_instance(flown, "flown", Mapping, "the flights of claims.flights")
     for fkey, by_case in flown.items():
-        as_instance(by_case, f"flown[{fkey!r}]", Mapping, "a mapping of case number to Flight")
+        as_instance(by_case, f"flown[{fkey!r}]", Mapping, "a mapping of case number to View")
         for number, seen in by_case.items():
-            as_instance(seen, f"flown[{fkey!r}][{number}]", Flight, "a Flight")
+            as_instance(seen, f"flown[{fkey!r}][{number}]", View, "a View")
 
 
-def table2(flown: Mapping[str, Mapping[int, Flight]], paper: pd.DataFrame | None = None
+def table2(flown: Mapping[str, Mapping[int, View]], paper: pd.DataFrame | None = None
            ) -> pd.DataFrame:
     """Table 2, the paper's and ours side by side, ours in every frame.
 
@@ -296,14 +299,14 @@ class Claim:
         ``paper(table) -> str``: the paper's own figure, from its Table 2.
     judge : callable
         ``judge(flights, table) -> Finding`` for the flights of one frame
-        (case number to :class:`Flight`).
+        (case number to :class:`View`).
     """
 
     key: str
     statement: str
     measure: str
     paper: Callable[[pd.DataFrame], str]
-    judge: Callable[[Mapping[int, Flight], pd.DataFrame], Finding]
+    judge: Callable[[Mapping[int, View], pd.DataFrame], Finding]
 
 
 _POSITION = slice(3, 6)
@@ -341,7 +344,7 @@ def _over(a, b) -> np.ndarray:
         return np.asarray(a, float) / np.asarray(b, float)
 
 
-def _unmeasured(flown: Mapping[int, Flight], numbers) -> Finding | None:
+def _unmeasured(flown: Mapping[int, View], numbers) -> Finding | None:
     """A Finding that cannot be judged when a needed case is missing or diverged."""
     missing = [n for n in numbers if n not in flown]
     if missing:
@@ -352,7 +355,7 @@ def _unmeasured(flown: Mapping[int, Flight], numbers) -> Finding | None:
     return None
 
 
-def _ratio_claim(better: int, worse: int) -> Callable[[Mapping[int, Flight], pd.DataFrame], Finding]:
+def _ratio_claim(better: int, worse: int) -> Callable[[Mapping[int, View], pd.DataFrame], Finding]:
     """Case ``better``'s position MSE at most :data:`_ORDER` of Case ``worse``'s, per axis."""
     def judge(flown, _paper) -> Finding:
         skip = _unmeasured(flown, (better, worse))
@@ -404,7 +407,7 @@ def _case2_worse(flown, _paper) -> Finding:
     return Finding(f"{_times(ratio)} Case 1's", bool(ratio > 1))
 
 
-def _reproduces(number: int) -> Callable[[Mapping[int, Flight], pd.DataFrame], Finding]:
+def _reproduces(number: int) -> Callable[[Mapping[int, View], pd.DataFrame], Finding]:
     def judge(flown, paper) -> Finding:
         skip = _unmeasured(flown, (number,))
         if skip:
@@ -506,7 +509,7 @@ def verdict(holds: Mapping[str, bool | None]) -> str:
     return text + (f" (cannot be judged in {names(unknown)})" if unknown else "")
 
 
-def judge(flown: Mapping[str, Mapping[int, Flight]], paper: pd.DataFrame | None = None
+def judge(flown: Mapping[str, Mapping[int, View]], paper: pd.DataFrame | None = None
           ) -> pd.DataFrame:
     """Every claim of :data:`CLAIMS` in every frame: the table of ``claims.csv``.
 

@@ -147,7 +147,7 @@ class Reproduction:
     plan : Plan
     runs : dict of int to dict of str to Simulation
         Per case, the flight of each method (the paper's first).
-    flights : dict of str to dict of int to r50lib.claims.Flight
+    flights : dict of str to dict of int to r50lib.claims.View
         The paper's method of each case in each frame (:func:`r50lib.claims.flights`).
     rows : pandas.DataFrame
         ``cases.csv``.
@@ -163,7 +163,7 @@ class Reproduction:
 
     plan: Plan
     runs: dict[int, dict[str, Simulation]] = field(repr=False)
-    flights: dict[str, dict[int, claims.Flight]] = field(repr=False)
+    flights: dict[str, dict[int, claims.View]] = field(repr=False)
     rows: pd.DataFrame = field(repr=False)
     truth: dict[int, dict[str, flight.Flight]] = field(repr=False)
     nonlinear: pd.DataFrame = field(repr=False)

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from r50lib import cases, claims, metrics
-from r50lib.claims import Flight
+from r50lib.claims import View
 from r50lib.simulation import Simulation
 from r50lib.trajectories import Reference
 
@@ -36,7 +36,7 @@ def flown(case3):
     """Per frame key, per case: 'body' where Case 3 tracks 20x closer than Case 1 (MSE
     1/400), 'local' where it does not (1/4)."""
     def frame(offsets):
-        return {n: Flight(_hover(d, design=case3), "body", "test") for n, d in offsets.items()}
+        return {n: View(_hover(d, design=case3), "body", "test") for n, d in offsets.items()}
     return {"body": frame({1: (10, 10, 10), 3: (0.5, 0.5, 0.5)}),
             "local": frame({1: (10, 10, 10), 3: (5, 5, 5)})}
 
@@ -61,7 +61,7 @@ def test_claims_that_need_a_case_not_flown_cannot_be_judged(flown):
 
 def test_table2_reproduces_within_a_factor_of_ten(case3):
     # Case 3 flown 3 ft off in N, E, A: MSE 9 ft^2 against the paper's 9.6, 29, 0.18
-    flight = {3: Flight(_hover((3, 3, 3), design=case3), "body", "test")}
+    flight = {3: View(_hover((3, 3, 3), design=case3), "body", "test")}
     finding = claims.CLAIMS[-1].judge(flight, PAPER)
     assert claims.CLAIMS[-1].key == "table2_case3"
     assert finding.text.endswith("N 1/1.07, E 1/3.22, A 50x the paper's")
@@ -71,18 +71,18 @@ def test_table2_reproduces_within_a_factor_of_ten(case3):
 
 def test_case1_degrading_at_the_end_in_altitude(case3):
     # 40 samples: the last quarter is samples 30-39
-    rising = {1: Flight(_hover((2, 2, 1), n=40, design=case3, late=(2, 2, 4)), "body", "test")}
+    rising = {1: View(_hover((2, 2, 1), n=40, design=case3, late=(2, 2, 4)), "body", "test")}
     claim = next(c for c in claims.CLAIMS if c.key == "case1_degrades_at_the_end")
     found = claim.judge(rising, PAPER)
     assert found.holds is True and found.text == "N 1, E 1, A 4"
-    steady = {1: Flight(_hover((2, 2, 4), n=40, design=case3, late=(2, 2, 1)), "body", "test")}
+    steady = {1: View(_hover((2, 2, 4), n=40, design=case3, late=(2, 2, 1)), "body", "test")}
     assert claim.judge(steady, PAPER).holds is False
 
 
 def test_a_diverged_run_is_not_judged(case3):
     bad = _hover((1e10, 0, 0), design=case3)
     assert bad.diverged
-    flight = {1: Flight(bad, "body", "test"), 3: Flight(_hover((1, 1, 1), design=case3), "body",
+    flight = {1: View(bad, "body", "test"), 3: View(_hover((1, 1, 1), design=case3), "body",
                                                          "test")}
     found = claims.CLAIMS[0].judge(flight, PAPER)
     assert found == claims.Finding("Case 1 diverged at t = 0.0 s", None)
@@ -158,7 +158,7 @@ def test_adding_a_frame_is_one_entry(all_cases, case3, monkeypatch):
 
 def test_the_measures_come_from_the_metrics(case3):
     run = _hover((3, 4, 0), design=case3)
-    flight = Flight(run, "inertial", "test")
+    flight = View(run, "inertial", "test")
     np.testing.assert_array_equal(flight.mse(), metrics.tracking_mse(run, "inertial").to_numpy())
     assert flight.mse()[3:5].tolist() == [9.0, 16.0]
     assert flight.peak_over_limit() == 0.0
