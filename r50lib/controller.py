@@ -26,9 +26,11 @@ different, linear one.
 
 :class:`Controller` is the base the controllers of r50lib share (the sample clock,
 the bounds, the JSON file). Each subclass has a ``kind``, written in its file, by which
-:func:`load` finds the class again: the classes of :mod:`r50lib.tracker` and
-:mod:`r50lib.mpc_tracker` are known to :func:`load` once their module is imported
-(:mod:`r50lib.flight` imports them all).
+:func:`load` finds the class again in :data:`KINDS`, the table of every kind (the
+paper's law here, :class:`r50lib.tracker.Tracker`, :class:`r50lib.mpc_tracker.MPCTracker`);
+:func:`load` imports the class's module when it reads a file of that kind (the trackers
+sit in lower layers than this module), so that it reads every kind in a fresh
+interpreter.
 
 **The paper's law** (:func:`paper_law`), a :class:`r50lib.tracking.TrackingDesign`
 adapted to the 17-state: ``u = -K [eta (r - position); x]`` (eq. 33) with ``position``
@@ -43,6 +45,7 @@ flown here.
 
 from __future__ import annotations
 
+import importlib
 import json
 from pathlib import Path
 
@@ -57,7 +60,7 @@ from .nonlinear import NL_STATE_NAMES, R50
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
-__all__ = ["FORMAT_VERSION", "Controller", "PaperLaw", "hover_start", "paper_law", "load"]
+__all__ = ["FORMAT_VERSION", "KINDS", "Controller", "PaperLaw", "hover_start", "paper_law", "load"]
 
 _NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
 _VEL = [STATE_NAMES.index(s) for s in ("u", "v", "w")]
@@ -71,8 +74,13 @@ _FORMAT = "r50lib.flight"
 FORMAT_VERSION = 2
 _UNITS = {"t": "s", "dt": "s", "states": "ft, ft/s, rad, rad/s (N, E, D in ft, D down)",
           "inputs": "rad", "integrals": "ft s", "gain": "rad per state unit"}
-#: The controller classes by ``kind`` (filled by :meth:`Controller.__init_subclass__`).
-_KINDS: dict[str, type] = {}
+#: The controller class of each ``kind`` a file may hold, as ``"module:class"``
+#: (imported by :func:`load` when it reads a file of that kind).
+KINDS = {
+    "paper_law": "r50lib.controller:PaperLaw",
+    "tracker": "r50lib.tracker:Tracker",
+    "mpc_tracker": "r50lib.mpc_tracker:MPCTracker",
+}
 
 
 def hover_start(reference: Reference, heading=0.0) -> np.ndarray:
@@ -86,7 +94,7 @@ def hover_start(reference: Reference, heading=0.0) -> np.ndarray:
 class Controller:
     """What the controllers share: the sample clock, bounds, export (module docstring).
 
-    A subclass sets ``kind`` (the name :func:`load` reads back, registered here) and
+    A subclass sets ``kind`` (the name :func:`load` reads back, an entry of :data:`KINDS`) and
     ``keys`` (those of its file beyond :data:`COMMON_KEYS`), and implements
     ``__call__``, ``_to_dict`` and the classmethod ``_from_dict`` (which checks the
     values of those keys as arguments, after :meth:`_checked_common`).
@@ -101,11 +109,6 @@ class Controller:
 
     kind = ""
     keys: tuple[str, ...] = ()
-
-    def __init_subclass__(cls, **kwargs):
-        super().__init_subclass__(**kwargs)
-        if cls.kind:
-            _KINDS[cls.kind] = cls
 
     def __init__(self, dt, t0, heading, lower, upper, label, reference_position):
         self.reference_position = np.asarray(reference_position, float)
@@ -384,7 +387,7 @@ def _format_version(data, where: str) -> None:
 
 def load(path):
     """A controller written by ``export``, e.g. a :class:`PaperLaw` or a
-    :class:`r50lib.tracker.Tracker` (of any kind registered, module docstring).
+    :class:`r50lib.tracker.Tracker` (of any kind of :data:`KINDS`).
 
     The file is checked as arguments are, before a controller is built: its format and
     :data:`FORMAT_VERSION`, its kind, that it has every key of its kind and no other,
@@ -399,7 +402,7 @@ def load(path):
     Returns
     -------
     Controller
-        Of the class registered for the file's ``kind``.
+        Of the class :data:`KINDS` names for the file's ``kind``.
 
     Raises
     ------
@@ -416,11 +419,11 @@ def load(path):
         raise ValueError(f"path: {where} is not JSON ({exc})") from None
     _format_version(data, where)
     kind = data.get("kind")
-    if not isinstance(kind, str) or kind not in _KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise ValueError(f"kind: {where} holds a controller of kind {kind!r}; the kinds known "
-                         f"are {sorted(_KINDS)} (a controller's module registers its kind when it "
-                         f"is imported; r50lib.flight imports them all)")
-    cls = _KINDS[kind]
+                         f"are {sorted(KINDS)}")
+    module, name = KINDS[kind].split(":")
+    cls = getattr(importlib.import_module(module), name)
     keys = Controller.COMMON_KEYS + cls.keys
     missing = [k for k in keys if k not in data]
     unknown = [k for k in data if k not in keys]

@@ -1,6 +1,11 @@
 """Tests of r50lib.flight: flying controllers on the quasi-nonlinear R-50."""
 
+import importlib
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -636,3 +641,24 @@ def _law():
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_kinds_name_every_controller_class():
+    for kind, where in controller.KINDS.items():
+        module, name = where.split(":")
+        cls = getattr(importlib.import_module(module), name)
+        assert issubclass(cls, controller.Controller) and cls.kind == kind
+
+
+def test_load_reads_every_kind_in_a_fresh_interpreter(tmp_path, hop_tracker):
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP)
+    mpc = mpc_tracker.mpc_tracker(HELI, HOP, DT, horizon=1.0)
+    for ctl, name in ((hop_tracker, "tracker.json"), (mpc, "mpc.json"), (law, "law.json")):
+        path = ctl.export(tmp_path / name)
+        code = ("import sys; from r50lib.controller import load; c = load(sys.argv[1]); "
+                "print(type(c).__module__, type(c).__name__, c.label)")
+        done = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
+                              text=True, check=False,
+                              env={**os.environ, "PYTHONPATH": str(Path(controller.__file__).parents[1])})
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.strip().split(maxsplit=2) == [type(ctl).__module__, type(ctl).__name__, ctl.label]
