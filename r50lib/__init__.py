@@ -11,6 +11,17 @@ eqs. 45-56) and :mod:`sweep` (``sweep.run``: a grid of weights, Section 5)::
     d = r50lib.design(r50lib.r50("cruise"), eta=5, Q=1, R=1)
     sim = r50lib.simulate(d, trajectories.paper_trajectory("rectangle"))
 
+Beyond the paper, the truth model and the controllers that fly it: :class:`R50` (the
+quasi-nonlinear R-50), :func:`paper_law` (the paper's law on its 17 states),
+:mod:`tracker` (``tracker.tracker``: the flight-worthy tracker) and :mod:`mpc_tracker`
+(``mpc_tracker.mpc_tracker``: the receding-horizon tracker), flown by :func:`fly` and
+read back from their files by :func:`load`::
+
+    heli = r50lib.R50()
+    ref = trajectories.feasible_trajectory("rectangle")
+    flown = r50lib.fly(heli, r50lib.tracker.tracker(heli, ref), ref)
+    law = r50lib.load(r50lib.paper_law(d, ref).export("law.json"))
+
 Layers
 ------
 Data flows one way. A module imports only from the layers above its own (the test
@@ -50,12 +61,16 @@ Data flows one way. A module imports only from the layers above its own (the tes
 ====  ==========================================  =======================================
 """
 
-from . import sweep
+from . import mpc_tracker, sweep, tracker
 from .bounded import optimal
+from .controller import load, paper_law
+from .flight import fly
 from .model import r50
+from .nonlinear import R50
 from .simulation import simulate
 from .tracking import design
 
 __version__ = "0.1.0"
 
-__all__ = ["r50", "design", "simulate", "optimal", "sweep"]
+__all__ = ["r50", "design", "simulate", "optimal", "sweep", "R50", "fly", "paper_law", "tracker",
+           "mpc_tracker", "load"]

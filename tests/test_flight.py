@@ -662,3 +662,12 @@ def test_load_reads_every_kind_in_a_fresh_interpreter(tmp_path, hop_tracker):
                               env={**os.environ, "PYTHONPATH": str(Path(controller.__file__).parents[1])})
         assert done.returncode == 0, done.stderr
         assert done.stdout.strip().split(maxsplit=2) == [type(ctl).__module__, type(ctl).__name__, ctl.label]
+
+
+def test_the_package_reaches_the_truth_model_and_its_controllers():
+    import r50lib
+
+    assert r50lib.R50 is R50 and r50lib.fly is flight.fly and r50lib.load is controller.load
+    assert r50lib.paper_law is controller.paper_law
+    assert r50lib.tracker is tracker and r50lib.mpc_tracker is mpc_tracker     # the modules
+    assert {"R50", "fly", "paper_law", "tracker", "mpc_tracker", "load"} <= set(r50lib.__all__)
