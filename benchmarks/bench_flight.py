@@ -116,7 +116,7 @@ def main(argv=None) -> int:
         ref = trajectories.feasible_trajectory(name, max_accel=MAX_ACCEL, dt=DT)
         for feedforward in ("preview", "trim"):
             design_s, ctl = best_of(lambda r=ref, f=feedforward: tracker.tracker(heli, r, DT,
-                                                                               feedforward=f), 1)
+                                                                                 feedforward=f), 1)
             s = flight.summary(flight.fly(heli, ctl, ref, DT))
             if feedforward == "preview":
                 trackers[name] = ctl
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
     print("\n2. The paper's Cases 1-4 on the same flights (feasible trajectory of each case)")
     for number, case in load_cases().items():
         runs = truth_cases.fly_case(case, DT, max_accel=MAX_ACCEL, heli=heli,
-                                   controller=trackers[case.trajectory])
+                                    controller=trackers[case.trajectory])
         for key, fl in runs.items():
             s = flight.summary(fl)
             lost = (f"DIVERGES at t = {s['divergence_time']:.1f} s" if fl.diverged

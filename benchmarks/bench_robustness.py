@@ -100,7 +100,7 @@ def main(argv=None) -> int:
             for model, designs in (("hover", hover), ("cruise", cruise)):
                 controllers[f"paper Case {number} ({'clamped' if bounds else 'unbounded'}), "
                             f"{model} design"] = controller.paper_law(designs[number], ref, DT,
-                                                                  bounds=bounds)
+                                                                      bounds=bounds)
         first = None
         for label, ctl in controllers.items():
             table, wall = _study(heli, ctl, ref, n, workers, pool, sigma=SIGMA)

@@ -302,7 +302,7 @@ def test_exported_tracker_reproduces_the_controller(tmp_path, hop_tracker):
 
 def test_exported_paper_law_reproduces_the_controller(tmp_path):
     law = controller.paper_law(tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0), HOP,
-                           bounds="saturate")
+                               bounds="saturate")
     loaded = controller.load(law.export(tmp_path / "law.json"))
     a, b = flight.fly(HELI, law, HOP), flight.fly(HELI, loaded, HOP)
     np.testing.assert_array_equal(a.u, b.u)          # a bit-identical reload, as above
@@ -318,7 +318,7 @@ def test_load_refuses_other_files(tmp_path):
             controller.load(tmp_path / name)
     with pytest.raises(ValueError, match="folder"):
         controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0),
-                         HOP).export(tmp_path / "missing" / "a.json")
+                             HOP).export(tmp_path / "missing" / "a.json")
 
 
 def test_a_controller_flies_only_the_reference_it_is_planned_for(tmp_path, hop_tracker):
@@ -349,7 +349,7 @@ def test_a_controller_flies_only_the_reference_it_is_planned_for(tmp_path, hop_t
 def _exported(tmp_path, kind, hop_tracker):
     if kind == "paper_law":
         ctl = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP,
-                               bounds="saturate")
+                                   bounds="saturate")
     elif kind == "tracker":
         ctl = hop_tracker
     else:
@@ -611,7 +611,7 @@ def _law():
     (lambda: flight.fly(HELI.scaled({"X_u": [1.0]}), _law(), HOP), "heli: fly flies one aircraft"),
     (lambda: flight.fly(HELI, object(), HOP), "controller must implement the interface of r50lib.controller"),
     (lambda: flight.fly(HELI, controller.paper_law(tracking.design(model.r50("hover"), 1, 1, 1),
-                                               tr.from_waypoints([(3, 0, 0)], 1, DT, 0)), HOP),
+                                                   tr.from_waypoints([(3, 0, 0)], 1, DT, 0)), HOP),
      "controller: planned for"),
     (lambda: flight.fly(HELI, _law(), HOP, x0=np.zeros(14)), "x0 must have shape"),
     (lambda: flight.fly(HELI, _law(), HOP, x0=np.full(17, np.nan)), "x0 must contain only finite"),

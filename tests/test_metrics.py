@@ -1,6 +1,7 @@
 """Tests of r50lib.metrics on hand-built runs and stacks with known answers."""
 
 import warnings
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -123,6 +124,34 @@ def test_a_diverged_run_has_no_measures(design):
 def test_functions_of_one_run_refuse_what_is_not_a_run(function, wrong):
     with pytest.raises(TypeError, match=r"^sim must be a Run \(.* got "):
         function(wrong)
+
+
+def test_a_run_is_an_instance_of_the_record_not_a_lookalike(design):
+    sim = _run(design, np.zeros((3, 17)), np.zeros((2, 4)))
+    assert isinstance(sim, metrics.Run) and metrics.as_run(sim) is sim
+    lookalike = SimpleNamespace(**{name: getattr(sim, name) for name in (
+        "t", "x", "u", "reference", "design", "lower", "upper", "position", "local_position",
+        "local_velocity", "diverged", "dt")})
+    with pytest.raises(TypeError, match=r"^run must be a Run \(r50lib.metrics.Run: .* got "
+                                        r"SimpleNamespace$"):
+        metrics.as_run(lookalike, "run")
+    with pytest.raises(TypeError, match="abstract"):
+        metrics.Run(t=sim.t, u=sim.u, reference=sim.reference, design=design, bounds=None,
+                    lower=sim.lower, upper=sim.upper)
+
+
+def test_the_record_derives_each_view_once(design):
+    z = np.zeros((4, 17))
+    z[:, 0] = [0.0, 1.0, 2.0, 3.0]          # x_pos
+    z[:, 3] = 2.0                           # u = 2 ft/s
+    z[:, 3 + model.STATE_NAMES.index("psi")] = np.pi / 2     # heading east
+    sim = _run(design, z, np.zeros((3, 4)))
+    np.testing.assert_allclose(sim.body_position[:, 0], z[:, 0], atol=1e-12)
+    np.testing.assert_allclose(sim.local_velocity, np.tile([0.0, 2.0, 0.0], (4, 1)), atol=1e-12)
+    np.testing.assert_allclose(sim.local_position[:, 1], z[:, 0], atol=1e-12)
+    np.testing.assert_allclose(sim.inertial_position[:, 1], [0.0, 1.0, 2.0, 3.0], atol=1e-12)
+    np.testing.assert_allclose(sim.error, design.eta * (sim.reference.xyz - z[:, :3]), atol=1e-12)
+    assert sim.dt == pytest.approx(0.5) and not sim.diverged and np.isnan(sim.divergence_time)
 
 
 def test_descriptions_cover_every_measure():

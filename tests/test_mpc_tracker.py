@@ -61,7 +61,7 @@ def test_sharp_rectangle_and_circle_inside_the_limits_and_near_the_path(sharp_fl
 
 def test_the_clamped_paper_law_loses_the_same_path(sharp_flight):
     law = controller.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), SHARP, DT,
-                           bounds="saturate")
+                               bounds="saturate")
     paper = flight.fly(HELI, law, SHARP, DT, substeps=SUBSTEPS)
     worst = np.nanmax(np.linalg.norm(paper.inertial_error, axis=1))
     assert _inside(paper) and worst > 10 * np.linalg.norm(sharp_flight[1].inertial_error, axis=1).max()
