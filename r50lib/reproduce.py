@@ -17,8 +17,9 @@ case in every frame (:mod:`r50lib.claims`) and writes to a folder:
   truth model, :mod:`r50lib.nonlinear`) along the **feasible** version of its trajectory
   (:func:`r50lib.trajectories.feasible_trajectory`, ``max_accel`` =
   :data:`NONLINEAR_MAX_ACCEL`): the paper's law as published (cruise design), the same
-  weights designed on hover, and the flight-worthy tracker (:func:`r50lib.flight.
-  case_flights`; columns :data:`r50lib.truth_cases.ROW_COLUMNS`, inertial frame);
+  weights designed on hover, and the flight-worthy tracker
+  (:func:`r50lib.truth_cases.fly_case`; columns :data:`r50lib.truth_cases.ROW_COLUMNS`,
+  inertial frame);
 - ``figures/fig02.png`` ... ``figures/fig13.png``: our analogs of Figs. 2-13,
   ``figures/table2.png``: Table 2 as bars, and ``figures/nonlinear_caseN.png``: the flights
   of ``nonlinear.csv`` (plan view, altitude, heading, inertial error);
