@@ -428,14 +428,16 @@ class Run(ABC):
     of them, the views of the flight in each frame of :data:`FRAMES` and the verdicts
     (divergence, stability, Table 2).
 
-    A frozen dataclass, like the peer ``control.TimeResponseData`` of python-control: a
-    run is data (numpy arrays on one time grid) that nothing changes once flown, and a
-    subclass adds its own fields (a certificate, a controller's label) as fields. It is
-    also an abstract base class: a subclass provides ``x`` and ``position`` (as fields or
-    derived from its states) and says which states it integrated
-    (:meth:`_integrated_states`) and which columns it shows (:meth:`_signals`). It lives
-    with the rules (layer 4) because :func:`as_run` checks its type and it judges itself
-    by those rules: the two could not sit in different layers without a cycle.
+    Its peer in python-control, ``control.TimeResponseData``, is one class that holds
+    the arrays of a response on its time grid. Here a run is such data too, never
+    changed once flown, hence a frozen dataclass, whose subclasses add their own fields
+    (a certificate, a controller's label) as fields. It is also an abstract base class,
+    because the kinds of run store their states differently: a subclass provides ``x``
+    and ``position`` (as fields, or derived from its states) and says which states it
+    integrated (:meth:`_integrated_states`) and which columns it shows
+    (:meth:`_signals`). It lives with the rules (layer 4): :func:`as_run` checks its
+    type and it judges itself by those rules, so that in two modules of different layers
+    each would import the other.
 
     Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from ``t[k]`` to
     ``t[k+1]``.
@@ -572,8 +574,8 @@ class Run(ABC):
         A clamped law (``bounds="saturate"``) can diverge although its linear loop is
         stable: saturation opens the loop.
         """
-        return bool(loop_stable(self.diverged, self.spectral_radius,
-                                self.design.closed_loop_poles.real.max()))
+        pole = np.nan if self.design is None else self.design.closed_loop_poles.real.max()
+        return bool(loop_stable(self.diverged, self.spectral_radius, pole))
 
     def mse(self, frame: str | None = None) -> pd.Series:
         """Mean square tracking errors as in Table 2 (:func:`tracking_mse`), in ``frame``
