@@ -14,6 +14,17 @@ function refuses an argument of the wrong type with :class:`InputTypeError` (a
     d = r50lib.design(r50lib.r50("cruise"), eta=5, Q=1, R=1)
     sim = r50lib.simulate(d, trajectories.paper_trajectory("rectangle"))
 
+Beyond the paper, the truth model and the controllers that fly it: :class:`R50` (the
+quasi-nonlinear R-50), :func:`paper_law` (the paper's law on its 17 states),
+:mod:`tracker` (``tracker.tracker``: the flight-worthy tracker) and :mod:`mpc_tracker`
+(``mpc_tracker.mpc_tracker``: the receding-horizon tracker), flown by :func:`fly` and
+read back from their files by :func:`load`::
+
+    heli = r50lib.R50()
+    ref = trajectories.feasible_trajectory("rectangle")
+    flown = r50lib.fly(heli, r50lib.tracker.tracker(heli, ref), ref)
+    law = r50lib.load(r50lib.paper_law(d, ref).export("law.json"))
+
 Layers
 ------
 Data flows one way. A module imports only from the layers above its own (the test
@@ -45,9 +56,10 @@ Data flows one way. A module imports only from the layers above its own (the tes
  7    ``cases``, ``mpc_tracker``                  Section 4's four cases and methods; the
                                                   receding-horizon tracker
  8    ``flight``                                  flights on the truth model
- 9    ``plots``, ``claims``, ``robustness``       every figure, by kind; Table 2 and the
-                                                  paper's claims, judged in every frame;
-                                                  Monte Carlo over the model's uncertainty
+ 9    ``plots``, ``claims``, ``robustness``,      every figure, by kind; Table 2 and the
+      ``truth_cases``                             paper's claims, judged in every frame;
+                                                  Monte Carlo over the model's uncertainty;
+                                                  the cases flown on the truth model
 10    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report
       ``robustness_job``
 11    ``cli``                                     parse the command line, call a job
@@ -55,15 +67,19 @@ Data flows one way. A module imports only from the layers above its own (the tes
 ====  ==========================================  =======================================
 """
 
-from . import sweep
+from . import mpc_tracker, sweep, tracker
 from ._output import Interrupted
 from ._store import WorkerLost
 from ._validation import InputTypeError
 from .bounded import optimal
+from .controller import load, paper_law
+from .flight import fly
 from .model import r50
+from .nonlinear import R50
 from .simulation import simulate
 from .tracking import design
 
 __version__ = "0.1.0"
 
-__all__ = ["r50", "design", "simulate", "optimal", "sweep", "InputTypeError", "Interrupted", "WorkerLost"]
+__all__ = ["r50", "design", "simulate", "optimal", "sweep", "R50", "fly", "paper_law", "tracker",
+           "mpc_tracker", "load", "InputTypeError", "Interrupted", "WorkerLost"]
