@@ -1,4 +1,4 @@
-"""r50lib: a research companion for Budiyono & Wibowo, "Optimal Tracking Controller
+r"""r50lib: a research companion for Budiyono & Wibowo, "Optimal Tracking Controller
 Design for a Small Scale Helicopter".
 
 The entry points a reader uses first are here: :func:`r50` (the model, eqs. 1-14 and
@@ -28,43 +28,52 @@ read back from their files by :func:`load`::
 Layers
 ------
 Data flows one way. A module imports only from the layers above its own (the test
-``tests/test_layers.py`` checks it; imports for type hints only do not count):
+``tests/test_layers.py`` checks it; imports for type hints only do not count). A star
+marks the layer beyond the paper (the truth model, the controllers that fly it, the
+Monte Carlo); the others are the paper's or the infrastructure both share:
 
 ====  ==========================================  =======================================
  1    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
       ``digits``                                  how many digits a shown number keeps
- 2    ``model``, ``trajectories``, ``frames``,    the R-50 model (eqs. 1-14, appendix),
-      ``discretize``, ``riccati``, ``qp``,        references, eqs. 57-58, zero-order hold,
-      ``_output``                                 eqs. 15-33, the box-constrained LQ
-                                                  solver, what a job may write where
- 3    ``limits``, ``disturbance``, ``_store``     eqs. 45-48 (degrees in, radians out);
-                                                  Dryden gusts (MIL-F-8785C); resumable
-                                                  chunk files
- 4    ``tracking``, ``metrics``, ``nonlinear``    eqs. 34-44 and Bryson's rule; every
-                                                  per-run rule as an array kernel; the
+ 2    ``model``, ``frames``, ``discretize``,      the R-50 model (eqs. 1-14, appendix),
+      ``riccati``, ``qp``, ``_output``            eqs. 57-58, zero-order hold, eqs.
+                                                  15-33, the box-constrained LQ solver,
+                                                  what a job may write where
+ 3    ``trajectories``, ``limits``,               references; eqs. 45-48 (degrees in,
+      ``disturbance``\*, ``_store``               radians out); Dryden gusts (MIL-F-8785C);
+                                                  resumable chunk files
+ 4    ``tracking``, ``metrics``,                  eqs. 34-44 and Bryson's rule; every
+      ``nonlinear``\*                             per-run rule and the run record; the
                                                   quasi-nonlinear R-50 (truth model)
  5    ``simulation``, ``derivation``,             the sampled loop; sympy checks of
       ``_engine``, ``tradeoff``,                  eqs. 15-33; the sweep's batched loops;
-      ``controller``, ``sampled``, ``lq``         the Pareto front of a table of runs;
-                                                  the controllers' interface and the
+      ``controller``\*, ``sampled``\*,            the Pareto front of a table of runs;
+      ``lq``\*                                    the controllers' interface and the
                                                   paper's law on the truth model; the
-                                                  truth model sampled and linearized;
-                                                  the trackers' LQ design (Bryson's
-                                                  weights, the preview LQ solution)
- 6    ``bounded``, ``sweep``, ``tracker``         eqs. 45-56; grids of weights; the
-                                                  flight-worthy tracker
- 7    ``cases``, ``mpc_tracker``                  Section 4's four cases and methods; the
+                                                  truth model sampled and linearized; the
+                                                  LQ design both trackers share
+ 6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
+      ``flight``\*                                flight-worthy tracker; flights on the
+                                                  truth model
+ 7    ``cases``, ``mpc_tracker``\*                Section 4's four cases and methods; the
                                                   receding-horizon tracker
- 8    ``flight``                                  flights on the truth model
- 9    ``plots``, ``claims``, ``robustness``,      every figure, by kind; Table 2 and the
-      ``truth_cases``                             paper's claims, judged in every frame;
-                                                  Monte Carlo over the model's uncertainty;
-                                                  the cases flown on the truth model
-10    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report
-      ``robustness_job``
-11    ``cli``                                     parse the command line, call a job
-12    ``__main__``                                ``python -m r50lib``
+ 8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
+      ``truth_cases``\*                           paper's claims, judged in every frame;
+                                                  Monte Carlo over the model's
+                                                  uncertainty; the cases on the truth model
+ 9    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report
+      ``robustness_job``\*
+10    ``cli``                                     parse the command line, call a job
+11    ``__main__``                                ``python -m r50lib``
 ====  ==========================================  =======================================
+
+The package is flat, one module per concept, rather than split into a ``paper`` and a
+``beyond`` sub-package: the two layers do not form a one-way chain of their own. The
+paper's claims are judged on the truth model (``claims`` imports ``flight``, ``reproduce``
+imports ``truth_cases``), the MPC tracker flies the paper's bounded problem
+(``qp``), and both layers share ``metrics``, ``frames`` and ``trajectories``. A
+sub-package boundary would be crossed both ways; the layers above are the direction
+that holds, and the star shows where each module comes from.
 """
 
 from . import mpc_tracker, sweep, tracker

@@ -38,7 +38,7 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from . import frames, metrics, riccati, tracking
-from .model import INPUT_NAMES, STATE_NAMES, uncontrollable_modes
+from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
 
 __all__ = ["COLUMNS", "FLOAT_COLUMNS", "BLOCK", "FLOATS_PER_SAMPLE", "ARE_RESIDUAL", "Problem",
            "Gain", "simulate_batch", "grid_gains", "designable", "distinct", "run_chunk"]
@@ -60,7 +60,7 @@ ARE_RESIDUAL = 1e-11
 
 _N_AUG = 3 + len(STATE_NAMES)
 # Positions of the needed quantities in z = [x_pos, y_pos, z_pos, x] (eqs. 38-39).
-_VEL = np.array([3 + i for i in tracking.VELOCITY_INDEX])
+_VEL = np.array([3 + i for i in VELOCITY_INDEX])
 _PHI, _THETA, _PSI = (3 + STATE_NAMES.index(s) for s in ("phi", "theta", "psi"))
 
 

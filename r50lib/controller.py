@@ -54,19 +54,15 @@ import numpy as np
 from . import metrics
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
 from .discretize import zoh_stack
+from .frames import UP
 from .limits import to_bounds
-from .model import INPUT_NAMES, STATE_NAMES
-from .nonlinear import NL_STATE_NAMES, R50
+from .model import INPUT_NAMES, NINPUTS, STATE_INDEX, VELOCITY_INDEX
+from .nonlinear import NL_STATE_NAMES, NSTATES, POSITION_INDEX, R50
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
 
 __all__ = ["FORMAT_VERSION", "KINDS", "Controller", "PaperLaw", "hover_start", "paper_law", "load"]
 
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
-_VEL = [STATE_NAMES.index(s) for s in ("u", "v", "w")]
-_IPSI = STATE_NAMES.index("psi")
-_POS = slice(14, 17)
-_UP = np.array([1.0, 1.0, -1.0])
 _FORMAT = "r50lib.flight"
 #: The version of the controller files :meth:`Controller.export` writes and :func:`load`
 #: reads (version 1, ``"format": "r50lib.flight/1"``, had no ``reference_position`` and no
@@ -85,9 +81,9 @@ KINDS = {
 
 def hover_start(reference: Reference, heading=0.0) -> np.ndarray:
     """The default initial state: hovering at the reference's first point (17,)."""
-    x0 = np.zeros(_NX)
-    x0[_POS] = reference.position[0] * _UP
-    x0[_IPSI] = as_finite_float(heading, "heading")
+    x0 = np.zeros(NSTATES)
+    x0[POSITION_INDEX] = reference.position[0] * UP
+    x0[STATE_INDEX["psi"]] = as_finite_float(heading, "heading")
     return x0
 
 
@@ -158,8 +154,8 @@ class Controller:
         steps = as_instance(d["steps"], "steps", int, "an integer >= 2")
         if steps < 2:
             raise ValueError(f"steps must be an integer >= 2, got {steps}")
-        lower = as_finite_array(d["lower"], "lower", shape=(_NU,))
-        upper = as_finite_array(d["upper"], "upper", shape=(_NU,))
+        lower = as_finite_array(d["lower"], "lower", shape=(NINPUTS,))
+        upper = as_finite_array(d["upper"], "upper", shape=(NINPUTS,))
         if np.any(lower >= upper):
             raise ValueError(f"lower and upper must have lower < upper for every input (rad), "
                              f"got lower = {lower.tolist()}, upper = {upper.tolist()}")
@@ -230,7 +226,7 @@ class PaperLaw(Controller):
 
     def __init__(self, K, eta, xyz, dt, t0, bounds, lower, upper, label, design=None):
         xyz = np.asarray(xyz, float)
-        super().__init__(dt, t0, np.zeros(xyz.shape[0]), lower, upper, label, xyz * _UP)
+        super().__init__(dt, t0, np.zeros(xyz.shape[0]), lower, upper, label, xyz * UP)
         self.K = np.asarray(K, float)
         self.eta = float(eta)
         self.xyz = xyz
@@ -248,9 +244,9 @@ class PaperLaw(Controller):
 
     def __call__(self, t, x):
         k = self._sample(t)
-        velocity = x[..., _VEL]
+        velocity = x[..., list(VELOCITY_INDEX)]
         if k == 0:
-            self._position = np.array(x[..., _POS], float)
+            self._position = np.array(x[..., POSITION_INDEX], float)
         else:
             self._position = self._position + (0.5 * self.dt) * (self._velocity + velocity)
         self._velocity = velocity
@@ -280,11 +276,11 @@ class PaperLaw(Controller):
         numpy.ndarray
             ``heli.batch_shape + (17, 17)``: ``[x_k+1; p_k+1] = M [x_k; p_k]``.
         """
-        A, B = heli.jacobian(np.zeros(_NX), np.zeros(_NU))
+        A, B = heli.jacobian(np.zeros(NSTATES), np.zeros(NINPUTS))
         Phi, Gamma = zoh_stack(A[..., :14, :14].reshape(-1, 14, 14),
-                               B[..., :14, :].reshape(-1, 14, _NU), self.dt)
+                               B[..., :14, :].reshape(-1, 14, NINPUTS), self.dt)
         select = np.zeros((3, 14))
-        select[range(3), _VEL] = 1.0
+        select[range(3), list(VELOCITY_INDEX)] = 1.0
         half = 0.5 * self.dt * select
         closed = np.zeros((Phi.shape[0], 17, 17))
         closed[:, :14, :14] = Phi
@@ -313,7 +309,7 @@ class PaperLaw(Controller):
                              "psi to 0: its heading reference is 0)")
         cls._expect(d, "x_aug_names", list(AUG_STATE_NAMES))
         as_instance(d["law"], "law", str, "a string")
-        return cls(as_finite_array(d["K"], "K", shape=(_NU, len(AUG_STATE_NAMES))),
+        return cls(as_finite_array(d["K"], "K", shape=(NINPUTS, len(AUG_STATE_NAMES))),
                    cls._number(d["eta"], "eta", positive=True),
                    as_finite_array(d["xyz"], "xyz", shape=(c["steps"], 3)), c["dt"], c["t0"],
                    as_choice(d["bounds"], "bounds", _PAPER_BOUNDS), c["lower"], c["upper"],

@@ -43,10 +43,10 @@ from threadpoolctl import threadpool_limits
 from . import metrics
 from ._validation import as_finite_array, as_finite_float
 from .controller import hover_start
-from .frames import wrap_angle
+from .frames import UP, wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
-from .model import INPUT_NAMES, STATE_NAMES
-from .nonlinear import NL_STATE_NAMES, R50
+from .model import INPUT_NAMES, NINPUTS, STATE_INDEX, VELOCITY_INDEX
+from .nonlinear import NL_STATE_NAMES, NSTATES, POSITION_INDEX, R50
 from .sampled import rk4_step
 from .tracking import TrackingDesign
 from .trajectories import Reference
@@ -54,17 +54,12 @@ from .trajectories import Reference
 __all__ = ["Flight", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode", "min_substeps",
            "integrate", "check_controller", "fly", "summary"]
 
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
 #: The largest ``|h lambda|`` at which an RK4 step ``h`` resolves a mode ``lambda`` of the
 #: truth model (:func:`min_substeps`): the disc of radius 2.5 lies inside RK4's region of
 #: stability ``|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`` in the left half-plane, whose
 #: boundary is nearest the origin at 2.62 (2.79 on the real axis), with a margin for the
 #: model away from its trim.
 RK4_RADIUS = 2.5
-_VEL = [STATE_NAMES.index(s) for s in ("u", "v", "w")]
-_IPSI = STATE_NAMES.index("psi")
-_POS = slice(14, 17)
-_UP = np.array([1.0, 1.0, -1.0])
 
 
 # ---------------------------------------------------------------------------------
@@ -77,8 +72,8 @@ class _LinearTruth:
     batch_shape = ()
 
     def __init__(self, sys: control.StateSpace):
-        if sys.nstates != _NX or sys.ninputs != _NU:
-            raise ValueError(f"heli as a linear model must have {_NX} states and {_NU} inputs "
+        if sys.nstates != NSTATES or sys.ninputs != NINPUTS:
+            raise ValueError(f"heli as a linear model must have {NSTATES} states and {NINPUTS} inputs "
                              f"(e.g. R50().linearize()), got {sys.nstates} and {sys.ninputs}")
         self._AT = np.asarray(sys.A, float).T
         self._BT = np.asarray(sys.B, float).T
@@ -102,7 +97,7 @@ def _truth(heli, wind_given: bool):
 def _fastest_rate(jacobian: bytes) -> float:
     """The largest ``|lambda|`` (1/s) of a 17 x 17 Jacobian given by its bytes (cached:
     one eigenvalue problem per truth model)."""
-    return float(np.abs(np.linalg.eigvals(np.frombuffer(jacobian).reshape(_NX, _NX))).max())
+    return float(np.abs(np.linalg.eigvals(np.frombuffer(jacobian).reshape(NSTATES, NSTATES))).max())
 
 
 def fastest_mode(heli) -> float:
@@ -125,7 +120,7 @@ def fastest_mode(heli) -> float:
     """
     truth = _truth(heli, False)
     A = (truth._AT.T if isinstance(truth, _LinearTruth)
-         else truth.jacobian(np.zeros(_NX), np.zeros(_NU))[0])
+         else truth.jacobian(np.zeros(NSTATES), np.zeros(NINPUTS))[0])
     return _fastest_rate(np.ascontiguousarray(A, dtype=float).tobytes())
 
 
@@ -244,7 +239,7 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
     """
     t = as_finite_array(t, "t", ndim=1)
     x = as_finite_array(x0, "x0")
-    if x.ndim not in (1, 2) or x.shape[-1] != _NX:
+    if x.ndim not in (1, 2) or x.shape[-1] != NSTATES:
         raise ValueError(f"x0 must have shape (17,) or (S, 17), got {x.shape}")
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
@@ -256,7 +251,7 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
     keep = observer is None
     if keep:
         states = np.full((steps + 1,) + x.shape, np.nan)
-        inputs = np.full((steps,) + batch + (_NU,), np.nan)
+        inputs = np.full((steps,) + batch + (NINPUTS,), np.nan)
         states[0] = x
     no_wind = (None, None, None)
     with np.errstate(over="ignore", invalid="ignore"), threadpool_limits(limits=1, user_api="blas"):
@@ -333,15 +328,15 @@ class Flight(metrics.Run):
     def position(self) -> np.ndarray:
         """The body-integrated position (eqs. 38-39), z down, ft: ``u, v, w`` integrated by
         the trapezoidal rule from the first N, E, D (what the paper's law tracks)."""
-        v = self.states[:, _VEL]
+        v = self.states[:, list(VELOCITY_INDEX)]
         steps = 0.5 * self.dt * (v[1:] + v[:-1])
-        start = self.states[0, _POS]
+        start = self.states[0, POSITION_INDEX]
         return np.vstack([start, start + np.cumsum(steps, axis=0)])
 
     @property
     def inertial_position(self) -> np.ndarray:
         """Where the helicopter is: N, E, A (= -D) in ft from the N, E, D states."""
-        return self.states[:, _POS] * _UP
+        return self.states[:, POSITION_INDEX] * UP
 
     @property
     def inertial_error(self) -> np.ndarray:
@@ -351,7 +346,7 @@ class Flight(metrics.Run):
     @property
     def heading_error(self) -> np.ndarray:
         """``psi - heading_reference`` wrapped to [-pi, pi), rad."""
-        return wrap_angle(self.states[:, _IPSI] - self.heading_reference)
+        return wrap_angle(self.states[:, STATE_INDEX["psi"]] - self.heading_reference)
 
     @property
     def stable(self) -> bool:
@@ -513,7 +508,7 @@ def fly(heli, controller, reference, dt=0.01, wind=None, x0=None, *,
     if isinstance(heli, R50) and heli.batch_shape:
         raise ValueError("heli: fly flies one aircraft; use integrate() for a scaled (batched) "
                          "model")
-    x0 = hover_start(ref) if x0 is None else as_finite_array(x0, "x0", shape=(_NX,))
+    x0 = hover_start(ref) if x0 is None else as_finite_array(x0, "x0", shape=(NSTATES,))
     _truth(heli, wind is not None)
     _wind_schedule(wind, ref.t, ())
     dt = float(ref.t[1] - ref.t[0])

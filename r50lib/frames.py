@@ -32,8 +32,15 @@ import numpy as np
 
 from ._validation import as_finite_array
 
-__all__ = ["local_to_body", "body_to_local", "to_local", "sines_cosines", "north_east_up",
-           "body_from_local", "wrap_angle"]
+__all__ = ["UP", "LOCAL_NAMES", "local_to_body", "body_to_local", "to_local", "sines_cosines",
+           "north_east_up", "body_from_local", "wrap_angle"]
+
+#: The sign that turns a triple with its third axis down into one with it up, and back:
+#: ``(N, E, D) * UP`` is ``(N, E, A)``, ``(u, v, w) * UP`` is ``(u, v, -w)`` (read-only).
+UP = np.array([1.0, 1.0, -1.0])
+UP.flags.writeable = False
+#: The local position (eq. 58, altitude up, ft) and velocity (ft/s) by name.
+LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
 
 
 def _angles(phi, theta, psi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -59,7 +59,7 @@ import pandas as pd
 from . import frames
 from ._validation import InputTypeError, as_choice, as_finite_array, as_finite_float
 from .limits import PAPER_LIMITS_DEG
-from .model import INPUT_NAMES, STATE_NAMES
+from .model import INPUT_NAMES, STATE_INDEX, VELOCITY_INDEX
 from .trajectories import Reference
 
 if TYPE_CHECKING:
@@ -411,10 +411,6 @@ def quadratic_cost(x, u, Q, R, dt) -> np.ndarray:
 # ------------------------------------------------------------------- the run record
 
 
-_STATE = {name: i for i, name in enumerate(STATE_NAMES)}
-_VELOCITY = [_STATE[s] for s in ("u", "v", "w")]
-_UP = np.array([1.0, 1.0, -1.0])
-_LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -510,7 +506,7 @@ class Run(ABC):
         return np.hstack([self.error, self.x])
 
     def _attitude(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.x[:, _STATE["phi"]], self.x[:, _STATE["theta"]], self.x[:, _STATE["psi"]]
+        return self.x[:, STATE_INDEX["phi"]], self.x[:, STATE_INDEX["theta"]], self.x[:, STATE_INDEX["psi"]]
 
     @cached_property
     def local_position(self) -> np.ndarray:
@@ -522,20 +518,20 @@ class Run(ABC):
     def local_velocity(self) -> np.ndarray:
         """V_N, V_E, V_A (climb rate) in ft/s: the body velocity rotated by eq. (58)
         (erratum 8). Shape (N + 1, 3)."""
-        return frames.to_local(self.x[:, _VELOCITY], *self._attitude())
+        return frames.to_local(self.x[:, list(VELOCITY_INDEX)], *self._attitude())
 
     @property
     def body_position(self) -> np.ndarray:
         """The body-integrated position as (x, y, -z), ft: what the controller compares
         with the reference (N, E, A) (eqs. 38-39); equal to :attr:`local_position` at
         zero attitude. Shape (N + 1, 3)."""
-        return self.position * _UP
+        return self.position * frames.UP
 
     @property
     def body_velocity(self) -> np.ndarray:
         """The body velocity as (u, v, -w), ft/s, shape (N + 1, 3); equal to
         :attr:`local_velocity` at zero attitude."""
-        return self.x[:, _VELOCITY] * _UP
+        return self.x[:, list(VELOCITY_INDEX)] * frames.UP
 
     @cached_property
     def inertial_position(self) -> np.ndarray:
@@ -588,7 +584,7 @@ class Run(ABC):
 
     def _reference_signals(self) -> tuple[Sequence[str], np.ndarray]:
         """The reference N, E, A, V_N, V_E, V_A as ``<name>_ref`` columns."""
-        return ([f"{c}_ref" for c in _LOCAL_NAMES],
+        return ([f"{c}_ref" for c in frames.LOCAL_NAMES],
                 np.hstack([self.reference.position, self.reference.velocity]))
 
     def to_frame(self) -> pd.DataFrame:

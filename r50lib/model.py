@@ -25,6 +25,7 @@ interpretations (NOTES section 3; every one is also listed in ``ERRATA``):
 from __future__ import annotations
 
 from pathlib import Path
+from types import MappingProxyType
 
 import control
 import numpy as np
@@ -34,6 +35,9 @@ from ._paths import DATA_DIR
 from ._validation import as_choice, as_system, read_csv
 
 __all__ = [
+    "STATE_INDEX",
+    "VELOCITY_INDEX",
+    "NINPUTS",
     "STATE_NAMES",
     "INPUT_NAMES",
     "CONDITIONS",
@@ -53,8 +57,14 @@ __all__ = [
 
 #: The 13 states of eq. (14) in the paper's order, plus psi.
 STATE_NAMES = ("u", "v", "p", "q", "phi", "theta", "a", "b", "w", "r", "r_fb", "c", "d", "psi")
+#: The row of each state of :data:`STATE_NAMES` (``STATE_INDEX["psi"] == 13``).
+STATE_INDEX = MappingProxyType({name: i for i, name in enumerate(STATE_NAMES)})
+#: The rows of the body velocities u, v, w, the ones eqs. (38)-(39) integrate.
+VELOCITY_INDEX = (STATE_INDEX["u"], STATE_INDEX["v"], STATE_INDEX["w"])
 #: The inputs of eq. (14), in rad.
 INPUT_NAMES = ("delta_lat", "delta_lon", "delta_ped", "delta_col")
+#: The number of inputs, 4.
+NINPUTS = len(INPUT_NAMES)
 #: Flight conditions of Table 3.
 CONDITIONS = ("hover", "cruise")
 #: The parameter file shipped with the repository.

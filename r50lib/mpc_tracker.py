@@ -111,8 +111,8 @@ from .bounded import checked_box
 from .controller import Controller, hover_start
 from .frames import wrap_angle
 from .lq import MAX_STATE, REGULATOR_MAXIMA, bryson_weights, preview_lq
-from .model import INPUT_NAMES, STATE_NAMES
-from .nonlinear import NL_STATE_NAMES, R50
+from .model import NINPUTS, STATE_INDEX
+from .nonlinear import NSTATES, R50
 from .sampled import linearize_along, trim_targets
 from .trajectories import Reference
 
@@ -127,8 +127,6 @@ MPC_MAXIMA = {"max_position_error": REGULATOR_MAXIMA["max_position_error"],
 #: than 20 has gone astray).
 WARM_ITERATIONS = 20
 
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
-_IPSI = STATE_NAMES.index("psi")
 _WEIGHT_KEYS = ("Q", "R", *MPC_MAXIMA)
 
 
@@ -203,8 +201,8 @@ class MPCTracker(Controller):
             self.terminal_P, self.terminal_s = lq.P, lq.s
             self._terminal_H = lq.P - self.Q
             u_bar = self.target_u[:steps]
-            self.problem = qp.BoxLQ(Phi=Phi[:steps], Gamma=Gamma[:steps], z0=np.zeros(_NX),
-                                     Hz=self.Q, hz=np.zeros((steps, _NX)), Hu=self.R,
+            self.problem = qp.BoxLQ(Phi=Phi[:steps], Gamma=Gamma[:steps], z0=np.zeros(NSTATES),
+                                     Hz=self.Q, hz=np.zeros((steps, NSTATES)), Hu=self.R,
                                      lower=self.lower - u_bar, upper=self.upper - u_bar, offset=w)
             self._first = qp.solve(self.window(0, self.x0), self.tol, self.max_iter, warn=False)
         self._warm: list = []
@@ -243,7 +241,7 @@ class MPCTracker(Controller):
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < self.steps:
             raise ValueError(f"k must be a sample index in [0, {self.steps}), got {k!r}")
         with _blas().limit(limits=1, user_api="blas"):
-            sol = qp.solve(self.window(int(k), as_finite_array(x, "x", shape=(_NX,))), self.tol,
+            sol = qp.solve(self.window(int(k), as_finite_array(x, "x", shape=(NSTATES,))), self.tol,
                             self.max_iter, warn=False)
         last = k + sol.u.shape[0]
         return self.target_x[k:last + 1] + sol.z, self.target_u[k:last] + sol.u
@@ -254,7 +252,7 @@ class MPCTracker(Controller):
         (module docstring)."""
         last = min(k + self.horizon_steps, self.steps)
         z0 = x - self.target_x[k]
-        z0[_IPSI] = wrap_angle(z0[_IPSI])
+        z0[STATE_INDEX["psi"]] = wrap_angle(z0[STATE_INDEX["psi"]])
         return self.problem.window(k, last, z0, (self._terminal_H[last], self.terminal_s[last]))
 
     def _solve(self, t: float, k: int, x, previous):
@@ -280,20 +278,20 @@ class MPCTracker(Controller):
     def __call__(self, t, x):
         k = self._sample(t)
         x = np.asarray(x, float)
-        rows = x.reshape(-1, _NX)
+        rows = x.reshape(-1, NSTATES)
         if k == 0:
             self._warm = [None] * rows.shape[0]
         elif len(self._warm) != rows.shape[0]:
             raise ValueError(f"x: {rows.shape[0]} rows, but this flight has {len(self._warm)}; "
                              f"call reset() to start another")
-        du = np.full((rows.shape[0], _NU), np.nan)
+        du = np.full((rows.shape[0], NINPUTS), np.nan)
         with _blas().limit(limits=1, user_api="blas"):
             for i, row in enumerate(rows):
                 if np.isfinite(row).all():    # a diverged row (NaN, r50lib.flight.integrate) has none
                     self._warm[i] = sol = self._solve(float(t), k, row, self._warm[i])
                     du[i] = sol.u[0]
         u = np.minimum(np.maximum(self.target_u[k] + du, self.lower), self.upper)
-        return u.reshape(x.shape[:-1] + (_NU,))
+        return u.reshape(x.shape[:-1] + (NINPUTS,))
 
     def _to_dict(self) -> dict:
         ref = self.reference
@@ -352,10 +350,10 @@ class MPCTracker(Controller):
         max_iter = as_instance(d["max_iter"], "max_iter", int, "an integer >= 0")
         if max_iter < 0:
             raise ValueError(f"max_iter must be an integer >= 0, got {max_iter}")
-        as_weight(d["Q"], _NX, "Q", definite=False)
-        as_weight(d["R"], _NU, "R", definite=True)
+        as_weight(d["Q"], NSTATES, "Q", definite=False)
+        as_weight(d["R"], NINPUTS, "R", definite=True)
         return cls(heli, reference, c["dt"], horizon, hold, d["Q"], d["R"], c["lower"], c["upper"],
-                   tol, max_iter, c["label"], as_finite_array(d["x0"], "x0", shape=(_NX,)))
+                   tol, max_iter, c["label"], as_finite_array(d["x0"], "x0", shape=(NSTATES,)))
 
 
 def _weights(given: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -366,11 +364,11 @@ def _weights(given: dict) -> tuple[np.ndarray, np.ndarray]:
                              f"are {list(_WEIGHT_KEYS)}")
     maxima = {k: v for k, v in given.items() if k in MPC_MAXIMA}
     Q, R = bryson_weights(**{**MPC_MAXIMA, **maxima})
-    Q = Q[:_NX, :_NX]
+    Q = Q[:NSTATES, :NSTATES]
     if "Q" in given:
-        Q = as_weight(given["Q"], _NX, "Q", definite=False)
+        Q = as_weight(given["Q"], NSTATES, "Q", definite=False)
     if "R" in given:
-        R = as_weight(given["R"], _NU, "R", definite=True)
+        R = as_weight(given["R"], NINPUTS, "R", definite=True)
     return Q, R
 
 
@@ -453,7 +451,7 @@ def mpc_tracker(heli: R50, reference: Reference, dt=0.05, horizon=3.0, *, hold=0
         raise ValueError(f"horizon must be at most the reference's duration, "
                          f"{reference.duration:g} s, got {horizon:g} s")
     hold = as_finite_float(hold, "hold")
-    x0 = None if x0 is None else as_finite_array(x0, "x0", shape=(_NX,))
+    x0 = None if x0 is None else as_finite_array(x0, "x0", shape=(NSTATES,))
     lower, upper, tol = checked_box(limits, tol)
     if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
         raise ValueError(f"max_iter must be an integer >= 0, got {max_iter!r}")

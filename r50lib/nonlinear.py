@@ -73,9 +73,10 @@ import numpy as np
 from ._validation import as_choice, as_finite_array
 from .frames import body_from_local, north_east_up, sines_cosines
 from .limits import to_bounds
-from .model import INPUT_NAMES, STATE_NAMES, assemble, parameters
+from .model import INPUT_NAMES, NINPUTS, STATE_NAMES, VELOCITY_INDEX, assemble, parameters
 
-__all__ = ["CONDITIONS", "POSITION_NAMES", "NL_STATE_NAMES", "TRIM_TOLERANCE", "Trim", "R50"]
+__all__ = ["CONDITIONS", "POSITION_NAMES", "NL_STATE_NAMES", "NSTATES", "POSITION_INDEX", "TRIM_TOLERANCE",
+           "Trim", "R50"]
 
 #: Flight conditions offered (see the module docstring for cruise).
 CONDITIONS = ("hover",)
@@ -83,12 +84,14 @@ CONDITIONS = ("hover",)
 POSITION_NAMES = ("N", "E", "D")
 #: The 17 states of the quasi-nonlinear model.
 NL_STATE_NAMES = STATE_NAMES + POSITION_NAMES
+#: The number of states, 17.
+NSTATES = len(NL_STATE_NAMES)
+#: The rows of N, E, D in the 17-state (``x[POSITION_INDEX] * frames.UP`` is N, E, A).
+POSITION_INDEX = slice(len(STATE_NAMES), NSTATES)
 #: Largest trim residual accepted (ft/s^2, rad/s^2, rad/s).
 TRIM_TOLERANCE = 1e-10
 
 _IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IA, _IB, _IW, _IR, _, _IC, _ID, _IPSI = range(14)
-_VEL = [_IU, _IV, _IW]
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
 #: Trim unknowns: attitude, flapping and stabilizer bar, and the four inputs.
 _TRIM_STATES = [_IPHI, _ITHETA, _IA, _IB, _IC, _ID]
 #: The derivatives that must vanish in trim (the others do once p = q = r = r_fb = 0).
@@ -187,22 +190,22 @@ class R50:
         A[..., [_IPHI, _ITHETA, _IPSI], :] = 0.0
         self.batch_shape = A.shape[:-2]
         self._A, self._B = A, B
-        self._A17 = np.zeros(self.batch_shape + (_NX, _NX))
+        self._A17 = np.zeros(self.batch_shape + (NSTATES, NSTATES))
         self._A17[..., :14, :14] = A
-        self._B17 = np.zeros(self.batch_shape + (_NX, _NU))
+        self._B17 = np.zeros(self.batch_shape + (NSTATES, NINPUTS))
         self._B17[..., :14, :] = B
         self._A17T = np.swapaxes(self._A17, -1, -2)
         self._B17T = np.swapaxes(self._B17, -1, -2)
         # One flight: f = [A B E] [x_air; u; exact terms], E placing the exact terms.
-        place = np.zeros((_NX, _EXACT_ROWS.size))
+        place = np.zeros((NSTATES, _EXACT_ROWS.size))
         place[_EXACT_ROWS, np.arange(_EXACT_ROWS.size)] = 1.0
         self._single = (np.concatenate([self._A17, self._B17, place], axis=-1)
                         if not self.batch_shape else None)
         # Sparse form of [A B] for scaled models (see _linear).
-        AB = np.concatenate([A, B], axis=-1).reshape((-1, 14, 14 + _NU))
+        AB = np.concatenate([A, B], axis=-1).reshape((-1, 14, 14 + NINPUTS))
         rows, self._cols = np.nonzero(np.any(AB != 0.0, axis=0))
         self._coef = AB[:, rows, self._cols].reshape(self.batch_shape + (rows.size,))
-        self._scatter = np.zeros((rows.size, _NX))
+        self._scatter = np.zeros((rows.size, NSTATES))
         self._scatter[np.arange(rows.size), rows] = 1.0
         self._g = np.asarray(values["g"], dtype=float)
 
@@ -284,19 +287,20 @@ class R50:
             air = x
             if wind is not None:
                 air = x.copy()
-                air[_VEL] -= body_from_local(wind.tolist(), trig)
+                air[list(VELOCITY_INDEX)] -= body_from_local(wind.tolist(), trig)
             terms = _exact_terms((ub, vb, wb), (p, q, r), trig, float(self._g))
             return self._single @ np.concatenate([air, u, terms])
         trig = sines_cosines(x[..., _IPHI], x[..., _ITHETA], x[..., _IPSI])
         air = x
         if wind is not None:
             air = x.copy()
-            air[..., _VEL] -= np.stack(body_from_local(np.moveaxis(wind, -1, 0), trig), axis=-1)
+            gust = np.stack(body_from_local(np.moveaxis(wind, -1, 0), trig), axis=-1)
+            air[..., list(VELOCITY_INDEX)] -= gust
         out = self._linear(air, u)
         terms = np.stack(np.broadcast_arrays(*_exact_terms(
             (x[..., _IU], x[..., _IV], x[..., _IW]), (x[..., _IP], x[..., _IQ], x[..., _IR]),
             trig, self._g)), axis=-1)
-        shape = np.broadcast_shapes(out.shape, terms.shape[:-1] + (_NX,))
+        shape = np.broadcast_shapes(out.shape, terms.shape[:-1] + (NSTATES,))
         if out.shape != shape:
             out = np.broadcast_to(out, shape).copy()
         out[..., _EXACT_ROWS] += terms
@@ -313,17 +317,17 @@ class R50:
             return x @ self._A17T + u @ self._B17T
         shape = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
         xu = np.concatenate([np.broadcast_to(x[..., :14], shape + (14,)),
-                             np.broadcast_to(u, shape + (_NU,))], axis=-1)
+                             np.broadcast_to(u, shape + (NINPUTS,))], axis=-1)
         return (self._coef * xu[..., self._cols]) @ self._scatter
 
     def _check(self, x, u, wind):
         x = as_finite_array(x, "x")
         u = as_finite_array(u, "u")
-        if x.ndim < 1 or x.shape[-1] != _NX:
-            raise ValueError(f"x must have shape (..., {_NX}) (states {', '.join(NL_STATE_NAMES)}), "
+        if x.ndim < 1 or x.shape[-1] != NSTATES:
+            raise ValueError(f"x must have shape (..., {NSTATES}) (states {', '.join(NL_STATE_NAMES)}), "
                              f"got {x.shape}")
-        if u.ndim < 1 or u.shape[-1] != _NU:
-            raise ValueError(f"u must have shape (..., {_NU}) (inputs in rad), got {u.shape}")
+        if u.ndim < 1 or u.shape[-1] != NINPUTS:
+            raise ValueError(f"u must have shape (..., {NINPUTS}) (inputs in rad), got {u.shape}")
         shapes = [self.batch_shape, _batch_shape(x), _batch_shape(u)]
         if wind is not None:
             wind = as_finite_array(wind, "wind")
@@ -370,9 +374,9 @@ class R50:
         cf, sf, ct, st, cp, sp = trig = sines_cosines(x[..., _IPHI], x[..., _ITHETA],
                                                       x[..., _IPSI])
         shape = np.broadcast_shapes(self.batch_shape, _batch_shape(x), _batch_shape(u))
-        A = np.zeros(shape + (_NX, _NX))
+        A = np.zeros(shape + (NSTATES, NSTATES))
         A[..., :14, :14] = self._A
-        B = np.zeros(shape + (_NX, _NU))
+        B = np.zeros(shape + (NSTATES, NINPUTS))
         B[..., :14, :] = self._B
         ub, vb, wb = x[..., _IU], x[..., _IV], x[..., _IW]
         p, q, r = x[..., _IP], x[..., _IQ], x[..., _IR]
@@ -460,10 +464,10 @@ class R50:
         if self.batch_shape:
             raise ValueError("linearize needs one model; this one is scaled (batch "
                              f"{self.batch_shape}): use jacobian()")
-        x0 = np.zeros(_NX) if x0 is None else as_finite_array(x0, "x0", shape=(_NX,))
-        u0 = np.zeros(_NU) if u0 is None else as_finite_array(u0, "u0", shape=(_NU,))
+        x0 = np.zeros(NSTATES) if x0 is None else as_finite_array(x0, "x0", shape=(NSTATES,))
+        u0 = np.zeros(NINPUTS) if u0 is None else as_finite_array(u0, "u0", shape=(NINPUTS,))
         A, B = self.jacobian(x0, u0)
-        return control.ss(A, B, np.eye(_NX), np.zeros((_NX, _NU)), states=list(NL_STATE_NAMES),
+        return control.ss(A, B, np.eye(NSTATES), np.zeros((NSTATES, NINPUTS)), states=list(NL_STATE_NAMES),
                           inputs=list(INPUT_NAMES), outputs=list(NL_STATE_NAMES),
                           name=f"R-50 quasi-nonlinear ({self.condition}), linearized")
 
@@ -474,8 +478,8 @@ class R50:
         cp, sp = trig_psi
         trig = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), cp, sp)
         body = body_from_local(np.moveaxis(velocity, -1, 0), trig)
-        x = np.zeros(z.shape[:-1] + (_NX,))
-        x[..., _VEL] = np.stack(body, axis=-1)
+        x = np.zeros(z.shape[:-1] + (NSTATES,))
+        x[..., list(VELOCITY_INDEX)] = np.stack(body, axis=-1)
         x[..., _TRIM_STATES] = z[..., :6]
         x[..., _IPSI] = psi
         return x, trig, body
@@ -540,7 +544,7 @@ class R50:
             dvel = np.stack([np.stack([np.zeros_like(xb), zb, -yb], axis=-1),
                              np.stack([-h, sf * xb, cf * xb], axis=-1)], axis=-1)
             J = np.concatenate([A[..., _TRIM_STATES], B], axis=-1)[..., _TRIM_ROWS, :]
-            J[..., :2] += A[..., _TRIM_ROWS, :][..., _VEL] @ dvel
+            J[..., :2] += A[..., _TRIM_ROWS, :][..., list(VELOCITY_INDEX)] @ dvel
             try:
                 z = z - np.linalg.solve(J, F[..., None])[..., 0]
             except np.linalg.LinAlgError:
@@ -558,7 +562,7 @@ class R50:
                              f"of {residual:.3g}, tolerance {TRIM_TOLERANCE:g})")
         beyond = (u < lower) | (u > upper)
         if beyond.any():
-            k = int(np.argmax(beyond.reshape(-1, _NU).any(axis=0)))
+            k = int(np.argmax(beyond.reshape(-1, NINPUTS).any(axis=0)))
             worst = float(np.rad2deg(np.max(np.abs(u[..., k]))))
             raise ValueError(f"velocity_ned: no trim within the input limits at speed up to "
                              f"{float(np.max(speed)):.4g} ft/s: {INPUT_NAMES[k]} needs "

@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 
 from ._validation import as_instance
 from .metrics import as_run
-from .model import INPUT_NAMES, STATE_NAMES
+from .model import INPUT_NAMES, STATE_INDEX
 from .riccati import RiccatiSolution
 from .tradeoff import column_sum, pareto_front
 
@@ -55,7 +55,6 @@ _VIEW_SPANS = 5.0
 #: The paths are said to differ when they part by more than this fraction of the
 #: reference's largest span.
 _APART = 0.02
-_PSI = STATE_NAMES.index("psi")
 #: A flight more than this far (ft, 3-D, inertial) from its reference point is lost: from
 #: then on where it goes is decided by the last bits of its numbers (another CPU or BLAS
 #: kernel draws other loops), so its path, altitude and heading are drawn up to there.
@@ -105,7 +104,7 @@ def _why_apart(sim: Simulation, tracked: np.ndarray, physical: np.ndarray, ref: 
         gap = np.linalg.norm(tracked - physical, axis=1)
     if not np.nanmax(gap, initial=0.0) > _APART * span:
         return ""
-    psi = np.rad2deg(np.nanmax(np.abs(sim.x[:, _PSI])))
+    psi = np.rad2deg(np.nanmax(np.abs(sim.x[:, STATE_INDEX["psi"]])))
     return (f"The physical path leaves the tracked one because the heading swings up to "
             f"{psi:.0f} deg: the model integrates the body velocity as if the heading stayed 0 "
             f"(eqs. 38-39).")

@@ -110,7 +110,8 @@ from ._validation import (
     check_count_memory,
 )
 from .controller import PaperLaw, hover_start, paper_law
-from .nonlinear import R50
+from .frames import UP
+from .nonlinear import POSITION_INDEX, R50
 from .tracker import Tracker
 from .tracking import TrackingDesign
 from .trajectories import Reference
@@ -169,8 +170,6 @@ SUMMARY_QUANTILES = (0.05, 0.5, 0.95, 1.0)
 _FACTOR_STREAM, _GUST_STREAM = 0, 1
 #: Samples of a flight between two metric updates (memory: block x samples x 7 floats).
 _BLOCK = 256
-_UP = np.array([1.0, 1.0, -1.0])
-_POS = slice(14, 17)
 
 
 # --------------------------------------------------------------------------- the samples
@@ -470,7 +469,7 @@ class _Measures:
         self.diverged_at = np.full(rows, -1)
 
     def __call__(self, k: int, x: np.ndarray, u: np.ndarray | None) -> None:
-        self.flown[self.filled] = x[:, _POS] * _UP
+        self.flown[self.filled] = x[:, POSITION_INDEX] * UP
         if u is not None:
             self.inputs[self.filled] = u
         self.filled += 1

@@ -28,15 +28,13 @@ import numpy as np
 
 from ._validation import as_finite_array, as_finite_float
 from .discretize import zoh_stack
-from .model import INPUT_NAMES
-from .nonlinear import NL_STATE_NAMES, R50
+from .frames import UP
+from .model import NINPUTS
+from .nonlinear import NSTATES, POSITION_INDEX, R50
 from .trajectories import Reference
 
 __all__ = ["rk4_step", "linearize_along", "trim_targets", "trim_start"]
 
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
-_POS = slice(14, 17)
-_UP = np.array([1.0, 1.0, -1.0])
 
 
 def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
@@ -86,8 +84,8 @@ def linearize_along(heli: R50, x, u, dt) -> tuple[np.ndarray, np.ndarray, np.nda
     Gamma : (n + 1, 17, 4) numpy.ndarray
     w : (n, 17) numpy.ndarray
     """
-    x = as_finite_array(x, "x", shape=(None, _NX))
-    u = as_finite_array(u, "u", shape=(x.shape[0], _NU))
+    x = as_finite_array(x, "x", shape=(None, NSTATES))
+    u = as_finite_array(u, "u", shape=(x.shape[0], NINPUTS))
     dt = as_finite_float(dt, "dt", positive=True)
     # The Jacobian does not depend on N, E, D: discretize each distinct (x[:14], u) once
     # (a path flown at constant velocity repeats them for whole legs).
@@ -124,14 +122,14 @@ def trim_targets(heli: R50, reference: Reference, heading, limits=None) -> tuple
     ValueError
         ``reference`` when a velocity has no trim within the limits.
     """
-    velocity = reference.velocity * _UP
+    velocity = reference.velocity * UP
     points, index = np.unique(np.column_stack([velocity, heading]), axis=0, return_inverse=True)
     try:
         targets = heli.trim(points[:, :3], points[:, 3], limits=limits)
     except ValueError as exc:
         raise ValueError(f"reference: {exc}") from None
     x, u = targets.x[index], targets.u[index]
-    x[:, _POS] = reference.position * _UP
+    x[:, POSITION_INDEX] = reference.position * UP
     return x, u
 
 

@@ -35,6 +35,7 @@ import numpy as np
 from . import metrics
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, check_memory
 from .discretize import zoh
+from .frames import LOCAL_NAMES
 from .limits import to_bounds
 from .model import INPUT_NAMES, STATE_NAMES
 from .tracking import ERROR_NAMES, TrackingDesign, position_augmented
@@ -54,7 +55,6 @@ BOUNDS = (None, "saturate")
 FLOATS_PER_SAMPLE = 74
 
 _POSITION_NAMES = ("x_pos", "y_pos", "z_pos")
-_LOCAL_NAMES = ("N", "E", "A", "V_N", "V_E", "V_A")
 
 
 def closed_loop(Phi, Gamma, K, M, offsets, *, z0=None, lower=None, upper=None):
@@ -250,8 +250,8 @@ class Simulation(metrics.Run):
         body-integrated position, the inputs in rad, N, E, A, V_N, V_E, V_A and the
         reference as ``<name>_ref``."""
         return [(ERROR_NAMES, self.error), (STATE_NAMES, self.x), (_POSITION_NAMES, self.position),
-                self._held_inputs(), (_LOCAL_NAMES[:3], self.local_position),
-                (_LOCAL_NAMES[3:], self.local_velocity), self._reference_signals()]
+                self._held_inputs(), (LOCAL_NAMES[:3], self.local_position),
+                (LOCAL_NAMES[3:], self.local_velocity), self._reference_signals()]
 
 
 def simulate(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None,

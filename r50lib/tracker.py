@@ -69,11 +69,11 @@ from . import metrics, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
 from .controller import Controller, hover_start
 from .discretize import zoh, zoh_stack
-from .frames import wrap_angle
+from .frames import UP, wrap_angle
 from .limits import to_bounds
 from .lq import PLAN_MAXIMA, REGULATOR_MAXIMA, bryson_weights, preview_lq
-from .model import INPUT_NAMES, STATE_NAMES
-from .nonlinear import NL_STATE_NAMES, R50
+from .model import NINPUTS, STATE_INDEX
+from .nonlinear import NSTATES, POSITION_INDEX, R50
 from .sampled import linearize_along, trim_targets
 from .trajectories import Reference
 
@@ -99,11 +99,7 @@ ERROR_LIMIT = (1.0, 0.5)
 #: Below this horizontal speed (ft/s) the course is undefined and held.
 COURSE_MIN_SPEED = 0.5
 
-_NX, _NU = len(NL_STATE_NAMES), len(INPUT_NAMES)
 _WEIGHT_KEYS = ("plan_Q", "plan_R", "regulator_Q", "regulator_R")
-_IPSI = STATE_NAMES.index("psi")
-_POS = slice(14, 17)
-_UP = np.array([1.0, 1.0, -1.0])
 
 
 def _heading_rotation(psi) -> np.ndarray:
@@ -246,9 +242,9 @@ class Tracker(Controller):
                             axis=-1).reshape(expand + (3,))
         trims = heli.trim(velocity, 0.0)
         A, B = heli.jacobian(trims.x, trims.u)
-        Phi, Gamma = zoh_stack(A.reshape(-1, _NX, _NX), B.reshape(-1, _NX, _NU), self.dt)
+        Phi, Gamma = zoh_stack(A.reshape(-1, NSTATES, NSTATES), B.reshape(-1, NSTATES, NINPUTS), self.dt)
         Phi_a, Gamma_a = _with_integral(Phi.reshape(A.shape), Gamma.reshape(B.shape), self.dt)
-        gains = self.gains[i, j].reshape(expand + (_NU, _NX + 3))
+        gains = self.gains[i, j].reshape(expand + (NINPUTS, NSTATES + 3))
         return Phi_a - Gamma_a @ gains
 
     def loop_radius(self, heli: R50) -> np.ndarray:
@@ -269,7 +265,7 @@ class Tracker(Controller):
         # Anti-windup: the integral is frozen while an input is on a limit, and integrates
         # the limited error.
         free = (u == wanted).all(axis=-1)[..., None]
-        self._xi = xi + free * (self.dt * seen[..., _POS])
+        self._xi = xi + free * (self.dt * seen[..., POSITION_INDEX])
         return u
 
     def _to_dict(self) -> dict:
@@ -306,7 +302,7 @@ class Tracker(Controller):
         grid = (grids["grid_forward"].size, grids["grid_right"].size)
         weights = cls._mapping(d, "weights", _WEIGHT_KEYS)
         for key, value in weights.items():
-            size = _NU if key.endswith("_R") else _NX + 3
+            size = NINPUTS if key.endswith("_R") else NSTATES + 3
             diagonal = as_finite_array(value, f"weights[{key!r}]", shape=(size,))
             if np.any(diagonal < 0) or (key.endswith("_R") and np.any(diagonal == 0)):
                 raise ValueError(f"weights[{key!r}] must be the diagonal of a weight, "
@@ -316,13 +312,13 @@ class Tracker(Controller):
         if np.any(error_limit <= 0):
             raise ValueError(f"error_limit must be > 0 (horizontal, vertical ft), got "
                              f"{error_limit.tolist()}")
-        return cls(as_finite_array(d["plan_x"], "plan_x", shape=(n, _NX)),
-                   as_finite_array(d["plan_u"], "plan_u", shape=(n, _NU)),
+        return cls(as_finite_array(d["plan_x"], "plan_x", shape=(n, NSTATES)),
+                   as_finite_array(d["plan_u"], "plan_u", shape=(n, NINPUTS)),
                    as_finite_array(d["sigma"], "sigma", shape=(n, 2)), c["heading"],
                    grids["grid_forward"], grids["grid_right"],
-                   as_finite_array(d["gains"], "gains", shape=grid + (_NU, _NX + 3)),
-                   as_finite_array(d["trims_x"], "trims_x", shape=grid + (_NX,)),
-                   as_finite_array(d["trims_u"], "trims_u", shape=grid + (_NU,)), c["dt"],
+                   as_finite_array(d["gains"], "gains", shape=grid + (NINPUTS, NSTATES + 3)),
+                   as_finite_array(d["trims_x"], "trims_x", shape=grid + (NSTATES,)),
+                   as_finite_array(d["trims_u"], "trims_u", shape=grid + (NINPUTS,)), c["dt"],
                    c["t0"], c["lower"], c["upper"], c["label"],
                    as_choice(d["feedforward"], "feedforward", FEEDFORWARDS),
                    as_choice(d["heading_mode"], "heading_mode", HEADINGS), weights, error_limit,
@@ -352,12 +348,12 @@ def _with_integral(Phi, Gamma, dt) -> tuple[np.ndarray, np.ndarray]:
     """The sampled model (..., 17, 17), (..., 17, 4) with the integral of the position
     error, ``xi_k+1 = xi_k + dt (N, E, D)_k``: (..., 20, 20), (..., 20, 4)."""
     shape = Phi.shape[:-2]
-    Phi_a = np.zeros(shape + (_NX + 3, _NX + 3))
-    Phi_a[..., :_NX, :_NX] = Phi
-    Phi_a[..., _NX:, _POS] = dt * np.eye(3)
-    Phi_a[..., _NX:, _NX:] = np.eye(3)
-    Gamma_a = np.zeros(shape + (_NX + 3, _NU))
-    Gamma_a[..., :_NX, :] = Gamma
+    Phi_a = np.zeros(shape + (NSTATES + 3, NSTATES + 3))
+    Phi_a[..., :NSTATES, :NSTATES] = Phi
+    Phi_a[..., NSTATES:, POSITION_INDEX] = dt * np.eye(3)
+    Phi_a[..., NSTATES:, NSTATES:] = np.eye(3)
+    Gamma_a = np.zeros(shape + (NSTATES + 3, NINPUTS))
+    Gamma_a[..., :NSTATES, :] = Gamma
     return Phi_a, Gamma_a
 
 
@@ -368,7 +364,7 @@ def _schedule(heli: R50, sigma, dt, step, Q, R):
     velocity = np.stack([F, Rr, np.zeros_like(F)], axis=-1)
     trims = heli.trim(velocity, 0.0)
     A, B = heli.jacobian(trims.x, trims.u)
-    gains = np.empty(F.shape + (_NU, _NX + 3))
+    gains = np.empty(F.shape + (NINPUTS, NSTATES + 3))
     for idx in np.ndindex(F.shape):
         Phi_a, Gamma_a = _with_integral(*zoh(A[idx], B[idx], dt), dt)
         try:    # dlqr checks that the sampled loop is stable
@@ -389,7 +385,7 @@ def _preview_plan(heli: R50, target_x, target_u, x0, dt, Q, R):
     n = w.shape[0]
     lq = preview_lq(Phi, Gamma, w, Q, R)
     dx = np.asarray(x0, float) - target_x[0]
-    plan_x, plan_u = np.empty((n + 1, _NX)), np.empty((n + 1, _NU))
+    plan_x, plan_u = np.empty((n + 1, NSTATES)), np.empty((n + 1, NINPUTS))
     plan_x[0] = target_x[0] + dx
     for k in range(n):
         plan_u[k] = target_u[k] + lq.u_ff[k] - lq.K[k] @ dx
@@ -475,16 +471,16 @@ def tracker(heli: R50, reference: Reference, dt=0.01, *, heading: str = "hold",
         raise ValueError(f"error_limit must be > 0 (horizontal, vertical ft), got "
                          f"{error_limit.tolist()}")
     ref = reference.resample(dt)
-    x0 = hover_start(ref) if x0 is None else as_finite_array(x0, "x0", shape=(_NX,))
-    psi = _heading_reference(ref, heading, float(x0[_IPSI]))
-    sigma = np.einsum("kij,kj->ki", _heading_rotation(psi), ref.velocity * _UP)[:, :2]
+    x0 = hover_start(ref) if x0 is None else as_finite_array(x0, "x0", shape=(NSTATES,))
+    psi = _heading_reference(ref, heading, float(x0[STATE_INDEX["psi"]]))
+    sigma = np.einsum("kij,kj->ki", _heading_rotation(psi), ref.velocity * UP)[:, :2]
     target_x, target_u = trim_targets(heli, ref, psi, limits)
     with threadpool_limits(limits=1, user_api="blas"):   # small matrices: threads cost more
         grid_f, grid_r, gains, trims_x, trims_u = _schedule(heli, sigma, dt, schedule_step,
                                                             *weights["regulator"])
         if feedforward == "preview":
             Q, R = weights["plan"]
-            plan_x, plan_u = _preview_plan(heli, target_x, target_u, x0, dt, Q[:_NX, :_NX], R)
+            plan_x, plan_u = _preview_plan(heli, target_x, target_u, x0, dt, Q[:NSTATES, :NSTATES], R)
         else:
             plan_x, plan_u = target_x, target_u
     kind = "preview plan" if feedforward == "preview" else "trim feedforward only"

@@ -31,12 +31,11 @@ import numpy as np
 from . import riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, as_weight
 from .limits import to_radians
-from .model import INPUT_NAMES, STATE_NAMES, uncontrollable_modes
+from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
 
 __all__ = [
     "AUG_STATE_NAMES",
     "ERROR_NAMES",
-    "VELOCITY_INDEX",
     "WEIGHT_RANGE",
     "MAX_RESIDUAL",
     "TrackingDesign",
@@ -52,8 +51,6 @@ __all__ = [
 ERROR_NAMES = ("e_x", "e_y", "e_z")
 #: The 17 augmented states of eq. (41).
 AUG_STATE_NAMES = ERROR_NAMES + STATE_NAMES
-#: Indices of u, v, w in the 14-state x (erratum 1 of eq. 42).
-VELOCITY_INDEX = (STATE_NAMES.index("u"), STATE_NAMES.index("v"), STATE_NAMES.index("w"))
 #: Range of eta and of the largest entry of Q (unless Q = 0) and of R that
 #: :func:`design` accepts. Each weight alone, the others at the paper's values, solves
 #: eq. (32) for the R-50 to a relative residual below 1e-6 across this range; far

@@ -18,6 +18,7 @@ import pandas as pd
 
 from ._paths import DATA_DIR
 from ._validation import as_choice, as_finite_array, as_finite_float, read_csv
+from .frames import UP
 
 __all__ = [
     "Reference",
@@ -88,7 +89,7 @@ class Reference:
         The tracking error is ``e = eta (xyz - position)``, with position the integral
         of the body velocities (u, v, w), z positive down.
         """
-        return self.position * np.array([1.0, 1.0, -1.0])
+        return self.position * UP
 
     def samples(self, dt) -> float:
         """How many samples :meth:`resample` would return for ``dt`` (a float: ``inf``

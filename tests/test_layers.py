@@ -17,13 +17,12 @@ PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
     ("_validation", "_paths", "digits"),
-    ("model", "trajectories", "frames", "discretize", "riccati", "qp", "_output"),
-    ("limits", "disturbance", "_store"),
+    ("model", "frames", "discretize", "riccati", "qp", "_output"),
+    ("trajectories", "limits", "disturbance", "_store"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq"),
-    ("bounded", "sweep", "tracker"),
+    ("bounded", "sweep", "tracker", "flight"),
     ("cases", "mpc_tracker"),
-    ("flight",),
     ("plots", "claims", "robustness", "truth_cases"),
     ("reproduce", "sweep_job", "robustness_job"),
     ("cli",),
