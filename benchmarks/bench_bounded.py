@@ -9,7 +9,7 @@ are measured side by side in one run, not the absolute times)::
    model), the limits of eqs. (45)-(48), our rectangle (``paper_trajectory("rectangle")``,
    125 s) at dt = 0.05 s: N = 2,500 held inputs, 17 states, 4 inputs, tol = 1e-6.
    :func:`r50lib.bounded.optimal` (structured interior point, best of ``repeat``) against
-   the same problem as one generic sparse QP (``benchmarks/_peers.py``) solved by
+   the same problem as one generic sparse QP (``r50lib.generic_qp``) solved by
    Clarabel (interior point, sparse LDL) and OSQP (ADMM, polishing on), each through its
    own API at the same tolerance, setup + solve wall time, all single-threaded. For each:
    time, iterations, the relative gap of the cost ``J`` to the lowest one, the largest
@@ -44,11 +44,11 @@ import os
 import time
 
 import numpy as np
-from _peers import solve_clarabel, solve_osqp
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from r50lib import bounded, metrics, qp
 from r50lib.discretize import zoh
+from r50lib.generic_qp import solve_clarabel, solve_osqp
 from r50lib.model import r50
 from r50lib.simulation import Simulation, loop_matrices
 from r50lib.tracking import design

@@ -27,7 +27,7 @@ hardly excites those modes).
    model as published and on hover) and the flight-worthy tracker
    (:func:`r50lib.tracker.tracker`), both at dt = 0.01 s (as the flight-worthy tracker's flights); the
    tracker and the MPC also on the **feasible** rectangle (max_accel = 1 ft/s^2).
-3. Speed peers: (a) Clarabel (generic sparse interior point, ``benchmarks/_peers.py``,
+3. Speed peers: (a) Clarabel (generic sparse interior point, ``r50lib.generic_qp``,
    single-threaded, setup + solve) and our solver from the cold start, on every 25th
    window of the rectangle flight, same tolerance, with Clarabel at tol 1e-10 as the
    accurate optimum of each window (not timed); (b) the solver's own time-varying
@@ -49,11 +49,11 @@ import time
 import warnings
 
 import numpy as np
-from _peers import solve_clarabel
 from threadpoolctl import threadpool_limits
 
 from r50lib import controller, flight, mpc_tracker, qp, sampled, tracker, trajectories
 from r50lib.cases import load_cases
+from r50lib.generic_qp import solve_clarabel
 from r50lib.lq import PLAN_MAXIMA
 from r50lib.nonlinear import R50
 

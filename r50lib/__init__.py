@@ -40,8 +40,9 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   15-33, the box-constrained LQ solver,
                                                   what a job may write where
  3    ``trajectories``, ``limits``,               references; eqs. 45-48 (degrees in,
-      ``disturbance``\*, ``_store``               radians out); Dryden gusts (MIL-F-8785C);
-                                                  resumable chunk files
+      ``disturbance``\*, ``_store``,              radians out); Dryden gusts (MIL-F-8785C);
+      ``generic_qp``                              resumable chunk files; the bounded
+                                                  problem for generic QP solvers
  4    ``tracking``, ``metrics``,                  eqs. 34-44 and Bryson's rule; every
       ``nonlinear``\*                             per-run rule and the run record; the
                                                   quasi-nonlinear R-50 (truth model)

@@ -549,12 +549,8 @@ def dlqr(Phi, Gamma, Q, R) -> tuple[np.ndarray, np.ndarray]:
 
     Parameters
     ----------
-    Phi : (n, n) array_like
-    Gamma : (n, m) array_like
-    Q : scalar, (n,) or (n, n) array_like
-        State weight, positive semi-definite (a scalar means ``Q I``).
-    R : scalar, (m,) or (m, m) array_like
-        Input weight, positive definite.
+    Phi, Gamma, Q, R
+        As for :func:`dare`.
 
     Returns
     -------

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from qp_reference import solve_osqp
 
 from r50lib import bounded, metrics, qp
+from r50lib.generic_qp import solve_osqp
 from r50lib.limits import to_bounds
 from r50lib.model import r50
 from r50lib.simulation import Simulation, loop_matrices, simulate

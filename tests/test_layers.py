@@ -18,7 +18,7 @@ PACKAGE = Path(r50lib.__file__).resolve().parent
 LAYERS = (
     ("_validation", "_paths", "digits"),
     ("model", "frames", "discretize", "riccati", "qp", "_output"),
-    ("trajectories", "limits", "disturbance", "_store"),
+    ("trajectories", "limits", "disturbance", "_store", "generic_qp"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq"),
     ("bounded", "sweep", "tracker", "flight"),

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from qp_reference import riccati_lq, simulate, solve_clarabel, solve_osqp, sparse_qp
+from qp_reference import riccati_lq, simulate
 
 from r50lib import qp
+from r50lib.generic_qp import solve_clarabel, solve_osqp, sparse_qp
 
 
 def random_problem(seed, n=5, m=2, N=23, singular_hz=True, terminal=False):
@@ -304,3 +307,13 @@ def test_non_convergence_warns():
     with pytest.warns(qp.ConvergenceWarning, match="not the optimum"):
         sol = qp.solve(problem, tol=1e-12, max_iter=3)
     assert not sol.converged and sol.residual > 1e-12
+
+
+def test_a_missing_generic_solver_says_how_to_install_it(monkeypatch):
+    from r50lib import generic_qp
+
+    monkeypatch.setitem(sys.modules, "osqp", None)       # import osqp now raises ImportError
+    problem = qp.BoxLQ(Phi=np.eye(1), Gamma=np.eye(1), z0=np.ones(1), Hz=np.eye(1),
+                       hz=np.zeros((2, 1)), Hu=np.eye(1), lower=-np.ones(1), upper=np.ones(1))
+    with pytest.raises(ImportError, match=r'osqp is not installed: pip install "r50lib\[bench\]"'):
+        generic_qp.solve_osqp(problem)

@@ -1,26 +1,36 @@
-"""Generic QP solvers the benchmarks time against r50lib.qp (run as ``python
-benchmarks/bench_*.py``, which puts this folder on the import path).
+"""The box-constrained LQ problem of :mod:`r50lib.qp` as one generic sparse QP, and the
+generic solvers the structured one is checked and timed against.
 
-The same problem as one generic sparse QP, ``min 1/2 x' P x + q' x`` subject to
-``l <= A x <= h`` with ``x = [u_0, ..., u_{N-1}, z_1, ..., z_N]``: the dynamics as
-equality rows ``z_{k+1} - Phi_k z_k - Gamma_k u_k = e_k`` (``Phi_0 z_0`` on the right for
-k = 0) and the box as identity rows, solved by OSQP (ADMM) and Clarabel (interior point,
-sparse LDL) without any knowledge of the stage structure. Neither is a runtime
-dependency of r50lib (the ``bench`` extra). The tests check r50lib.qp against the same
-formulation in ``tests/qp_reference.py``; the benchmarks keep their own copy, so that
-neither folder imports the other.
+The QP is ``min 1/2 x' P x + q' x`` subject to ``l <= A x <= h`` with
+``x = [u_0, ..., u_{N-1}, z_1, ..., z_N]``: the dynamics as equality rows
+``z_{k+1} - Phi_k z_k - Gamma_k u_k = e_k`` (``Phi_0 z_0`` on the right for k = 0) and the
+box as identity rows (:func:`sparse_qp`). OSQP (ADMM, :func:`solve_osqp`) and Clarabel
+(interior point with a sparse LDL factorization, :func:`solve_clarabel`) solve it without
+any knowledge of the stage structure that :func:`r50lib.qp.solve` exploits: the tests use
+them as an independent answer, the benchmarks as the peers a user would pick today.
+Neither solver is a runtime dependency of r50lib (``pip install "r50lib[bench]"``).
 """
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import numpy as np
 import scipy.sparse as sp
 
-from r50lib.qp import BoxLQ
+from .qp import BoxLQ
 
 __all__ = ["sparse_qp", "solve_osqp", "solve_clarabel"]
+
+
+def _solver(name: str):
+    """The solver's module, or an ImportError saying how to install it."""
+    try:
+        return importlib.import_module(name)
+    except ImportError as err:
+        raise ImportError(f"{name} is not installed: pip install \"r50lib[bench]\" "
+                          f"(or pip install {name})") from err
 
 
 def _stages(M, steps):
@@ -67,7 +77,7 @@ def solve_osqp(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 200_000):
         ``status``, ``iterations``, ``polished`` (bool), ``solve_time`` (wall time of
         OSQP's setup and solve, s).
     """
-    import osqp
+    osqp = _solver("osqp")
 
     P, q, A, lower, upper = sparse_qp(problem)
     start = time.perf_counter()
@@ -96,7 +106,7 @@ def solve_clarabel(problem: BoxLQ, tol: float = 1e-6):
         ``status``, ``iterations``, ``solve_time`` (wall time of Clarabel's setup and
         solve, s).
     """
-    import clarabel
+    clarabel = _solver("clarabel")
 
     N, (n, m) = problem.steps, problem.Gamma.shape[-2:]
     P, q, A, lower, upper = sparse_qp(problem)
