@@ -151,6 +151,7 @@ class Reference:
         Returns
         -------
         Reference
+            The samples with ``t0 <= t <= t1``, on the reference's own clock.
 
         Raises
         ------
