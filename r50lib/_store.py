@@ -1,8 +1,8 @@
 """Resumable chunked work: an on-disk store of finished chunks and the scheduler that fills it.
 
-One concept (a table computed chunk by chunk: its chunk files, the processes or the
-cluster that compute them, and the scaffold every resumable job runs, :func:`run_table`),
-hence one module over 500 lines.
+The module holds one concept: a table computed chunk by chunk: its chunk files, the
+processes or the cluster that compute them, and the scaffold every resumable job runs,
+:func:`run_table`.
 
 A long computation split into independent chunks (the designs of a weight sweep,
 :mod:`r50lib.sweep`; the aircraft of a Monte-Carlo study, :mod:`r50lib.robustness`)

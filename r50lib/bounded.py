@@ -1,6 +1,6 @@
 """Bounded control, paper Section 3.3, eqs. (45)-(56): clamped LQR, the bounded optimum, MPC.
 
-One concept (bounded control, eqs. 45-56), hence one module over 500 lines.
+The module holds one concept: bounded control, eqs. 45-56.
 
 The paper derives the bounded control from Pontryagin's minimum principle: with the
 Hamiltonian of eq. (49) and a diagonal R, the minimizer over the box of eqs. (45)-(48)

@@ -1,6 +1,6 @@
 """What reproduces: the paper's Table 2 and its claims, judged in every frame.
 
-One concept (the paper's claims judged per frame), hence one module over 500 lines.
+The module holds one concept: the paper's claims judged per frame.
 
 The paper states its results as a table of mean square errors (Table 2) and as
 claims in words (Sections 4-5). Both are measured here on our flights of Cases 1-4,

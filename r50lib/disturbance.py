@@ -1,6 +1,6 @@
 """Dryden turbulence at low altitude (MIL-F-8785C, MIL-HDBK-1797): gusts for a flight.
 
-One concept (Dryden turbulence), hence one module over 500 lines.
+The module holds one concept: Dryden turbulence.
 
 The paper leaves wind to future work. This module gives the standard's continuous
 random turbulence in its Dryden form, for altitudes below 1000 ft, as gust velocities

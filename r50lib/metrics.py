@@ -1,7 +1,6 @@
 """Performance measures of a flight: Table 2, control expenditure, limits and stability.
 
-One concept (the per-run rules and the run record they read), hence one module over
-500 lines.
+The module holds one concept: the per-run rules and the run record they read.
 
 Each rule is written once, as an **array kernel** that takes plain arrays with any
 number of leading batch axes (one run, the designs of a sweep, the draws of a Monte

@@ -1,6 +1,6 @@
 """A quasi-nonlinear R-50: the truth model every controller is judged on.
 
-One concept (the truth model), hence one module over 500 lines.
+The module holds one concept: the truth model.
 
 The linear model of eq. (14) (:mod:`r50lib.model`) linearizes the rigid-body motion
 about hover with a level attitude and zero heading. Flying a path at 10 ft/s with a

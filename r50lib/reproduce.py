@@ -1,7 +1,7 @@
 """The paper's reproduction, ``python -m r50lib reproduce``, as library functions.
 
-One concept (the reproduce job and every file it writes, its README included), hence
-one module over 500 lines.
+The module holds one concept: the reproduce job and every file it writes, its README
+included.
 
 The job flies the paper's Cases 1-4 (Section 4, :mod:`r50lib.cases`) with every method
 that applies, judges the paper's Table 2 and claims on the paper's method of each

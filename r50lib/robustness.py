@@ -1,7 +1,7 @@
 """Monte Carlo over the model's uncertainty: the nominal controller flown on aircraft that differ.
 
-One concept (the Monte-Carlo study: draws, batched flights, verdicts, summary and
-ranking), hence one module over 500 lines.
+The module holds one concept: the Monte-Carlo study: draws, batched flights, verdicts,
+summary and ranking.
 
 The R-50's stability derivatives are recalled, not checked against Mettler et al.
 (NOTES section 1), and the paper leaves wind to future work. :func:`monte_carlo` asks how

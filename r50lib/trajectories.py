@@ -1,6 +1,6 @@
 """Reference trajectories in the local horizon frame (N, E, A).
 
-One concept (the reference: its type, its builders and its files), hence one module over 500 lines.
+The module holds one concept: the reference: its type, its builders and its files.
 
 The paper's reference trajectories (Figs. 2, 5, 8, 11) are lost; ours are defined in
 ``data/trajectories/`` (see its README). A reference is a point moving in the local
