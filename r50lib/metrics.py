@@ -410,8 +410,6 @@ def quadratic_cost(x, u, Q, R, dt) -> np.ndarray:
 # ------------------------------------------------------------------- the run record
 
 
-
-
 @dataclass(frozen=True, kw_only=True)
 class Run(ABC):
     """One flown run, whatever flew it: the record every rule of one run reads.

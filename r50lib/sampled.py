@@ -36,7 +36,6 @@ from .trajectories import Reference
 __all__ = ["rk4_step", "linearize_along", "trim_targets", "trim_start"]
 
 
-
 def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
     """One classical Runge-Kutta step of ``x_dot = f(x, u, wind)`` with ``u`` held.
 
@@ -62,7 +61,6 @@ def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
     k3 = heli.f_unchecked(x + (0.5 * h) * k2, u, wh)
     k4 = heli.f_unchecked(x + h * k3, u, w1)
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-
 
 
 def linearize_along(heli: R50, x, u, dt) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
