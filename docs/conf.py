@@ -1,0 +1,189 @@
+"""Sphinx configuration of the r50lib book: `make book` builds it into docs/_build.
+
+The book is read from what the repository already checks: the notebooks with the outputs
+strict nbval compares (never re-executed here), the README, the notes on the paper and the
+docstrings. Before Sphinx reads anything, this file lays out the generated sources, all of
+them git-ignored and rewritten only when their text changes (so a second build is
+incremental):
+
+- ``chapters/``: the notebooks of ``notebooks/`` and their README (the chapter map), copied;
+- ``api/``: one page per public module of r50lib, found with pkgutil (every module whose
+  name does not start with ``_``), and an index;
+- ``_generated/``: the notation tables and the frames diagram (``notation_tables.py``).
+
+Theme: sphinx-book-theme. It is the theme Jupyter Book uses, made for notebooks read as
+chapters (a left table of contents of the chapters, the page's sections on the right, wide
+figures, a print stylesheet that hides the navigation for the PDF), and it is built on
+pydata-sphinx-theme, which ships its fonts and icons with it (no web fonts, no CDN).
+Jupyter Book itself would add a layer over the same Sphinx + myst-nb stack (its 1.x line)
+or move to a Node.js build (its 2.x line); plain Sphinx keeps the configuration in this
+one Python file, beside autodoc and numpydoc for the API reference.
+
+MathJax: Sphinx loads MathJax from a CDN by default. sphinx-mathjax-offline ships
+MathJax 3.2.2 (the last 3.x release; the notebooks' markdown and the docstrings' math are
+written for it) and copies it into ``_static/mathjax``, so the book typesets its
+equations with no network.
+"""
+
+from __future__ import annotations
+
+import filecmp
+import importlib
+import inspect
+import pkgutil
+import re
+import shutil
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+ROOT = DOCS.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(DOCS))
+
+import r50lib  # noqa: E402
+import notation_tables  # noqa: E402
+
+project = "r50lib"
+author = "the r50lib authors"
+copyright = "2026, the r50lib authors"
+release = version = r50lib.__version__
+
+extensions = [
+    "myst_nb",
+    "sphinx.ext.autodoc",
+    "numpydoc",
+    "sphinx-mathjax-offline",
+]
+
+# --- sources -------------------------------------------------------------------------------
+
+root_doc = "index"
+exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "_generated"]
+source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb", ".rst": "restructuredtext"}
+
+
+def _write(path: Path, text: str) -> None:
+    """Write text to path unless it already holds it (keeps the mtime, so Sphinx skips it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
+
+
+def _copy(src: Path, dst: Path) -> None:
+    if not dst.exists() or not filecmp.cmp(src, dst, shallow=False):
+        shutil.copyfile(src, dst)
+
+
+def _chapters() -> None:
+    out = DOCS / "chapters"
+    out.mkdir(exist_ok=True)
+    wanted = {p.name for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb")} | {"README.md"}
+    for name in wanted:
+        _copy(ROOT / "notebooks" / name, out / name)
+    for stale in out.iterdir():
+        if stale.name not in wanted:
+            stale.unlink()
+
+
+def public_modules() -> list[str]:
+    """Every module of r50lib whose name does not start with ``_``, sorted."""
+    return sorted(f"r50lib.{m.name}" for m in pkgutil.iter_modules(r50lib.__path__)
+                  if not m.name.startswith("_"))
+
+
+def _entry(module: str, name: str, obj) -> str:
+    """The autodoc directive of one name of a module's ``__all__`` (re-exports included)."""
+    if inspect.ismodule(obj):
+        return f".. rubric:: ``{name}``\n\nThe module :mod:`{obj.__name__}`.\n"
+    if inspect.isclass(obj):
+        kind = "exception" if issubclass(obj, BaseException) else "class"
+        return f".. auto{kind}:: {module}.{name}\n   :members:\n"
+    if callable(obj):
+        return f".. autofunction:: {module}.{name}\n"
+    return f".. autodata:: {module}.{name}\n"
+
+
+def _api() -> None:
+    out = DOCS / "api"
+    out.mkdir(exist_ok=True)
+    modules = public_modules()
+    pages = {}
+    for name in modules:
+        module = importlib.import_module(name)
+        title = f"``{name}``"
+        body = [f"{title}\n{'=' * len(title)}\n", f".. automodule:: {name}\n   :no-members:\n"]
+        for public in getattr(module, "__all__", ()):
+            body.append(_entry(name, public, getattr(module, public)))
+        pages[f"{name}.rst"] = "\n".join(body)
+    toc = "\n".join(f"   {name}" for name in modules)
+    pages["index.rst"] = (
+        "API reference\n=============\n\n"
+        "One page per public module of the package, generated from its docstrings; each page\n"
+        "documents every name of the module's ``__all__``. The package itself re-exports the\n"
+        "entry points :func:`~r50lib.model.r50`, :func:`~r50lib.tracking.design`,\n"
+        ":func:`~r50lib.simulation.simulate`, :func:`~r50lib.bounded.optimal` and the module\n"
+        ":mod:`r50lib.sweep`.\n\n"
+        ".. automodule:: r50lib\n   :no-members:\n\n"
+        f".. toctree::\n   :maxdepth: 1\n\n{toc}\n")
+    for fname, text in pages.items():
+        _write(out / fname, text)
+    for stale in out.iterdir():
+        if stale.name not in pages:
+            stale.unlink()
+
+
+def _chapter_map() -> None:
+    """The chapter table of notebooks/README.md (its one source), linked from the landing page."""
+    rows = [line for line in (ROOT / "notebooks" / "README.md").read_text(encoding="utf-8").splitlines()
+            if line.startswith("|")]
+    text = "\n".join(re.sub(r"\]\((\d\d_\w+)\.ipynb\)", r"](chapters/\1.ipynb)", row)
+                     for row in rows)
+    _write(DOCS / "_generated" / "chapter_map.md", text + "\n")
+
+
+_chapters()
+_chapter_map()
+_api()
+notation_tables.write(DOCS / "_generated")
+
+# --- notebooks (myst-nb) -------------------------------------------------------------------
+
+nb_execution_mode = "off"  # the stored outputs, checked by strict nbval, are the book's
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
+myst_heading_anchors = 3
+# The chapters sometimes open a display equation inside a paragraph ("minimize\n$$J = ...$$\nsubject
+# to"), as JupyterLab allows; parse it as display math there too.
+myst_dmath_double_inline = True
+# Chapter 05's explorer is a live ipywidgets view: without a kernel it has nothing to show,
+# and its JavaScript would come from a CDN. Its stored PNG is shown instead.
+nb_ipywidgets_js = {}
+nb_mime_priority_overrides = [
+    ("html", "application/vnd.jupyter.widget-view+json", None),
+    ("singlehtml", "application/vnd.jupyter.widget-view+json", None),
+]
+
+# --- API reference (autodoc + numpydoc) ----------------------------------------------------
+
+autodoc_member_order = "bysource"
+autodoc_typehints = "none"  # numpydoc's Parameters sections say the types
+numpydoc_show_class_members = False
+numpydoc_xref_param_type = False
+
+# --- HTML ----------------------------------------------------------------------------------
+
+html_theme = "sphinx_book_theme"
+html_title = "r50lib: optimal tracking of a small helicopter"
+html_static_path = ["_static"]
+html_favicon = "_static/favicon.svg"  # without one, the browser asks for /favicon.ico
+html_context = {"default_mode": "light"}
+html_copy_source = False
+html_show_sourcelink = False
+html_last_updated_fmt = None
+html_theme_options = {
+    "use_download_button": False,
+    "use_fullscreen_button": False,
+    "show_toc_level": 2,
+    "home_page_in_toc": True,
+    "navigation_with_keys": False,
+}
