@@ -1,10 +1,14 @@
 # The two commands of the README:
 #   make reproduce   -- build .venv, install r50lib (runtime dependencies only), run the main
 #                       job (python -m r50lib reproduce)
-#   make test        -- build .venv, install r50lib with its test extra, run ruff, then pytest
-#                       (tests/) and strict nbval (notebooks/) on both cores
+#   make test        -- build .venv, install r50lib with its test extra, run ruff, build the book
+#                       (make book), then pytest (tests/, the browser test of the book included)
+#                       and strict nbval (notebooks/) on both cores
 # Both install the versions of requirements/lock.txt, the ones the stored outputs were made
 # with. For development: make check (the fast subset, under a minute). Also:
+#   make book        -- the book as HTML (docs/_build/html/index.html) from the stored notebook
+#                       outputs (nothing re-executed), warnings as errors, and its PDF
+#                       (docs/_build/r50lib-book.pdf) where Chromium is installed
 #   make test-oldest -- the whole suite and every notebook (outputs not compared) on the
 #                       oldest versions pyproject.toml allows (requirements/oldest.txt), in .venv-oldest
 #   make lock        -- regenerate requirements/lock.txt: the newest versions pyproject.toml allows
@@ -18,12 +22,14 @@ TESTING := $(VENV)/.installed-test
 OLD := .venv-oldest
 OLD_TESTING := $(OLD)/.installed-test
 ARGS ?=
+BOOK := docs/_build
+SPHINX := $(BIN)/python -m sphinx -W --keep-going -q -d $(BOOK)/doctrees
 # pytest-xdist: one worker per core; each notebook and each test module stays on one worker
 # (its kernel, its module-scoped fixtures).
 PYTEST := MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadscope
 NBVAL := --nbval-current-env --nbval-sanitize-with notebooks/sanitize.cfg
 
-.PHONY: install reproduce test check lint test-oldest lock benchmarks clean
+.PHONY: install reproduce book test check lint test-oldest lock benchmarks clean
 
 $(BIN)/python:
 	$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "r50lib needs Python >= 3.11"'
@@ -48,7 +54,15 @@ reproduce: $(RUNTIME)
 lint: $(TESTING)
 	$(BIN)/ruff check .
 
+# -E: a fresh environment each time, so that a warning of an unchanged page is not skipped; the
+# single-page build reuses it, and is printed to one PDF where Chromium exists.
+book: $(TESTING)
+	$(SPHINX) -E -b html docs $(BOOK)/html
+	$(SPHINX) -b singlehtml docs $(BOOK)/singlehtml
+	$(BIN)/python docs/print_pdf.py $(BOOK)
+
 test: lint
+	$(MAKE) --no-print-directory book
 	$(PYTEST) --nbval $(NBVAL) tests notebooks $(ARGS)
 
 check: lint
@@ -78,4 +92,4 @@ benchmarks: $(TESTING)
 	status=0; for b in benchmarks/bench_*.py; do $(BIN)/python $$b || status=1; done; exit $$status
 
 clean:
-	rm -rf $(VENV) $(OLD) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OLD) .pytest_cache .ruff_cache $(BOOK) docs/_generated docs/chapters docs/api

@@ -9,7 +9,7 @@ the package.
 
 The browser is driven by Selenium through ChromeDriver (Debian: ``apt-get install chromium
 chromium-driver``). Where either is missing, or the book is not built, the tests skip and say
-why. ``R50LIB_BOOK_SCREENSHOTS=DIR`` saves screenshots of the landing page, chapter 02 and an
+why (they fail instead where ``R50LIB_BOOK_REQUIRED=1``, as ``.ci/run`` sets). ``R50LIB_BOOK_SCREENSHOTS=DIR`` saves screenshots of the landing page, chapter 02 and an
 API page into DIR.
 """
 
@@ -74,6 +74,13 @@ ready.then(async () => {
 """
 
 
+def _skip(why: str):
+    """Skip, or fail where the browser test must run (R50LIB_BOOK_REQUIRED=1, as in CI)."""
+    if os.environ.get("R50LIB_BOOK_REQUIRED") == "1":
+        pytest.fail(why + "; R50LIB_BOOK_REQUIRED=1 says it must run")
+    pytest.skip(why)
+
+
 def _browser() -> tuple[str, str] | None:
     exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
                 if shutil.which(n)), None)
@@ -89,7 +96,7 @@ class _Quiet(http.server.SimpleHTTPRequestHandler):
 @pytest.fixture(scope="module")
 def server():
     if not (BOOK / "index.html").is_file():
-        pytest.skip(f"the book is not built ({BOOK} has no index.html): run `make book` first")
+        _skip(f"the book is not built ({BOOK} has no index.html): run `make book` first")
     handler = functools.partial(_Quiet, directory=str(BOOK))
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     thread = threading.Thread(target=httpd.serve_forever, daemon=True)
@@ -103,7 +110,7 @@ def server():
 def driver(server):
     found = _browser()
     if found is None:
-        pytest.skip("no Chromium and ChromeDriver on this machine, so the book was not opened in "
+        _skip("no Chromium and ChromeDriver on this machine, so the book was not opened in "
                     "a browser (Debian: apt-get install chromium chromium-driver)")
     webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
     from selenium.webdriver.chrome.service import Service
@@ -258,7 +265,7 @@ def _public_names():
 
 def test_api_reference_has_every_public_name():
     if not (BOOK / "api" / "index.html").is_file():
-        pytest.skip(f"the book is not built ({BOOK}): run `make book` first")
+        _skip(f"the book is not built ({BOOK}): run `make book` first")
     parsed, missing = {}, []
     for page, anchor in _public_names():
         if page not in parsed:
