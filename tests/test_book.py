@@ -9,8 +9,9 @@ the package.
 
 The browser is driven by Selenium through ChromeDriver (Debian: ``apt-get install chromium
 chromium-driver``). Where either is missing, or the book is not built, the tests skip and say
-why (they fail instead where ``R50LIB_BOOK_REQUIRED=1``, as ``.ci/run`` sets). ``R50LIB_BOOK_SCREENSHOTS=DIR`` saves screenshots of the landing page, chapter 02 and an
-API page into DIR.
+why (they fail instead where ``R50LIB_BOOK_REQUIRED=1``, as ``.ci/run`` sets).
+``R50LIB_BOOK_SCREENSHOTS=DIR`` saves screenshots of the landing page, chapter 02 and an API
+page into DIR.
 """
 
 from __future__ import annotations
@@ -199,7 +200,8 @@ def test_no_failed_request(visits):
 def test_every_equation_typeset(visits):
     raw = {}
     for page, r in visits.items():
-        hits = [r["text"][max(0, m.start() - 40):m.end() + 40] for m in RAW_MATH.finditer(r["text"])]
+        hits = [" ".join(r["text"][max(0, m.start() - 40):m.end() + 40].split())
+                for m in RAW_MATH.finditer(r["text"])]
         if hits or r["mathErrors"]:
             raw[page] = {"raw": hits[:5], "mathjax errors": r["mathErrors"]}
     assert raw == {}
@@ -232,10 +234,11 @@ def test_search_finds(driver, server, term):
     from selenium.webdriver.support.ui import WebDriverWait
 
     driver.get(f"{server}search.html?q={urllib.parse.quote(term)}")
-    count = WebDriverWait(driver, 30).until(lambda d: d.execute_script(
-        "const s = Search || null; const n = document.querySelectorAll('#search-results li').length;"
-        "return (n > 0 || (s && s._index && !s._pulse_status)) ? n : false;") is not False and
-        len(d.find_elements("css selector", "#search-results li")))
+    # Sphinx's search page lists its hits in #search-results and, once done, writes a summary
+    WebDriverWait(driver, 30).until(lambda d: d.execute_script(
+        "return document.querySelectorAll('#search-results li').length > 0"
+        " || !!document.querySelector('#search-results .search-summary, #search-results p');"))
+    count = len(driver.find_elements("css selector", "#search-results li"))
     assert count > 0, f"the search page found nothing for {term!r}"
 
 
