@@ -41,8 +41,9 @@ ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(DOCS))
 
-import r50lib  # noqa: E402
 import notation_tables  # noqa: E402
+
+import r50lib  # noqa: E402
 
 project = "r50lib"
 author = "the r50lib authors"
@@ -175,6 +176,7 @@ numpydoc_xref_param_type = False
 html_theme = "sphinx_book_theme"
 html_title = "r50lib: optimal tracking of a small helicopter"
 html_static_path = ["_static"]
+html_css_files = ["print.css"]
 html_favicon = "_static/favicon.svg"  # without one, the browser asks for /favicon.ico
 html_context = {"default_mode": "light"}
 html_copy_source = False

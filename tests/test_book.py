@@ -45,7 +45,7 @@ FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
          "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1")
 SEARCH_TERMS = ("Riccati", "erratum")
 SCREENSHOTS = {"landing": "index.html", "chapter02": "chapters/02_derivation_hjb_riccati.html",
-               "api": "api/r50lib.tracking.html"}
+               "api": "api/r50lib.tracking.html", "notation": "notation.html"}
 
 # Text that MathJax leaves alone when it fails to typeset: TeX delimiters. Code (pre, code, the
 # signatures of the API reference) and MathJax's own output are removed before looking.
