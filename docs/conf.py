@@ -189,3 +189,47 @@ html_theme_options = {
     "home_page_in_toc": True,
     "navigation_with_keys": False,
 }
+
+
+# --- links from the text to the API reference ----------------------------------------------
+# An inline literal that names a documented object, in full (``r50lib.model.r50``) or from the
+# package (``model.r50``, ``bounded.optimal(...)``), becomes a link to its entry in the API
+# reference: the chapters name the functions they call, and the reader gets there in one click.
+
+_NAME = re.compile(r"^([A-Za-z_][\w.]*\w)(?:\(.*\))?$")
+
+
+def _link_literals(app, doctree, docname):
+    from docutils import nodes
+
+    if docname.startswith("api/"):
+        return  # autodoc has linked these already
+    objects = app.env.get_domain("py").objects
+    for literal in list(doctree.findall(nodes.literal)):
+        if any(isinstance(a, nodes.reference | nodes.title | nodes.Structural)
+               for a in _ancestors(literal, stop=nodes.section)):
+            continue
+        match = _NAME.match(literal.astext())
+        if not match or "." not in match.group(1) and not match.group(1).startswith("r50lib"):
+            continue
+        name = match.group(1)
+        target = next((n for n in (name, f"r50lib.{name}") if n in objects), None)
+        if target is None:
+            continue
+        entry = objects[target]
+        uri = app.builder.get_relative_uri(docname, entry.docname) + "#" + entry.node_id
+        ref = nodes.reference("", "", internal=True, refuri=uri, reftitle=target)
+        literal.replace_self(ref)
+        ref += literal
+
+
+def _ancestors(node, stop):
+    node = node.parent
+    while node is not None and not isinstance(node, stop):
+        yield node
+        node = node.parent
+
+
+def setup(app):
+    app.connect("doctree-resolved", _link_literals)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}

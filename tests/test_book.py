@@ -279,3 +279,11 @@ def test_api_reference_has_every_public_name():
         if anchor not in parsed[page]:
             missing.append(f"{anchor} (in {page})")
     assert missing == []
+
+
+def test_the_chapters_link_to_the_api_reference():
+    # docs/conf.py turns an inline literal naming a documented object into a link to it
+    if not (BOOK / "chapters").is_dir():
+        _skip(f"the book is not built ({BOOK}): run `make book` first")
+    text = (BOOK / "chapters" / "03_riccati_solution.html").read_text(encoding="utf-8")
+    assert 'href="../api/r50lib.riccati.html#r50lib.riccati.care"' in text
