@@ -41,6 +41,7 @@ ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(DOCS))
 
+import equation_index  # noqa: E402
 import notation_tables  # noqa: E402
 
 import r50lib  # noqa: E402
@@ -147,6 +148,7 @@ _chapters()
 _chapter_map()
 _api()
 notation_tables.write(DOCS / "_generated")
+equation_index.write(DOCS / "_generated", public_modules(), ROOT / "notebooks")
 
 # --- notebooks (myst-nb) -------------------------------------------------------------------
 
@@ -217,10 +219,16 @@ def _link_literals(app, doctree, docname):
         if target is None:
             continue
         entry = objects[target]
-        uri = app.builder.get_relative_uri(docname, entry.docname) + "#" + entry.node_id
+        uri = _uri(app, docname, entry.docname, entry.node_id)
         ref = nodes.reference("", "", internal=True, refuri=uri, reftitle=target)
         literal.replace_self(ref)
         ref += literal
+
+
+def _uri(app, docname, target, anchor):
+    """The link from docname to an anchor of target (one page in singlehtml: the anchor alone)."""
+    base = app.builder.get_relative_uri(docname, target)
+    return f"#{anchor}" if "#" in base else f"{base}#{anchor}"
 
 
 def _ancestors(node, stop):
@@ -230,6 +238,43 @@ def _ancestors(node, stop):
         node = node.parent
 
 
+# "eq. (N)" in the text (chapters, pages, docstrings) links to the equation's entry on the
+# equations page.
+def _link_equations(app, doctree, docname):
+    from docutils import nodes
+
+    if docname == "equations":
+        return
+    skip = (nodes.reference, nodes.literal, nodes.literal_block, nodes.title, nodes.math,
+            nodes.math_block, nodes.raw, nodes.FixedTextElement, nodes.target)
+    for text in list(doctree.findall(nodes.Text)):
+        parent = text.parent
+        lineage = [parent, *_ancestors(parent, stop=nodes.document)] if parent is not None else []
+        if not lineage or any(isinstance(a, skip) for a in lineage):
+            continue
+        source = str(text)
+        pieces, last = [], 0
+        for m in _EQ.finditer(source):
+            n = int(m.group(1) or m.group(2))
+            if not 1 <= n <= equation_index.LAST:
+                continue
+            pieces.append(nodes.Text(source[last:m.start()]))
+            pieces.append(nodes.reference(m.group(0), m.group(0), internal=True,
+                                          refuri=_uri(app, docname, "equations", f"eq-{n}"),
+                                          reftitle=f"eq. ({n}) of the paper"))
+            last = m.end()
+        if pieces:
+            pieces.append(nodes.Text(source[last:]))
+            index = parent.index(text)
+            parent.remove(text)
+            for k, piece in enumerate(pieces):
+                parent.insert(index + k, piece)
+
+
+_EQ = re.compile(r"\beqs?\.\s*(?:\((\d{1,2})\)|(\d{1,2})\b)")
+
+
 def setup(app):
     app.connect("doctree-resolved", _link_literals)
+    app.connect("doctree-resolved", _link_equations)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -287,3 +287,13 @@ def test_the_chapters_link_to_the_api_reference():
         _skip(f"the book is not built ({BOOK}): run `make book` first")
     text = (BOOK / "chapters" / "03_riccati_solution.html").read_text(encoding="utf-8")
     assert 'href="../api/r50lib.riccati.html#r50lib.riccati.care"' in text
+
+
+def test_equation_numbers_link_to_the_equations_page():
+    if not (BOOK / "equations.html").is_file():
+        _skip(f"the book is not built ({BOOK}): run `make book` first")
+    page = _Ids()
+    page.feed((BOOK / "equations.html").read_text(encoding="utf-8"))
+    assert {f"eq-{n}" for n in range(1, 59)} <= page.ids
+    frames = (BOOK / "api" / "r50lib.frames.html").read_text(encoding="utf-8")
+    assert 'href="../equations.html#eq-58"' in frames
