@@ -9,7 +9,13 @@ incremental):
 - ``chapters/``: the notebooks of ``notebooks/`` and their README (the chapter map), copied;
 - ``api/``: one page per public module of r50lib, found with pkgutil (every module whose
   name does not start with ``_``), and an index;
-- ``_generated/``: the notation tables and the frames diagram (``notation_tables.py``).
+- ``_generated/``: the chapter map (the table of ``notebooks/README.md``), the notation tables
+  and the frames diagram (``notation_tables.py``) and the index of the paper's equations
+  (``equation_index.py``).
+
+After reading, two transforms add links (``setup`` at the end): an inline literal naming a
+documented object (``model.r50``) links to the API reference, and "eq. (N)" links to the
+equations page.
 
 Theme: sphinx-book-theme. It is the theme Jupyter Book uses, made for notebooks read as
 chapters (a left table of contents of the chapters, the page's sections on the right, wide
@@ -158,8 +164,9 @@ myst_heading_anchors = 3
 # The chapters sometimes open a display equation inside a paragraph ("minimize\n$$J = ...$$\nsubject
 # to"), as JupyterLab allows; parse it as display math there too.
 myst_dmath_double_inline = True
-# Chapter 05's explorer is a live ipywidgets view: without a kernel it has nothing to show,
-# and its JavaScript would come from a CDN. Its stored PNG is shown instead.
+# Chapter 05's explorer is a live ipywidgets view: without a kernel it has nothing to show, and
+# its JavaScript would come from a CDN. The book shows its text form, as GitHub does (the
+# chapter says so); the static figure just above it is the stored PNG.
 nb_ipywidgets_js = {}
 nb_mime_priority_overrides = [
     ("html", "application/vnd.jupyter.widget-view+json", None),
