@@ -60,7 +60,8 @@ def write(folder: Path, modules, chapters: Path) -> None:
     where: dict[int, list[str]] = {n: [] for n in range(1, LAST + 1)}
     for full, _module, doc in _objects(modules):
         for n in cited(doc):
-            where[n].append(f"{{py:obj}}`~{full}`")
+            short = full.removeprefix("r50lib.")
+            where[n].append(f"{{py:obj}}`{short} <{full}>`")
     for path in sorted(chapters.glob("[0-9][0-9]_*.ipynb")):
         nb = json.loads(path.read_text(encoding="utf-8"))
         text = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
