@@ -15,7 +15,7 @@ incremental):
 
 After reading, two transforms add links (``setup`` at the end): an inline literal naming a
 documented object (``model.r50``) links to the API reference, and "eq. (N)" links to the
-equations page.
+equations page, "erratum N" to the erratum.
 
 Theme: sphinx-book-theme. It is the theme Jupyter Book uses, made for notebooks read as
 chapters (a left table of contents of the chapters, the page's sections on the right, wide
@@ -246,7 +246,7 @@ def _ancestors(node, stop):
 
 
 # "eq. (N)" in the text (chapters, pages, docstrings) links to the equation's entry on the
-# equations page.
+# equations page, and "erratum N" to the erratum on the errata page.
 def _link_equations(app, doctree, docname):
     from docutils import nodes
 
@@ -262,13 +262,19 @@ def _link_equations(app, doctree, docname):
         source = str(text)
         pieces, last = [], 0
         for m in _EQ.finditer(source):
-            n = int(m.group(1) or m.group(2))
-            if not 1 <= n <= equation_index.LAST:
-                continue
+            if m.group(3):
+                n = int(m.group(3))
+                if n not in _ERRATA:
+                    continue
+                uri, title = _uri(app, docname, "NOTES", f"erratum-{n}"), f"erratum {n}"
+            else:
+                n = int(m.group(1) or m.group(2))
+                if not 1 <= n <= equation_index.LAST:
+                    continue
+                uri, title = _uri(app, docname, "equations", f"eq-{n}"), f"eq. ({n}) of the paper"
             pieces.append(nodes.Text(source[last:m.start()]))
-            pieces.append(nodes.reference(m.group(0), m.group(0), internal=True,
-                                          refuri=_uri(app, docname, "equations", f"eq-{n}"),
-                                          reftitle=f"eq. ({n}) of the paper"))
+            pieces.append(nodes.reference(m.group(0), m.group(0), internal=True, refuri=uri,
+                                          reftitle=title))
             last = m.end()
         if pieces:
             pieces.append(nodes.Text(source[last:]))
@@ -278,7 +284,9 @@ def _link_equations(app, doctree, docname):
                 parent.insert(index + k, piece)
 
 
-_EQ = re.compile(r"\beqs?\.\s*(?:\((\d{1,2})\)|(\d{1,2})\b)")
+_EQ = re.compile(r"\beqs?\.\s*(?:\((\d{1,2})\)|(\d{1,2})\b)|\berratum\s+(\d{1,2})\b", re.IGNORECASE)
+# The numbered errata of docs/NOTES.md, each marked there by <a id="erratum-N">.
+_ERRATA = {int(n) for n in re.findall(r'id="erratum-(\d+)"', (DOCS / "NOTES.md").read_text(encoding="utf-8"))}
 
 
 def setup(app):

@@ -289,7 +289,7 @@ def test_the_chapters_link_to_the_api_reference():
     assert 'href="../api/r50lib.riccati.html#r50lib.riccati.care"' in text
 
 
-def test_equation_numbers_link_to_the_equations_page():
+def test_equation_and_erratum_numbers_link_to_their_pages():
     if not (BOOK / "equations.html").is_file():
         _skip(f"the book is not built ({BOOK}): run `make book` first")
     page = _Ids()
@@ -297,3 +297,4 @@ def test_equation_numbers_link_to_the_equations_page():
     assert {f"eq-{n}" for n in range(1, 59)} <= page.ids
     frames = (BOOK / "api" / "r50lib.frames.html").read_text(encoding="utf-8")
     assert 'href="../equations.html#eq-58"' in frames
+    assert 'href="../NOTES.html#erratum-8"' in frames   # "erratum N" links to the errata page
