@@ -112,6 +112,22 @@ def _entry(module: str, name: str, obj) -> str:
     return f".. autodata:: {module}.{name}\n"
 
 
+def _package_names() -> str:
+    """The names ``import r50lib`` gives: each re-export linked to its home, and the
+    exceptions, which are the package's own (their ``__module__`` is ``r50lib``)."""
+    lines, own = ["The package re-exports:\n"], []
+    for name in r50lib.__all__:
+        obj = getattr(r50lib, name)
+        if inspect.ismodule(obj):
+            lines.append(f"- :mod:`{obj.__name__}`")
+        elif getattr(obj, "__module__", None) == "r50lib":
+            own.append(_entry("r50lib", name, obj))
+        else:
+            role = "class" if inspect.isclass(obj) else "func"
+            lines.append(f"- :{role}:`{name} <{obj.__module__}.{obj.__qualname__}>`")
+    return "\n".join(lines) + "\n\n" + "\n".join(own)
+
+
 def _api() -> None:
     out = DOCS / "api"
     out.mkdir(exist_ok=True)
@@ -128,12 +144,10 @@ def _api() -> None:
     pages["index.rst"] = (
         "API reference\n=============\n\n"
         "One page per public module of the package, generated from its docstrings; each page\n"
-        "documents every name of the module's ``__all__``. The package itself re-exports the\n"
-        "entry points :func:`~r50lib.model.r50`, :func:`~r50lib.tracking.design`,\n"
-        ":func:`~r50lib.simulation.simulate`, :func:`~r50lib.bounded.optimal` and the module\n"
-        ":mod:`r50lib.sweep`.\n\n"
+        "documents every name of the module's ``__all__``.\n\n"
         ".. automodule:: r50lib\n   :no-members:\n\n"
-        f".. toctree::\n   :maxdepth: 1\n\n{toc}\n")
+        + _package_names()
+        + f"\n.. toctree::\n   :maxdepth: 1\n\n{toc}\n")
     for fname, text in pages.items():
         _write(out / fname, text)
     for stale in out.iterdir():

@@ -263,7 +263,7 @@ def _public_names():
         obj = getattr(r50lib, public)
         home = obj.__name__ if isinstance(obj, type(r50lib)) else obj.__module__
         anchor = f"module-{home}" if home == getattr(obj, "__name__", None) else f"{home}.{public}"
-        yield f"api/{home}.html", anchor
+        yield ("api/index.html" if home == "r50lib" else f"api/{home}.html"), anchor
 
 
 def test_api_reference_has_every_public_name():
