@@ -53,6 +53,7 @@ import numpy as np
 
 from . import metrics
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
+from .digits import number
 from .discretize import zoh_stack
 from .frames import UP
 from .limits import to_bounds
@@ -116,6 +117,19 @@ class Controller:
         self.upper = np.asarray(upper, float)
         self.label = str(label)
         self._next = 0
+
+    def __repr__(self) -> str:
+        """One line: the class, the sample period, what the subclass is
+        (:meth:`_details`) and the span it is planned for."""
+        plan = f"{number((self.steps - 1) * self.dt)} s plan"
+        if self.t0 != 0:
+            plan += f" from t = {number(self.t0)} s"
+        return f"{type(self).__name__}({', '.join([f'dt {number(self.dt)} s', *self._details(), plan])})"
+
+    def _details(self) -> list[str]:
+        """What :meth:`__repr__` says of the controller between its sample period and its
+        plan: the subclass's choices (none here)."""
+        return []
 
     def reset(self) -> None:
         """Back to the state before the first sample."""
@@ -236,6 +250,11 @@ class PaperLaw(Controller):
         self._kx = self.K[:, 3:]
         self._position = None
         self._velocity = None
+
+    def _details(self) -> list[str]:
+        """The design's plant (when known), eta and the bounds (eq. 33 or eq. 56)."""
+        plant = [] if self.design is None else [self.design.plant.name]
+        return [*plant, f"eta={self.eta:g}", "clamped (eq. 56)" if self.bounds else "unbounded"]
 
     def reset(self) -> None:
         super().reset()

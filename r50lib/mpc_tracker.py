@@ -109,6 +109,7 @@ from . import qp
 from ._validation import InputTypeError, as_finite_array, as_finite_float, as_instance, as_weight
 from .bounded import checked_box
 from .controller import Controller, hover_start
+from .digits import number
 from .frames import wrap_angle
 from .lq import MAX_STATE, REGULATOR_MAXIMA, bryson_weights, preview_lq
 from .model import NINPUTS, STATE_INDEX
@@ -209,6 +210,12 @@ class MPCTracker(Controller):
         self._times: list[float] = []
         self._iterations: list[int] = []
         self.failures = 0
+
+    def _details(self) -> list[str]:
+        """The horizon, the heading held (degrees) and the windows that failed so far."""
+        failed = [f"{self.failures} failed windows"] if self.failures else []
+        return [f"horizon {number(self.horizon)} s ({self.horizon_steps} steps)",
+                f"heading hold {number(np.rad2deg(self.hold))} deg", *failed]
 
     def reset(self) -> None:
         super().reset()

@@ -71,6 +71,7 @@ import control
 import numpy as np
 
 from ._validation import as_choice, as_finite_array
+from .digits import number
 from .frames import body_from_local, north_east_up, sines_cosines
 from .limits import to_bounds
 from .model import INPUT_NAMES, NINPUTS, STATE_NAMES, VELOCITY_INDEX, assemble, parameters
@@ -180,6 +181,29 @@ class R50:
         self.parameters = parameters(condition, path)
         self.factors: dict[str, np.ndarray] = {}
         self._set_coefficients(self.parameters["value"].to_dict())
+
+    def __repr__(self) -> str:
+        """One line: the condition, the sizes, and for a scaled model the batch and the
+        parameters scaled (with their factors' range when one parameter is).
+
+        Examples
+        --------
+        >>> R50()
+        R50(hover, 17 states, 4 inputs)
+        >>> R50().scaled({"X_u": [0.9, 1.1]})
+        R50(hover, 17 states, 4 inputs; 2 models, X_u x0.9 to 1.1)
+        """
+        text = f"R50({self.condition}, {NSTATES} states, {NINPUTS} inputs"
+        if not self.factors:
+            return text + ")"
+        names = list(self.factors)
+        if len(names) == 1:
+            factor = self.factors[names[0]]
+            scaled = f"{names[0]} x{number(factor.min())} to {number(factor.max())}"
+        else:
+            more = f" and {len(names) - 3} more" if len(names) > 3 else ""
+            scaled = f"scaled {', '.join(names[:3])}{more}"
+        return f"{text}; {self.batch_shape[0]} models, {scaled})"
 
     def _set_coefficients(self, values: Mapping) -> None:
         A, B = assemble(values)

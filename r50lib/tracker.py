@@ -181,6 +181,11 @@ class Tracker(Controller):
         self._gains_t = np.ascontiguousarray(np.swapaxes(K, -1, -2))
         self._xi = None
 
+    def _details(self) -> list[str]:
+        """The heading mode, the feedforward and the size of the gain schedule."""
+        return [f"heading {self.heading_mode}", f"{self.feedforward} feedforward",
+                f"{self.grid_forward.size}x{self.grid_right.size} gain schedule"]
+
     def reset(self) -> None:
         super().reset()
         self._xi = None

@@ -23,13 +23,14 @@ accepts (:data:`WEIGHT_RANGE`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import control
 import numpy as np
 
 from . import riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, as_weight
+from .digits import number
 from .limits import to_radians
 from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
 
@@ -141,16 +142,31 @@ class TrackingDesign:
         :func:`r50lib.riccati.residual` of ``P``.
     """
 
-    plant: control.StateSpace = field(repr=False)
+    plant: control.StateSpace
     eta: float
-    Q: np.ndarray = field(repr=False)
-    R: np.ndarray = field(repr=False)
-    A: np.ndarray = field(repr=False)
-    B: np.ndarray = field(repr=False)
-    K: np.ndarray = field(repr=False)
-    P: np.ndarray = field(repr=False)
-    closed_loop_poles: np.ndarray = field(repr=False)
+    Q: np.ndarray
+    R: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    P: np.ndarray
+    closed_loop_poles: np.ndarray
     riccati_residual: float
+
+    def __repr__(self) -> str:
+        """One line: the plant, the weights of eq. (44) and the slowest closed-loop pole.
+
+        A weight ``q I`` shows as ``I`` or ``q I``, a diagonal one by the range of its
+        diagonal, any other as ``full``.
+
+        Examples
+        --------
+        >>> from r50lib.model import r50
+        >>> design(r50("cruise"), eta=0.01, Q=1, R=2)
+        TrackingDesign(R-50 cruise, eta=0.01, Q=I, R=2 I; max Re(pole) = -0.009999)
+        """
+        return (f"TrackingDesign({self.plant.name}, eta={self.eta:g}, Q={_weight_text(self.Q)}, "
+                f"R={_weight_text(self.R)}; max Re(pole) = {number(self.closed_loop_poles.real.max())})")
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -179,6 +195,16 @@ class TrackingDesign:
     def is_stable(self) -> bool:
         """True when every closed-loop pole has a negative real part."""
         return bool(np.all(self.closed_loop_poles.real < 0))
+
+
+def _weight_text(W: np.ndarray) -> str:
+    """A weight matrix in a few characters: ``I``, ``q I``, ``diag a to b`` or ``full``."""
+    diagonal = np.diag(W)
+    if np.any(W != np.diag(diagonal)):
+        return "full"
+    if np.all(diagonal == diagonal[0]):
+        return "I" if diagonal[0] == 1 else f"{diagonal[0]:g} I"
+    return f"diag {number(diagonal.min())} to {number(diagonal.max())}"
 
 
 def check_weights(eta, Q, R) -> tuple[float, np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ import pandas as pd
 
 from ._paths import DATA_DIR
 from ._validation import as_choice, as_finite_array, as_finite_float, read_csv
+from .digits import number
 from .frames import UP
 
 __all__ = [
@@ -76,6 +77,24 @@ class Reference:
                           ("acceleration", acceleration)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+
+    def __repr__(self) -> str:
+        """One line: the time span, the sampling (the shortest and longest steps when they
+        differ), the path length and the top speed.
+
+        Examples
+        --------
+        >>> Reference(t=[0.0, 1.0, 2.0], position=[[0, 0, 0], [3, 4, 0], [6, 8, 0]],
+        ...           velocity=[[3, 4, 0]] * 3)
+        Reference(0 to 2 s, 3 samples at dt 1 s, 10 ft long, max speed 5 ft/s)
+        """
+        steps = np.diff(self.t)
+        spacing = (f"at dt {number(steps[0])} s" if np.allclose(steps, steps[0], rtol=1e-9, atol=0)
+                   else f"at dt {number(steps.min())} to {number(steps.max())} s")
+        length = np.linalg.norm(np.diff(self.position, axis=0), axis=1).sum()
+        speed = np.linalg.norm(self.velocity, axis=1).max()
+        return (f"Reference({number(self.t[0])} to {number(self.t[-1])} s, {self.t.size} samples "
+                f"{spacing}, {number(length)} ft long, max speed {number(speed)} ft/s)")
 
     @property
     def duration(self) -> float:

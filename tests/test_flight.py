@@ -671,3 +671,27 @@ def test_the_package_reaches_the_truth_model_and_its_controllers():
     assert r50lib.paper_law is controller.paper_law
     assert r50lib.tracker is tracker and r50lib.mpc_tracker is mpc_tracker     # the modules
     assert {"R50", "fly", "paper_law", "tracker", "mpc_tracker", "load"} <= set(r50lib.__all__)
+
+
+def test_reprs_of_the_controllers_and_their_flights(tmp_path, hop_tracker):
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP,
+                               bounds="saturate")
+    assert repr(law) == "PaperLaw(dt 0.01 s, R-50 hover, eta=1, clamped (eq. 56), 15.21 s plan)"
+    # Read back from its file the law has no design: its plant is not known.
+    loaded = controller.load(law.export(tmp_path / "law.json"))
+    assert repr(loaded) == "PaperLaw(dt 0.01 s, eta=1, clamped (eq. 56), 15.21 s plan)"
+    assert repr(hop_tracker) == (
+        "Tracker(dt 0.01 s, heading hold, preview feedforward, 2x2 gain schedule, 15.21 s plan)")
+    window = tracker.tracker(HELI, HOP.window(2.0, 8.0), heading="course", feedforward="trim")
+    assert repr(window) == (
+        "Tracker(dt 0.01 s, heading course, trim feedforward, 2x3 gain schedule, 6 s plan from t = 2 s)")
+    flown = flight.fly(HELI, hop_tracker, HOP, substeps=2)
+    assert repr(flown) == ("Flight('flight-worthy tracker (preview plan, heading hold)', 2 substeps, "
+                           "0 to 15.21 s at dt 0.01 s; stable)")
+    fast = flight.fly(HELI, controller.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0),
+                                                 HOP), HOP, substeps=1)
+    text = repr(fast)
+    assert text.startswith("Flight(\"paper's law (unbounded, eq. 33; R-50 hover)\", "
+                           "0 to 15.21 s at dt 0.01 s; ")
+    for obj in (law, hop_tracker, flown, fast):
+        assert "\n" not in repr(obj) and len(repr(obj)) <= 120

@@ -209,3 +209,12 @@ def test_trim_start_is_straight_flight_at_the_first_point():
     np.testing.assert_array_equal(x0[14:], CORNER.position[0] * [1.0, 1.0, -1.0])
     with pytest.raises(ValueError, match="heading must be a real number"):
         sampled.trim_start(HELI, CORNER, heading="north")
+
+
+def test_repr_is_the_horizon_the_heading_in_degrees_and_the_plan():
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT, horizon=1.0, hold=np.deg2rad(30.0))
+    assert repr(ctl) == "MPCTracker(dt 0.05 s, horizon 1 s (20 steps), heading hold 30 deg, 7 s plan)"
+    assert repr(ctl.problem) == "BoxLQ(141 stages, 17 states, 4 inputs, time-varying, affine dynamics)"
+    ctl.failures = 2
+    assert repr(ctl) == ("MPCTracker(dt 0.05 s, horizon 1 s (20 steps), heading hold 30 deg, "
+                         "2 failed windows, 7 s plan)")

@@ -211,3 +211,13 @@ def test_assemble_is_matrices():
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_repr_says_the_condition_sizes_and_what_is_scaled():
+    heli = R50()
+    assert repr(heli) == "R50(hover, 17 states, 4 inputs)"
+    assert repr(heli.scaled({"X_u": [0.9, 1.0, 1.25]})) == (
+        "R50(hover, 17 states, 4 inputs; 3 models, X_u x0.9 to 1.25)")
+    many = {name: [1.0, 1.1] for name in ("X_u", "M_a", "Z_w", "L_b")}
+    assert repr(heli.scaled(many)) == (
+        "R50(hover, 17 states, 4 inputs; 2 models, scaled X_u, M_a, Z_w and 1 more)")

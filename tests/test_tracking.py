@@ -202,3 +202,14 @@ def test_bryson_weights_design_a_stable_loop(plant):
     d = tracking.design(plant, 1.0, Q, R)
     assert d.is_stable
     np.testing.assert_array_equal(d.Q, Q)
+
+
+def test_repr_names_the_plant_the_weights_and_the_slowest_pole(plant, case1, case3):
+    assert repr(case1) == (
+        "TrackingDesign(R-50 cruise, eta=0.01, Q=0.01 I, R=0.01 I; max Re(pole) = -0.009999)")
+    assert repr(case3) == "TrackingDesign(R-50 cruise, eta=5, Q=I, R=I; max Re(pole) = -0.8969)"
+    R = np.eye(4)
+    R[0, 1] = R[1, 0] = 0.5
+    other = tracking.design(plant, eta=5, Q=np.arange(1.0, 18.0), R=R)
+    assert repr(other) == "TrackingDesign(R-50 cruise, eta=5, Q=diag 1 to 17, R=full; max Re(pole) = -1.096)"
+    assert case3 == case3                   # the fields still compare as before

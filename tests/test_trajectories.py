@@ -412,3 +412,13 @@ def test_window_of_a_resampled_paper_trajectory():
 def test_window_bad_bounds(t0, t1, match):
     with pytest.raises(ValueError, match=match):
         _ramp().window(t0, t1)
+
+
+def test_repr_is_one_line_with_span_sampling_length_and_speed(short_ref):
+    uneven = tr.Reference(t=[0.0, 1.0, 1.5], position=[[0, 0, 0], [3, 4, 0], [3, 4, 12]],
+                          velocity=[[3, 4, 0], [0, 0, 24], [0, 0, 0]])
+    assert repr(short_ref) == (
+        "Reference(0 to 3 s, 31 samples at dt 0.1 s, 20.1 ft long, max speed 10.05 ft/s)")
+    assert repr(uneven) == "Reference(0 to 1.5 s, 3 samples at dt 0.5 to 1 s, 17 ft long, max speed 24 ft/s)"
+    assert repr(tr.paper_trajectory("rectangle")) == (
+        "Reference(0 to 125 s, 1251 samples at dt 0.1 s, 1,200 ft long, max speed 10.01 ft/s)")
