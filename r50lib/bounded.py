@@ -74,7 +74,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pandas as pd
@@ -82,6 +82,7 @@ from threadpoolctl import threadpool_limits
 
 from . import metrics, qp, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, as_progress
+from .digits import number
 from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
@@ -100,7 +101,7 @@ TERMINAL_COSTS = ("lqr", None)
 _TOL_RANGE = (1e-12, 1e-2)
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, repr=False)
 class BoundedSolution(Simulation):
     """A bounded run (:func:`optimal` or :func:`mpc`) with its optimality certificate.
 
@@ -133,13 +134,19 @@ class BoundedSolution(Simulation):
         was issued).
     """
 
-    costate: np.ndarray = field(repr=False)
+    costate: np.ndarray
     cost: float
     pmp_residual: float
     iterations: int
     solve_time: float
-    solve_times: np.ndarray = field(repr=False)
+    solve_times: np.ndarray
     converged: bool
+
+    def _verdicts(self) -> list[str]:
+        """The run's verdicts, then the cost and how the solver ended."""
+        solver = "converged" if self.converged else "not converged"
+        return [*super()._verdicts(), f"cost {number(self.cost)}",
+                f"{solver} in {self.iterations} iterations"]
 
     def _signals(self) -> list[tuple[tuple[str, ...], np.ndarray]]:
         """The columns of :meth:`Simulation.to_frame` plus the costate ``p_<state>``."""

@@ -32,7 +32,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import ClassVar
 
@@ -281,7 +281,7 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
 # Results.
 # ---------------------------------------------------------------------------------
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, repr=False)
 class Flight(metrics.Run):
     """One flight on the truth model, a :class:`r50lib.metrics.Run`.
 
@@ -312,12 +312,17 @@ class Flight(metrics.Run):
 
     default_frame: ClassVar[str] = "inertial"
 
-    states: np.ndarray = field(repr=False)
-    heading_reference: np.ndarray = field(repr=False)
+    states: np.ndarray
+    heading_reference: np.ndarray
     label: str
-    design: TrackingDesign | None = field(default=None, repr=False)
+    design: TrackingDesign | None = None
     bounds: str | None = None
     substeps: int = 1
+
+    def _identity(self) -> list[str]:
+        """The controller's label (which says its bounds), and the RK4 steps per sample
+        when there are several."""
+        return [repr(self.label), *([f"{self.substeps} substeps"] if self.substeps > 1 else [])]
 
     @property
     def x(self) -> np.ndarray:

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING, ClassVar
 
@@ -57,6 +57,7 @@ import pandas as pd
 
 from . import frames
 from ._validation import InputTypeError, as_choice, as_finite_array, as_finite_float
+from .digits import number
 from .limits import PAPER_LIMITS_DEG
 from .model import INPUT_NAMES, STATE_INDEX, VELOCITY_INDEX
 from .trajectories import Reference
@@ -470,13 +471,34 @@ class Run(ABC):
     default_frame: ClassVar[str] = "local"
 
     t: np.ndarray
-    u: np.ndarray = field(repr=False)
-    reference: Reference = field(repr=False)
-    design: TrackingDesign | None = field(repr=False)
+    u: np.ndarray
+    reference: Reference
+    design: TrackingDesign | None
     bounds: str | None
-    lower: np.ndarray = field(repr=False)
-    upper: np.ndarray = field(repr=False)
+    lower: np.ndarray
+    upper: np.ndarray
     spectral_radius: float = float("nan")
+
+    def __repr__(self) -> str:
+        """One line: what flew (:meth:`_identity`), the time grid, and after a semicolon
+        the verdicts (:meth:`_verdicts`). A subclass is a dataclass with ``repr=False``,
+        so that it keeps this repr."""
+        grid = f"{number(self.t[0])} to {number(self.t[-1])} s at dt {number(self.dt)} s"
+        return (f"{type(self).__name__}({', '.join([*self._identity(), grid])}; "
+                f"{', '.join(self._verdicts())})")
+
+    def _identity(self) -> list[str]:
+        """What flew, for :meth:`__repr__`: the design's plant and eta, and the bounds."""
+        design = [] if self.design is None else [self.design.plant.name, f"eta={self.design.eta:g}"]
+        return [*design, self.bounds or "unbounded"]
+
+    def _verdicts(self) -> list[str]:
+        """The run's verdicts, for :meth:`__repr__`: when it diverged, or whether it is
+        stable; then the spectral radius of a fixed linear feedback."""
+        verdict = (f"diverged at {number(self.divergence_time)} s" if self.diverged
+                   else "stable" if self.stable else "unstable")
+        radius = [] if np.isnan(self.spectral_radius) else [f"spectral radius {number(self.spectral_radius)}"]
+        return [verdict, *radius]
 
     @abstractmethod
     def _integrated_states(self) -> np.ndarray:

@@ -71,6 +71,7 @@ import numpy as np
 from scipy.linalg import blas, lapack
 
 from ._validation import as_finite_array, as_weight, as_weight_stack
+from .digits import bound, number
 
 __all__ = ["BLOCK_INVARIANT", "BLOCK_VARYING", "BoxLQ", "BoxLQSolution", "ConvergenceWarning",
            "Condenser", "Factorization", "solve", "shift", "projected_residual", "box_residual"]
@@ -208,6 +209,23 @@ class BoxLQ:
         for name, value in checked.items():
             object.__setattr__(self, name, value)
 
+    def __repr__(self) -> str:
+        """One line: the sizes, and what the problem has beyond a time-invariant one.
+
+        Examples
+        --------
+        >>> BoxLQ(Phi=np.eye(2), Gamma=np.eye(2), z0=[1.0, 0.0], Hz=np.eye(2), hz=np.zeros((5, 2)),
+        ...       Hu=np.eye(2), lower=[-1.0, -1.0], upper=[1.0, 1.0], offset=np.zeros((5, 2)))
+        BoxLQ(5 stages, 2 states, 2 inputs, time-invariant, affine dynamics)
+        """
+        parts = [f"{self.steps} stages", f"{self.hz.shape[1]} states", f"{self.Gamma.shape[-1]} inputs",
+                 "time-varying" if self.time_varying else "time-invariant"]
+        if self.terminal is not None:
+            parts.append("terminal cost")
+        if self.offset is not None:
+            parts.append("affine dynamics")
+        return f"BoxLQ({', '.join(parts)})"
+
     @classmethod
     def _trusted(cls, **values) -> BoxLQ:
         """A problem from already checked arrays (no validation)."""
@@ -301,6 +319,14 @@ class BoxLQSolution:
     converged: bool
     residual: float
     solve_time: float
+
+    def __repr__(self) -> str:
+        """One line: the stages, how the solver ended, its residual (as a bound, when it is
+        finite) and time."""
+        solver = "converged" if self.converged else "not converged"
+        residual = bound(self.residual) if np.isfinite(self.residual) else number(self.residual)
+        return (f"BoxLQSolution({self.u.shape[0]} stages, {solver} in {self.iterations} iterations, "
+                f"residual {residual}, {number(self.solve_time)} s)")
 
 
 # --- condensed blocks --------------------------------------------------------------

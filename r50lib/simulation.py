@@ -28,7 +28,7 @@ run (divergence, spectral radius, stability, the Table 2 MSE) are those of
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -166,7 +166,7 @@ def spectral_radius(design: TrackingDesign, dt) -> float:
     return _radius(Phi, Gamma, design.K, M)
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, repr=False)
 class Simulation(metrics.Run):
     """One simulated flight of the sampled linear loop along a reference (Section 4).
 
@@ -195,8 +195,8 @@ class Simulation(metrics.Run):
         linear feedback.
     """
 
-    x: np.ndarray = field(repr=False)
-    position: np.ndarray = field(repr=False)
+    x: np.ndarray
+    position: np.ndarray
 
     @classmethod
     def from_states(cls, design: TrackingDesign, reference: Reference, z, u, *,

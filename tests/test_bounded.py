@@ -374,3 +374,11 @@ def test_tight_asymmetric_limits_and_a_random_initial_state_converge_or_warn(cas
             converged += 1
         assert np.all(sol.u >= sol.lower) and np.all(sol.u <= sol.upper)
     assert converged >= 22                             # measured: 23 of 24
+
+
+def test_repr_adds_the_cost_and_the_solver_to_the_run(short_ref):
+    sol = bounded.optimal(design(r50("cruise"), eta=5, Q=1, R=1), short_ref, dt=0.1)
+    text = repr(sol)
+    assert text == ("BoundedSolution(R-50 cruise, eta=5, optimal, 0 to 3 s at dt 0.1 s; stable, "
+                    f"cost 7,373, converged in {sol.iterations} iterations)")
+    assert len(text) <= 120

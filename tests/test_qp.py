@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 
 import numpy as np
@@ -317,3 +318,14 @@ def test_a_missing_generic_solver_says_how_to_install_it(monkeypatch):
                        hz=np.zeros((2, 1)), Hu=np.eye(1), lower=-np.ones(1), upper=np.ones(1))
     with pytest.raises(ImportError, match=r'osqp is not installed: pip install "r50lib\[bench\]"'):
         generic_qp.solve_osqp(problem)
+
+
+def test_reprs_are_the_sizes_and_how_the_solve_ended():
+    problem = qp.BoxLQ(Phi=np.eye(2), Gamma=np.eye(2)[:, :1], z0=np.ones(2), Hz=np.eye(2),
+                       hz=np.zeros((3, 2)), Hu=np.eye(1), lower=-np.ones(1), upper=np.ones(1))
+    assert repr(problem) == "BoxLQ(3 stages, 2 states, 1 inputs, time-invariant)"
+    window = problem.window(1, 3, np.zeros(2), (np.eye(2), np.zeros(2)))
+    assert repr(window) == "BoxLQ(2 stages, 2 states, 1 inputs, time-invariant, terminal cost)"
+    sol = qp.solve(problem, tol=1e-10)
+    assert re.fullmatch(rf"BoxLQSolution\(3 stages, converged in {sol.iterations} iterations, "
+                        r"residual < 1e-\d+, [0-9.e-]+ s\)", repr(sol))

@@ -222,3 +222,15 @@ def test_closed_loop_rejects():
     with pytest.raises(ValueError, match="lower must be <= upper"):
         closed_loop(np.eye(1), np.eye(1), np.eye(1), np.eye(1), np.zeros((1, 1)),
                     lower=[1], upper=[0])
+
+
+def test_repr_is_what_flew_the_grid_and_the_verdicts(case1, case3, short_ref):
+    # At dt = 0.1 s the sampled loop of Cases 3-4 is unstable (spectral radius > 1) and
+    # diverges within the 3 s; the clamped Case 1 law does not diverge in that time.
+    assert repr(simulate(case3, short_ref, dt=0.1)) == (
+        "Simulation(R-50 cruise, eta=5, unbounded, 0 to 3 s at dt 0.1 s; diverged at 1.4 s, "
+        "spectral radius 6.478)")
+    text = repr(simulate(case1, short_ref, dt=0.1, bounds="saturate"))
+    assert text == ("Simulation(R-50 cruise, eta=0.01, saturate, 0 to 3 s at dt 0.1 s; unstable, "
+                    "spectral radius 4.928)")
+    assert len(text) <= 120
