@@ -15,10 +15,10 @@ from pathlib import Path
 
 # symbol (LaTeX), unit, meaning and sign
 STATES = {
-    "e_x": (r"e_x", "ft", "tracking error along the body-integrated x (eq. 38)",
+    "e_x": (r"e_x", r"ft, scaled by $\eta$", "tracking error along the body-integrated x (eq. 38)",
             r"$e = \eta\,(r - \text{position})$: positive while the reference is ahead"),
-    "e_y": (r"e_y", "ft", "tracking error along the body-integrated y (eq. 38)", "as $e_x$"),
-    "e_z": (r"e_z", "ft", "tracking error along the body-integrated z (eq. 38)",
+    "e_y": (r"e_y", r"ft, scaled by $\eta$", "tracking error along the body-integrated y (eq. 38)", "as $e_x$"),
+    "e_z": (r"e_z", r"ft, scaled by $\eta$", "tracking error along the body-integrated z (eq. 38)",
             "as $e_x$; z is down"),
     "u": (r"u", "ft/s", "forward velocity, body x axis", "positive forward"),
     "v": (r"v", "ft/s", "lateral velocity, body y axis", "positive to the right"),
