@@ -14,7 +14,7 @@ N, E, D states against the reference).
    2 deg of its reference, at a bound <= 5 % of the time; and the baseline, the same
    gain-scheduled LQR with trim feedforward only (``feedforward="trim"``).
 2. The paper's Cases 1-4 on the same flights (:func:`r50lib.truth_cases.fly_case`): the
-   law as published (cruise design; Cases 3-4 clamped by eq. 56) and designed on hover.
+   law as published (cruise design; Cases 3-4 saturated by eq. 56) and designed on hover.
 3. The tracker in a steady 10 ft/s crosswind, and from a start 5 ft off the path (what
    the regulator is for; no target).
 4. Speed: one 165 s flight (the rectangle) in <= 5 s wall, best of ``--repeat``, with

@@ -22,7 +22,7 @@ hardly excites those modes).
    and E, finite, inside the limits of eqs. (45)-(48); median solve <= 10 ms, worst
    <= 50 ms (``ctl.solve_times``: ``time.perf_counter`` around each window's solve inside
    the controller, single-threaded BLAS).
-2. Peers on the same paths, in the same run: the paper's clamped LQR (eq. 56; Case 3
+2. Peers on the same paths, in the same run: the paper's saturated LQR (eq. 56; Case 3
    weights on the rectangle, Case 4 on the rectangle + circle, designed on the cruise
    model as published and on hover) and the flight-worthy tracker
    (:func:`r50lib.tracker.tracker`), both at dt = 0.01 s (as the flight-worthy tracker's flights); the
@@ -143,7 +143,7 @@ def bench_peers(heli, runs) -> None:
         for condition in ("cruise", "hover"):
             law = controller.paper_law(case.design(condition), ref, FLIGHT_DT, bounds="saturate")
             fl = flight.fly(heli, law, ref, FLIGHT_DT)
-            print(f"  {name}: Case {case.number} clamped LQR (eq. 56), {condition} design: "
+            print(f"  {name}: Case {case.number} saturated LQR (eq. 56), {condition} design: "
                   f"{_lost(fl, flight.summary(fl))}")
         fl = flight.fly(heli, tracker.tracker(heli, ref, FLIGHT_DT), ref, FLIGHT_DT)
         print(f"  {name}: flight-worthy tracker: {_lost(fl, flight.summary(fl))}")

@@ -20,9 +20,9 @@ inertial. Each study is :func:`r50lib.robustness.monte_carlo` in a process pool 
    log-normal factor): the fraction stable (target >= 95 %) and the 95th-percentile
    RMS 3-D error over the nominal model's (target <= 2), for the tracker and for the
    paper's law with the Case 1 weights (unbounded, eq. 33) and the Case 3 weights
-   (clamped, eq. 56), each designed on the hover model (the flight's nominal model) and
+   (saturated, eq. 56), each designed on the hover model (the flight's nominal model) and
    on the cruise model (as published). The fraction that tracks is printed beside the
-   fraction stable: a clamped law can lose the path and stay "stable".
+   fraction stable: a saturated law can lose the path and stay "stable".
 3. Speed: the wall time of the first study of 2 (``samples`` x one 165 s flight,
    batched; target <= 60 s on this 2-core machine), the tracker's design excluded, with
    a peer measured in the same run: one flight of the same tracker by ``flight.fly``
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
         for number in (1, 3):
             bounds = "saturate" if load_cases()[number].bounded else None
             for model, designs in (("hover", hover), ("cruise", cruise)):
-                controllers[f"paper Case {number} ({'clamped' if bounds else 'unbounded'}), "
+                controllers[f"paper Case {number} ({'saturated' if bounds else 'unbounded'}), "
                             f"{model} design"] = controller.paper_law(designs[number], ref, DT,
                                                                       bounds=bounds)
         first = None

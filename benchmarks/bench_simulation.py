@@ -12,7 +12,7 @@ Run from the repository root::
 
    - Case 1 (unbounded LQR) on the rectangle: the loop as a discrete linear
      ``control.StateSpace`` driven by the reference;
-   - the clamped Case 3 law (eq. 56 with p = K x) on a 5 ft hop at 1 ft/s (a reference
+   - the saturated Case 3 law (eq. 56 with p = K x) on a 5 ft hop at 1 ft/s (a reference
      it survives; on the paper's rectangle it diverges): a discrete ``control.nlsys``
      whose update clips the input.
 """
@@ -108,7 +108,7 @@ def main(argv=None) -> int:
     results = [
         compare("Case 1 unbounded LQR, rectangle (control.ss)", low, rectangle, None,
                 _linear_loop(low, DT)),
-        compare("Case 3 clamped LQR, 5 ft hop (control.nlsys)", high, hop, "saturate",
+        compare("Case 3 saturated LQR, 5 ft hop (control.nlsys)", high, hop, "saturate",
                 _clamped_loop(high, DT, lower, upper)),
     ]
     print(f"simulate vs control.input_output_response, dt = {DT} s (best of 5 / best of 3)")

@@ -83,7 +83,7 @@ class Problem:
     lower, upper : (4,) numpy.ndarray
         Input bounds in rad.
     saturate : bool
-        Clamp the inputs to the bounds.
+        Clip the inputs to the bounds.
     """
 
     A: np.ndarray
@@ -129,7 +129,7 @@ def simulate_batch(problem: Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
     """Integrate D closed loops together and return their accumulated metrics.
 
     ``u_k = -Kz z_k - G r_k`` with ``Kz = K M`` (D, 4, 17) and ``G = eta K_e``
-    (D, 4, 3), clamped to the bounds when ``problem.saturate``;
+    (D, 4, 3), clipped to the bounds when ``problem.saturate``;
     ``z_{k+1} = Phi z_k + Gamma u_k`` from ``z_0 = 0`` for k = 0..N-1; the state
     metrics over k = 0..N. These are the semantics of
     :func:`r50lib.simulation.simulate`.

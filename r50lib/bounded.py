@@ -1,16 +1,16 @@
-"""Bounded control, paper Section 3.3, eqs. (45)-(56): clamped LQR, the bounded optimum, MPC.
+"""Bounded control, paper Section 3.3, eqs. (45)-(56): saturated LQR, the bounded optimum, MPC.
 
 The module holds one concept: bounded control, eqs. 45-56.
 
 The paper derives the bounded control from Pontryagin's minimum principle: with the
 Hamiltonian of eq. (49) and a diagonal R, the minimizer over the box of eqs. (45)-(48)
-is the unbounded control ``u~ = -R^-1 B' p`` (eqs. 51, 55) clamped to the limits
-(eq. 56). It then warns that clamping the *unbounded solution* is not the bounded
+is the unbounded control ``u~ = -R^-1 B' p`` (eqs. 51, 55) clipped to the limits
+(eq. 56). It then warns that clipping the *unbounded solution* is not the bounded
 optimum. Both statements hold (NOTES erratum 10): eq. (56) is exact when ``p`` is the
 costate of the **bounded** two-point boundary-value problem, not ``p = P x``. This
 module computes three things so the difference can be measured:
 
-* :func:`saturated` -- eq. (56) with ``p = P x_aug``: the LQR law clamped, in closed loop
+* :func:`saturated` -- eq. (56) with ``p = P x_aug``: the LQR law clipped, in closed loop
   (:func:`r50lib.simulation.simulate` with ``bounds="saturate"``);
 * :func:`optimal` -- the true finite-horizon bounded optimum on the zero-order-hold
   grid, with its discrete costate, for which eq. (56) holds to the solver tolerance;
@@ -47,12 +47,12 @@ continuous costate ``p(t_k)`` of eqs. (49)-(51) as ``dt -> 0``. With it, eq. (56
 
 .. math::
 
-    u_k = \\mathrm{clamp}\\left(-R^{-1} (\\Gamma_{aug} / dt)^T p_{k+1}\\right), \\qquad
+    u_k = \\mathrm{clip}\\left(-R^{-1} (\\Gamma_{aug} / dt)^T p_{k+1}\\right), \\qquad
     \\Gamma_{aug} = M \\Gamma = [0; \\Gamma_x],
 
 (``Gamma_aug / dt -> B_aug`` of eq. 43), and ``pmp_residual`` is the largest violation
 of it over the run. For a non-diagonal R the projected form
-``u - clamp(u - D^-1 (R u + (Gamma_aug / dt)' p))``, ``D = diag(R)``, is used; it equals
+``u - clip(u - D^-1 (R u + (Gamma_aug / dt)' p))``, ``D = diag(R)``, is used; it equals
 the above for a diagonal R (eq. 53) and is zero exactly at the optimum in both cases.
 
 Method
@@ -120,7 +120,7 @@ class BoundedSolution(Simulation):
     cost : float
         The discrete cost ``J`` (module docstring) of the run.
     pmp_residual : float
-        ``max_k |u_k - clamp(-R^-1 (Gamma_aug/dt)' p_{k+1})|`` in rad: eq. (56) with the
+        ``max_k |u_k - clip(-R^-1 (Gamma_aug/dt)' p_{k+1})|`` in rad: eq. (56) with the
         bounded problem's costate (projected form with ``diag(R)`` for a non-diagonal R).
     iterations : int
         Interior-point iterations (summed over the windows for :func:`mpc`).
@@ -147,9 +147,9 @@ class BoundedSolution(Simulation):
 
 
 def saturated(design: TrackingDesign, reference: Reference, dt=0.01, limits=None) -> Simulation:
-    """Eq. (56) with ``p = P x_aug``: the LQR law of eq. (33), clamped, in closed loop.
+    """Eq. (56) with ``p = P x_aug``: the LQR law of eq. (33), clipped, in closed loop.
 
-    This is what the paper warns is *not* the bounded optimum. Each input is clamped to
+    This is what the paper warns is *not* the bounded optimum. Each input is clipped to
     eqs. (45)-(48) at every sample; saturation opens the loop, so an aggressive design
     can diverge although its linear loop is stable: check ``.stable`` / ``.diverged``.
 

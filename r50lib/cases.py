@@ -10,7 +10,7 @@ method, bounded ones first, and the first bounded method stands for the paper's
 bounded optimum (Section 3.3); an unbounded case runs the unbounded methods, the
 first being the paper's LQR law (eq. 33) (:func:`paper_method`). The bounded methods
 are the bounded optimum of :func:`r50lib.bounded.optimal` (the paper's method of
-Cases 3-4), the clamped LQR law (eq. 56 with p = K x) and receding horizon
+Cases 3-4), the saturated LQR law (eq. 56 with p = K x) and receding horizon
 (:func:`r50lib.bounded.mpc`). Adding a method is one entry
 ``key: Method(label, fly, bounded)``; ``fly(design, reference, dt, limits)`` returns
 a :class:`r50lib.simulation.Simulation` (:meth:`Simulation.from_states` builds one

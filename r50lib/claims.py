@@ -1,21 +1,24 @@
 """What reproduces: the paper's Table 2 and its claims, judged in every frame.
 
-The module holds one concept: the paper's claims judged per frame.
+The module holds one concept: the paper's claims, judged in each frame and on the truth model.
 
 The paper states its results as a table of mean square errors (Table 2) and as
 claims in words (Sections 4-5). Both are measured here on our flights of Cases 1-4,
 each case flown by the paper's method (:func:`r50lib.cases.paper_method`: unbounded
-LQR for Cases 1-2, the bounded optimum for Cases 3-4), and **in every frame** of
-:data:`FRAMES`:
+LQR for Cases 1-2, the bounded optimum for Cases 3-4), in the three frames of the
+linear model and on the truth model (the entries of :data:`FRAMES`):
 
 - ``body``: the body-integrated position (x, y, -z) and velocity (u, v, -w), what
   the controller compares with the reference (eqs. 38-39);
-- ``local``: eq. (58) applied to the position and the velocity, as the paper prints
-  its results (erratum 8);
+- ``local``: eq. (58) applied to the position and the velocity, the local horizon
+  frame in which the paper presents its results (Section 4; erratum 8);
 - ``inertial``: the physical flight path, the local velocity of eq. (58) integrated;
-- ``nonlinear``: the paper's law flown on the quasi-nonlinear R-50 of
-  :mod:`r50lib.nonlinear` (the truth model, not the model it was designed on), along
-  the same reference, measured on its inertial path (:func:`paper_law_on_truth`).
+- ``truth``: not a frame of the same flight but another plant: the paper's law flown
+  on the quasi-nonlinear R-50 of :mod:`r50lib.nonlinear` (the truth model, not the
+  model it was designed on), along the same reference, measured in the inertial
+  frame (:func:`paper_law_on_truth`). For Cases 3-4 it is also another law: the
+  bounded optimum is an open-loop plan, so the truth model flies the saturated LQR
+  (eq. 56 with ``p = K x``), the feedback form of eq. (56) as the paper writes it.
 
 The first three are views of one flight on the linear design model; they agree while
 the attitude is small, and with the paper's Case 3-4 weights the heading swings far
@@ -24,23 +27,26 @@ flight: the one that says what a helicopter flying the paper's law would do.
 
 Frames
 ------
-A frame is an entry ``key: Frame(name, meaning, view)`` of :data:`FRAMES`:
+An entry of :data:`FRAMES` is ``key: Frame(name, meaning, view, plant)``:
 ``view(case, sim)`` takes a case and the flight of its paper method (a
 :class:`r50lib.simulation.Simulation`) and returns the run to measure (a
 :class:`r50lib.metrics.Run`, :func:`r50lib.metrics.as_run`), the frame of
 :func:`r50lib.metrics.flown_path` to measure it in and the label of the method flown.
-Adding a frame is one entry; Table 2 (:func:`table2`), the claims (:func:`judge`),
-``claims.csv``, the printed verdicts and the Table 2 figure then carry it. The ``nonlinear``
-frame is such an entry: its view flies the case on the truth model
-(:func:`paper_law_on_truth`) and measures the flight along its inertial path.
+Adding an entry is enough for Table 2 (:func:`table2`), the claims (:func:`judge`),
+``claims.csv``, the printed verdicts and the Table 2 figure to carry it. The ``truth``
+entry is such an entry: its view flies the case on the truth model
+(:func:`paper_law_on_truth`) and measures the flight in the inertial frame.
 
 Claims
 ------
 :data:`CLAIMS` lists the paper's claims, each with the paper's own figure and a test
 that gives, per frame, our figure and whether the claim holds
 (``judge(flights, paper) -> Finding``). A claim that needs a run which diverged or
-was not flown cannot be judged in that frame (``holds = None``). :func:`verdict` sums
-the frames up: "holds", "does not hold", or "holds only in the <frame> frame".
+was not flown cannot be judged in that frame (``holds = None``). A claim is judged on
+the law flown, and a finding that holds by construction of that law (the saturated
+LQR keeps its inputs within the limits because it clips them) says so, in its text
+and in the verdict. :func:`verdict` sums the entries up: "holds", "does not hold", or
+"holds only in the <frame> frame" (or "on the truth model, inertial frame").
 """
 
 from __future__ import annotations
@@ -79,11 +85,15 @@ class Frame:
     view : callable
         ``view(case, sim) -> (run, frame, method)``: the run to measure, a frame of
         :func:`r50lib.metrics.flown_path` and the label of the method flown.
+    plant : {"linear", "truth"}, optional
+        The model flown: the linear design model (a frame of its flight, the default)
+        or the truth model (another flight).
     """
 
     name: str
     meaning: str
     view: Callable[[Case, Simulation], tuple[Simulation, str, str]]
+    plant: str = "linear"
 
 
 def _kinematic(frame: str) -> Callable[[Case, Simulation], tuple[Simulation, str, str]]:
@@ -106,10 +116,10 @@ def paper_law_on_truth(case: Case, reference, dt: float):
     """The paper's law of ``case`` flown on the quasi-nonlinear R-50 (hover), inertial.
 
     The law as published: designed on the cruise model (``case.design()``), unbounded
-    for Cases 1-2 (eq. 33) and clamped by eq. (56) with ``p = K x`` for Cases 3-4. The
-    bounded optimum, the paper's method of Cases 3-4, is an open-loop plan on the
-    design model (:func:`r50lib.bounded.optimal`), not a feedback law: its feedback
-    form as the paper writes it (eq. 56) is the clamp. Returns a
+    for Cases 1-2 (eq. 33) and the saturated LQR, eq. (56) with ``p = K x``, for Cases
+    3-4. The bounded optimum, the paper's method of Cases 3-4, is an open-loop plan on
+    the design model (:func:`r50lib.bounded.optimal`), not a feedback law: its feedback
+    form as the paper writes it (eq. 56) is the saturated LQR. Returns a
     :class:`r50lib.flight.Flight` on ``reference`` at ``dt``.
     """
     bounds = "saturate" if case.bounded else None
@@ -118,12 +128,13 @@ def paper_law_on_truth(case: Case, reference, dt: float):
 
 
 def _on_truth(case: Case, sim: Simulation):
-    label = ("clamped LQR (eq. 56 with p = Kx)" if case.bounded else METHODS["lqr"].label)
+    label = METHODS["saturated" if case.bounded else "lqr"].label
     return (paper_law_on_truth(case, sim.reference, sim.dt), "inertial",
             f"{label}, cruise design, on the quasi-nonlinear R-50")
 
 
-#: The frames every claim and Table 2 are judged in, in the order they are shown.
+#: What every claim and Table 2 are judged in, in the order shown: the three frames of
+#: the linear model's flight, then the flight on the truth model (inertial frame).
 FRAMES: dict[str, Frame] = {
     "body": Frame("body-integrated", "the body-integrated position and the body velocity, "
                   "what the controller tracks (eqs. 38-39)", _kinematic("body")),
@@ -131,9 +142,11 @@ FRAMES: dict[str, Frame] = {
                    "paper prints its results", _kinematic("local")),
     "inertial": Frame("inertial", "the physical flight path: the local velocity of eq. (58) "
                       "integrated", _kinematic("inertial")),
-    "nonlinear": Frame("nonlinear model", "the paper's law flying the quasi-nonlinear R-50 (the "
-                       "truth model) on the same reference, its inertial path (Cases 3-4: the "
-                       "clamp of eq. 56, the feedback form of the bounded law)", _on_truth),
+    "truth": Frame("truth model, inertial", "not a frame but another plant: the paper's law "
+                   "flying the quasi-nonlinear R-50 (the truth model) on the same reference, in "
+                   "the inertial frame; for Cases 3-4 another law too, the saturated LQR (eq. "
+                   "56 with p = Kx, the feedback form of the bounded law)", _on_truth,
+                   plant="truth"),
 }
 
 
@@ -145,7 +158,7 @@ class View:
     ----------
     run : r50lib.metrics.Run
         The flight of the case's paper method (:class:`r50lib.simulation.Simulation`) or,
-        for the ``nonlinear`` frame, its flight on the truth model
+        for the ``truth`` entry, the paper's law flown on the truth model
         (:class:`r50lib.flight.Flight`).
     frame : str
         The frame of :func:`r50lib.metrics.flown_path` it is measured in.
@@ -276,10 +289,14 @@ class Finding:
         Our figure, in words and numbers.
     holds : bool or None
         None when it cannot be judged (a run diverged or was not flown).
+    by_construction : str, optional
+        When the claim holds because of how the law flown is built, why (e.g. ``"the
+        saturated LQR clips its inputs to the limits"``); empty otherwise.
     """
 
     text: str
     holds: bool | None
+    by_construction: str = ""
 
 
 @dataclass(frozen=True)
@@ -385,7 +402,11 @@ def _within_limits(flown, _paper) -> Finding:
         return skip
     worst = {n: flown[n].peak_over_limit() for n in (3, 4)}
     text = ", ".join(f"Case {n} {v:.3f}" for n, v in worst.items())
-    return Finding(text, bool(max(worst.values()) <= 1.0 + 1e-9))
+    holds = bool(max(worst.values()) <= 1.0 + 1e-9)
+    if holds and all(flown[n].run.bounds == "saturate" for n in (3, 4)):
+        why = "the saturated LQR clips every input to its limit"
+        return Finding(f"{text} (by construction: {why})", holds, why)
+    return Finding(text, holds)
 
 
 def _case1_end(flown, _paper) -> Finding:
@@ -475,14 +496,18 @@ CLAIMS: tuple[Claim, ...] = (
 )
 
 
-def verdict(holds: Mapping[str, bool | None]) -> str:
+def verdict(holds: Mapping[str, bool | None], by_construction: Mapping[str, str] | None = None
+            ) -> str:
     """The verdict over the frames: ``"holds"``, ``"does not hold"``, ``"holds only in
-    the body-integrated frame"``, ...; frames that cannot judge are named.
+    the body-integrated frame"``, ...; frames that cannot judge are named, and so are
+    those where the claim holds only by construction of the law flown.
 
     Parameters
     ----------
     holds : mapping of frame key to bool or None
         Keys of :data:`FRAMES`, in order.
+    by_construction : mapping of frame key to str, optional
+        Per key where the claim holds by construction, why (:attr:`Finding.by_construction`).
 
     Examples
     --------
@@ -492,21 +517,35 @@ def verdict(holds: Mapping[str, bool | None]) -> str:
     'holds'
     >>> verdict({"body": False, "local": None, "inertial": False})
     'does not hold (cannot be judged in the local (eq. 58) frame)'
+    >>> verdict({"body": False, "truth": True}, {"truth": "the saturated LQR clips its inputs"})
+    'holds only on the truth model, inertial frame (by construction: the saturated LQR clips its inputs)'
+    >>> verdict({"body": True, "truth": True}, {"truth": "the saturated LQR clips its inputs"})
+    'holds (on the truth model, inertial frame: by construction, the saturated LQR clips its inputs)'
     """
     as_instance(holds, "holds", Mapping, "a mapping of frame key to True, False or None")
+    by_construction = {} if by_construction is None else by_construction
 
     def names(keys) -> str:
-        listed = [FRAMES[k].name for k in keys]
-        joined = listed[0] if len(listed) == 1 else ", ".join(listed[:-1]) + " and " + listed[-1]
-        return f"the {joined} frame" + ("s" if len(listed) > 1 else "")
+        linear = [FRAMES[k].name for k in keys if FRAMES[k].plant == "linear"]
+        parts = []
+        if linear:
+            joined = linear[0] if len(linear) == 1 else ", ".join(linear[:-1]) + " and " + linear[-1]
+            parts.append(f"in the {joined} frame" + ("s" if len(linear) > 1 else ""))
+        parts += [f"on the {FRAMES[k].name} frame" for k in keys if FRAMES[k].plant != "linear"]
+        return " and ".join(parts)
 
     yes = [k for k, v in holds.items() if v is True]
     no = [k for k, v in holds.items() if v is False]
     unknown = [k for k, v in holds.items() if v is None]
     if not yes and not no:
         return "cannot be judged"
-    text = "holds" if not no else "does not hold" if not yes else f"holds only in {names(yes)}"
-    return text + (f" (cannot be judged in {names(unknown)})" if unknown else "")
+    text = "holds" if not no else "does not hold" if not yes else f"holds only {names(yes)}"
+    built = [k for k in yes if by_construction.get(k)]
+    if built:
+        why = "; ".join(dict.fromkeys(by_construction[k] for k in built))
+        text += f" (by construction: {why})" if built == yes else \
+            f" ({names(built)}: by construction, {why})"
+    return text + (f" (cannot be judged {names(unknown)})" if unknown else "")
 
 
 def judge(flown: Mapping[str, Mapping[int, View]], paper: pd.DataFrame | None = None
@@ -536,7 +575,8 @@ def judge(flown: Mapping[str, Mapping[int, View]], paper: pd.DataFrame | None = 
         for fkey, finding in found.items():
             row[fkey] = finding.text
             row[f"{fkey}_holds"] = finding.holds
-        row["verdict"] = verdict({k: f.holds for k, f in found.items()})
+        row["verdict"] = verdict({k: f.holds for k, f in found.items()},
+                                 {k: f.by_construction for k, f in found.items()})
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -128,7 +128,8 @@ def _parser() -> argparse.ArgumentParser:
                           f"above about 0.03 the sampled LQR loops diverge, which is reported)")
     rep.add_argument("--methods", nargs="+", choices=list(METHODS), default=None,
                      help="run only these methods where they apply, at least 'lqr' and "
-                          "'optimal' (the paper's; default: all; 'mpc' is the slowest)")
+                          "'optimal' (the paper's; default: all; 'mpc' is the slowest): "
+                          + "; ".join(f"{k}: {m.label}" for k, m in METHODS.items()))
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     swp = sub.add_parser("sweep", help="evaluate a grid of weights (eta, Q = q I, R = r I) "
                                        "and write the table and a Pareto figure")
@@ -143,7 +144,8 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--dt", type=float, default=0.01,
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} (default 0.01)")
     swp.add_argument("--bounds", choices=["saturate"], default=None,
-                     help="clamp the LQR input to eqs. (45)-(48) (default: unbounded)")
+                     help="saturate: fly the saturated LQR, the LQR input clipped to eqs. "
+                          "(45)-(48) (eq. 56 with p = Kx; default: unbounded)")
     swp.add_argument("--workers", type=int, default=1,
                      help="worker processes, at most one per chunk and per core (default 1: "
                           "this process)")

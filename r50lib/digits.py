@@ -28,7 +28,8 @@ import math
 import numpy as np
 import pandas as pd
 
-__all__ = ["SIGNIFICANT", "RATIO", "FORMAT", "significant", "number", "short", "ratio", "bound", "rounded"]
+__all__ = ["SIGNIFICANT", "RATIO", "FORMAT", "significant", "number", "short", "column", "ratio", "bound",
+           "rounded"]
 
 #: Significant digits of a derived quantity as shown.
 SIGNIFICANT = 4
@@ -81,6 +82,25 @@ def short(x: float) -> str:
     ('3.622e+04', '0.0142', '2.5e-07')
     """
     return FORMAT % x
+
+
+def column(values, digits: int = SIGNIFICANT, missing: str = "-") -> list[str]:
+    """A column of numbers as text in one format, ``digits`` significant digits each.
+
+    Plain (:func:`number`) when every finite non-zero value lies between 1e-4 and 1e9,
+    otherwise all in exponent notation, so that a reader never meets ``3.619e+04`` beside
+    ``9964``. NaN is shown as ``missing``.
+
+    >>> column([36190.4, 9964.2, 0.05677]), column([3.715e7, 0.06393, float("nan")])
+    (['36,190', '9,964', '0.05677'], ['37,150,000', '0.06393', '-'])
+    >>> column([2.5e-7, 120.8])
+    ['2.500e-07', '1.208e+02']
+    """
+    a = np.asarray(values, dtype=float).ravel()
+    finite = a[np.isfinite(a) & (a != 0)]
+    plain = bool(np.all((np.abs(finite) >= 1e-4) & (np.abs(finite) < 1e9)))
+    return [missing if np.isnan(v) else number(v, digits) if plain or v == 0 or not math.isfinite(v)
+            else f"{significant(v, digits):.{digits - 1}e}" for v in a]
 
 
 def ratio(x: float) -> str:

@@ -304,7 +304,7 @@ class Flight(metrics.Run):
     design : TrackingDesign or None
         For the paper's law: its design (the cost of eq. 44 and its error states).
     bounds : str or None
-        ``"saturate"`` for the clamped paper law, None otherwise (the tracker clamps
+        ``"saturate"`` for the saturated paper law, None otherwise (the tracker clips
         to ``lower``, ``upper`` always).
     substeps : int
         The RK4 steps of the truth model per sample (:func:`fly`).

@@ -237,7 +237,7 @@ def peak_over_limit(peak, limit) -> np.ndarray:
 def saturation_mask(u, lower, upper, rtol=SATURATION_RTOL) -> np.ndarray:
     """Whether at least one input is at or beyond its bound, at each step.
 
-    An input within ``rtol * (upper - lower)`` of a bound counts as on it, so a clamped
+    An input within ``rtol * (upper - lower)`` of a bound counts as on it, so a clipped
     input is on its bound despite rounding.
 
     Parameters
@@ -346,7 +346,7 @@ def loop_stable(diverged, radius=np.nan, max_real_pole=np.nan) -> np.ndarray:
     a stable continuous design (every pole with a negative real part) and a stable
     sampled-data loop (spectral radius < 1).
 
-    A clamped law can diverge although its linear loop is stable (saturation opens the
+    A saturated law can diverge although its linear loop is stable (saturation opens the
     loop), so divergence counts in every case.
 
     Parameters
@@ -566,7 +566,7 @@ class Run(ABC):
         continuous design and the sampled-data loop are stable (spectral radius < 1):
         :func:`loop_stable`.
 
-        A clamped law (``bounds="saturate"``) can diverge although its linear loop is
+        A saturated law (``bounds="saturate"``) can diverge although its linear loop is
         stable: saturation opens the loop.
         """
         pole = np.nan if self.design is None else self.design.closed_loop_poles.real.max()

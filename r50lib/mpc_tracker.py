@@ -3,7 +3,7 @@
 A receding-horizon (model-predictive) tracker of the interface of
 :mod:`r50lib.controller`, flown on the truth model by :func:`r50lib.flight.fly` and
 judged in the inertial frame. Where the flight-worthy tracker (:mod:`r50lib.tracker`)
-plans the whole flight once, without the limits, and clamps its regulator, this one
+plans the whole flight once, without the limits, and clips its regulator, this one
 plans the next ``horizon`` seconds from the measured state at every sample, with the
 limits of eqs. (45)-(48) in the plan: it is the paper's bounded problem (eqs. 44-48,
 :mod:`r50lib.bounded`) on the truth model linearized along the reference, solved in
@@ -39,7 +39,7 @@ a window too.
 
 with ``l = min(k + H, steps)``, ``H = round(horizon / dt)`` stages, the position error
 inertial (N, E, D states) and the heading error wrapped to +/-180 deg. The first input
-``u_k = u_bar_k + du_k`` is applied (clamped to the limits against rounding). The
+``u_k = u_bar_k + du_k`` is applied (clipped to the limits against rounding). The
 problem is a :class:`r50lib.qp.BoxLQ` window cut from one checked problem over the
 whole reference (per-stage matrices, offsets and bounds), solved by the structured
 interior point of :mod:`r50lib.qp`.

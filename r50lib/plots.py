@@ -581,7 +581,7 @@ def pareto(table, *, x: str = "energy", y=("mse_n", "mse_e", "mse_a"),
         measures it.
     law : str, optional
         The control law the table's designs were flown with (``"unbounded LQR"``, the
-        default, or e.g. ``"clamped LQR"``), named in the legend of the paper's weights
+        default, or e.g. ``"saturated LQR"``), named in the legend of the paper's weights
         with the paper's own law when it differs: the paper flies Cases 1-2 by
         unbounded LQR and Cases 3-4 by the bounded optimum, which no sweep flies.
     title : str, optional

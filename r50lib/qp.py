@@ -45,7 +45,7 @@ Iterations
 ----------
 The cold start is primal feasible: the unconstrained optimum's response to ``z_0`` and
 the offsets, plus its reference-driven part scaled into the box, tracked in closed loop
-by the unconstrained Riccati feedback with the inputs clamped inside the box. (Starting
+by the unconstrained Riccati feedback with the inputs clipped inside the box. (Starting
 off the dynamics instead lets a tight box block every Newton step when ``z_0`` is
 large: the step wants to restore the unconstrained input at once.) Once the active set
 predicted by the interior point settles, active-set steps (primal-dual active set
@@ -58,7 +58,7 @@ warm solution's active set, releasing a pinned input before it may switch bounds
 
 The costate ``lam[k]`` (k = 0..N) is the multiplier of the dynamics, i.e. the gradient
 of the optimal cost-to-go ``f`` with respect to ``z_k``; ``lam[0] = Phi_0' lam[1]``. At the
-optimum ``u_k = clamp(-H_u,k^-1 Gamma_k' lam[k+1])`` for diagonal ``H_u`` (eq. 56).
+optimum ``u_k = clip(-H_u,k^-1 Gamma_k' lam[k+1])`` for diagonal ``H_u`` (eq. 56).
 """
 
 from __future__ import annotations
@@ -680,9 +680,9 @@ class Factorization:
 # --- optimality measures --------------------------------------------------------------
 
 def projected_residual(problem: BoxLQ, u: np.ndarray, lam: np.ndarray) -> float:
-    """``max_k |u_k - clamp(u_k - D_k^-1 (H_u,k u_k + Gamma_k' lam_{k+1}))|``, ``D_k = diag(H_u,k)``.
+    """``max_k |u_k - clip(u_k - D_k^-1 (H_u,k u_k + Gamma_k' lam_{k+1}))|``, ``D_k = diag(H_u,k)``.
 
-    For diagonal ``H_u`` this is ``max_k |u_k - clamp(-H_u^-1 Gamma' lam_{k+1})|``, the
+    For diagonal ``H_u`` this is ``max_k |u_k - clip(-H_u^-1 Gamma' lam_{k+1})|``, the
     violation of eq. (56). For any ``H_u`` it is zero exactly at the optimum (a projected
     gradient step with a positive diagonal scaling is a valid optimality measure; a full
     ``H_u^-1`` scaling is not).
@@ -693,7 +693,7 @@ def projected_residual(problem: BoxLQ, u: np.ndarray, lam: np.ndarray) -> float:
 
 
 def box_residual(u: np.ndarray, grad: np.ndarray, scale: np.ndarray, lower, upper) -> float:
-    """``max |u - clamp(u - grad / scale, lower, upper)|``: zero exactly at a box optimum.
+    """``max |u - clip(u - grad / scale, lower, upper)|``: zero exactly at a box optimum.
 
     Parameters
     ----------
@@ -779,9 +779,9 @@ def _step_length(pairs) -> float:
 
 
 def _track(problem: BoxLQ, fac: Factorization, u_ref, z_ref, lower, upper):
-    """Clamped closed-loop tracking of ``(u_ref, z_ref)`` with the block feedback of ``fac``.
+    """Clipped closed-loop tracking of ``(u_ref, z_ref)`` with the block feedback of ``fac``.
 
-    Block by block ``U_b = clamp(U_ref,b - K_b (s_b - s_ref,b))`` and the exact dynamics:
+    Block by block ``U_b = clip(U_ref,b - K_b (s_b - s_ref,b))`` and the exact dynamics:
     a trajectory that obeys the dynamics with every input inside ``[lower, upper]``.
     """
     n, m = fac.n, fac.m
@@ -815,7 +815,7 @@ def _starting_point(problem: BoxLQ, fac: Factorization):
     The unconstrained optimum (``fac`` has no barrier) is split into its response to
     ``z_0`` and the offsets and its cost-driven part; the latter is scaled by the
     largest ``theta <= 1`` that keeps the sum inside the box (with a margin), and the
-    result is tracked in closed loop with the inputs clamped inside the box
+    result is tracked in closed loop with the inputs clipped inside the box
     (:func:`_track`). The bound multipliers start at the level that makes the initial
     complementarity gap equal the cost gap between that point and the unconstrained
     optimum (a lower bound).
@@ -856,7 +856,7 @@ def _warm_point(problem: BoxLQ, warm: BoxLQSolution):
 
 
 def _classify(problem: BoxLQ, u, wl, wu):
-    """The active set predicted by multipliers: ``clamp(u - (w_l - w_u) / D)`` on a bound."""
+    """The active set predicted by multipliers: ``clip(u - (w_l - w_u) / D)`` on a bound."""
     g = (wl - wu) / np.diagonal(problem.Hu, axis1=-2, axis2=-1)
     return g > u - problem.lower, -g > problem.upper - u
 
@@ -898,7 +898,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
             new_low = np.where(low, grad >= 0.0, ~fixed & (u < lo))
             new_up = np.where(up, grad <= 0.0, ~fixed & (u > hi))
         else:
-            # The classical rule clamp(u - grad / D): a pinned input can move to the
+            # The classical rule clip(u - grad / D): a pinned input can move to the
             # other bound at once (faster from the interior point, riskier from afar).
             trial = u - np.where(fixed, grad, 0.0) / scale
             new_low, new_up = trial < lo, trial > hi

@@ -5,10 +5,11 @@ included.
 
 The job flies the paper's Cases 1-4 (Section 4, :mod:`r50lib.cases`) with every method
 that applies, judges the paper's Table 2 and claims on the paper's method of each
-case in every frame (:mod:`r50lib.claims`) and writes to a folder:
+case in the three frames of the linear model and on the truth model
+(:mod:`r50lib.claims`) and writes to a folder:
 
 - ``claims.csv``: one row per claim of the paper, the paper's figure, ours in each
-  frame and whether it holds (:func:`r50lib.claims.judge`);
+  frame and on the truth model, and whether it holds (:func:`r50lib.claims.judge`);
 - ``table2.csv``: the paper's Table 2 and ours, one row per case, source and frame
   (:data:`r50lib.claims.TABLE2_COLUMNS`);
 - ``cases.csv``: one row per case and method (:data:`r50lib.cases.ROW_COLUMNS`), the
@@ -51,6 +52,7 @@ link in their place is replaced by a file: a link's target is never written.
 from __future__ import annotations
 
 import sys
+import textwrap
 import threading
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager, nullcontext
@@ -81,7 +83,8 @@ from .robustness import TRACK_BOUND
 from .simulation import Simulation
 from .trajectories import feasible_trajectory
 
-__all__ = ["FILES", "MANIFEST", "TABLE2_FIGURE", "Plan", "Reproduction", "plan", "run", "draw", "check_out",
+__all__ = ["FILES", "MANIFEST", "TABLE2_FIGURE", "REPORT_WIDTH", "Plan", "Reproduction", "plan", "run",
+           "draw", "check_out",
            "write", "report", "readme", "reproduce"]
 
 #: The files :func:`write` puts in the output folder, besides the figures.
@@ -94,6 +97,8 @@ _JOB = "reproduce"
 #: Acceleration limit (ft/s^2) of the feasible trajectories flown on the truth model for
 #: ``nonlinear.csv``: the target of the flight-worthy tracker (>= 1 for the circle).
 NONLINEAR_MAX_ACCEL = 1.0
+#: Width in characters of the Table 2 that :func:`report` prints.
+REPORT_WIDTH = 100
 #: Folder of the figures, inside the output folder.
 FIGURES = "figures"
 #: File name of the Table 2 bar chart (:func:`r50lib.plots.table2`) in :data:`FIGURES`.
@@ -275,7 +280,7 @@ def run(planned: Plan, *, progress: bool = False) -> Reproduction:
                                                  progress=windows if progress else None))
                 bar.update()
         for number, case in planned.cases.items():
-            bar.set_postfix_str(f"case {number} on the nonlinear model")
+            bar.set_postfix_str(f"case {number} on the truth model")
             with _ticking(bar) if progress else nullcontext():
                 if case.trajectory not in trackers:
                     reference = feasible_trajectory(case.trajectory, max_accel=NONLINEAR_MAX_ACCEL,
@@ -326,7 +331,8 @@ def draw(result: Reproduction, *, progress: bool = False) -> dict[str, Figure]:
         frames = {k: claims.FRAMES[k].name for k in result.flights}
         drawn[TABLE2_FIGURE] = plots.table2(
             result.table2, frames=frames,
-            title="Table 2: the paper's MSE and ours (each case flown by the paper's method)")
+            title="Table 2: the paper's MSE and ours (the paper's method of each case; on the "
+                  "truth model, Cases 3-4 fly the saturated LQR)")
         bar.update()
         for number, flown in result.truth.items():
             drawn[_nonlinear_figure(number)] = plots.flight_comparison(
@@ -439,19 +445,45 @@ def _sampling_note(result: Reproduction) -> str:
             f"stable for dt <= 0.03 s (default 0.01 s).")
 
 
+def _method_key(label: str) -> str:
+    """The key of :data:`r50lib.cases.METHODS` whose label starts ``label``, else ``label``."""
+    return next((k for k, m in METHODS.items() if label.startswith(m.label)), label)
+
+
+def _table2_lines(table: pd.DataFrame) -> list[str]:
+    """Table 2 as ``report`` prints it, in :data:`REPORT_WIDTH` columns: one row per case, method
+    and frame, the methods by their key (a legend below), each MSE column in one format
+    (:func:`r50lib.digits.column`)."""
+    shown = pd.DataFrame({
+        "case": table["case"],
+        "method": [("paper" if src == "paper" else _method_key(m))
+                   for src, m in zip(table["source"], table["method"], strict=True)],
+        "frame": table["frame"],
+        **{name: digits.column(table[c].to_numpy(float))
+           for name, c in zip(metrics.TABLE2_COLUMNS, metrics.MSE_COLUMNS, strict=True)}})
+    used = dict.fromkeys(k for k in shown["method"] if k in METHODS)
+    legend = "; ".join(f"{k} = {METHODS[k].label}" for k in used)
+    return [shown.to_string(index=False),
+            *textwrap.wrap(f"Methods: paper = Table 2 as published; {legend}. The truth rows fly "
+                           f"the same law's cruise design on the quasi-nonlinear R-50 (the truth "
+                           f"model), inertial frame.", REPORT_WIDTH, initial_indent="  ",
+                           subsequent_indent="  ")]
+
+
 def report(result: Reproduction) -> str:
     """What ``reproduce`` prints: the Table 2 comparison and the paper's claims, each
-    with its verdict and the figures behind it (the paper's, ours per frame)."""
+    with its verdict and the figures behind it (the paper's, ours per frame and on the
+    truth model)."""
     as_instance(result, "result", Reproduction, "a Reproduction (see reproduce.run)")
-    with pd.option_context("display.width", 200, "display.max_colwidth", 40):
-        table = result.table2.to_string(index=False, float_format=digits.short,
-                                        na_rep="-")
     frames = [f"  {claims.FRAMES[k].name}: {claims.FRAMES[k].meaning}" for k in result.flights]
+    linear = sum(claims.FRAMES[k].plant == "linear" for k in result.flights)
+    where = f"in {linear} frames of the linear model" + (
+        " and on the truth model" if linear < len(frames) else "")
     note = _sampling_note(result)
     return "\n".join([*([note, ""] if note else []),
                       "Table 2: tracking error (MSE; velocities (ft/s)^2, positions ft^2; "
-                      "- = diverged)", table, "",
-                      f"The paper's claims, each judged in {len(frames)} frames:", *frames, "",
+                      "- = diverged)", *_table2_lines(result.table2), "",
+                      f"The paper's claims, each judged {where}:", *frames, "",
                       *claims.claim_lines(result.claims), "",
                       *_truth_lines(result.nonlinear)])
 
@@ -490,7 +522,8 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
                                    f"({c.weights}), flown by {METHODS[paper_method(c)].label}"
                 for c in planned.cases.values() for n, cap in zip(c.figures, c.captions,
                                                                   strict=True)}
-    captions[TABLE2_FIGURE] = "Table 2 as bars on a log scale: the paper's MSE and ours per frame"
+    captions[TABLE2_FIGURE] = ("Table 2 as bars on a log scale: the paper's MSE and ours in each "
+                               "frame and on the truth model")
     captions.update({_nonlinear_figure(n): f"Case {n}'s flights of `nonlinear.csv`: plan view, "
                                            f"altitude, heading error and inertial error"
                      for n in planned.cases})
@@ -510,7 +543,7 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
         "## Files",
         "",
         *_table([("`claims.csv`", "one row per claim of the paper: the paper's figure, ours "
-                                  "in each frame, and whether it holds"),
+                                  "in each frame and on the truth model, and whether it holds"),
                  ("`table2.csv`", "the paper's Table 2 and ours, per case, source and frame"),
                  ("`cases.csv`", "one row per case and method flown: every measure"),
                  ("`nonlinear.csv`", "beyond the paper: each case flown on the quasi-nonlinear "
@@ -523,14 +556,18 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
                  *((f"`{FIGURES}/{name}`", captions.get(name, "")) for name in figures)],
                 ("file", "what it is")),
         "",
-        "## Frames",
+        "## Frames, and the truth model",
         "",
-        "Each case's paper method is measured in each of these frames (the `frame` column "
-        "of `table2.csv`, the frame columns of `claims.csv`). They agree while the attitude "
-        "is small; with the Case 3-4 weights the heading swings far from zero and they part.",
+        "Each case's paper method is measured in three frames of its flight on the linear "
+        "model (`body`, `local`, `inertial`), and the paper's law is also flown on the truth "
+        "model and measured in the inertial frame (`truth`: another plant, not a frame, and "
+        "for Cases 3-4 another law, the saturated LQR). These keys are the `frame` column "
+        "of `table2.csv` and the columns of `claims.csv`. The three frames agree while the "
+        "attitude is small; with the Case 3-4 weights the heading swings far from zero and "
+        "they part.",
         "",
         *_table(((f"`{k}`", claims.FRAMES[k].name, claims.FRAMES[k].meaning)
-                 for k in frames), ("frame", "name", "what is measured")),
+                 for k in frames), ("key", "name", "what is measured")),
         "",
         "## Columns of `claims.csv`",
         "",
@@ -538,19 +575,26 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
                  ("`statement`", "the claim in words, with the test applied"),
                  ("`measure`", "what the figures of the paper and ours are"),
                  ("`paper`", "the paper's own figure"),
-                 *((f"`{k}`", f"our figure in the {k} frame") for k in frames),
-                 *((f"`{k}_holds`", f"True or False: whether the claim holds in the {k} "
-                                    f"frame; empty when it cannot be judged (a run diverged)")
+                 *((f"`{k}`", f"our figure, {claims.FRAMES[k].name}") for k in frames),
+                 *((f"`{k}_holds`", f"True or False: whether the claim holds there "
+                                    f"({claims.FRAMES[k].name}); empty when it cannot be "
+                                    f"judged (a run diverged)")
                    for k in frames),
-                 ("`verdict`", "holds / does not hold / holds only in the named frame(s)")],
+                 ("`verdict`", "holds / does not hold / holds only in the named frame(s); "
+                               "where a claim holds only by construction of the law flown "
+                               "(the saturated LQR clips its inputs to the limits), it says so")],
                 ("column", "meaning")),
         "",
         "## Columns of `table2.csv`",
         "",
         *_table([("`case`", "1-4 (Section 4)"),
                  ("`source`", "`paper` (Table 2 as published) or `r50lib` (ours)"),
-                 ("`method`", "the method flown: the paper's method of the case"),
-                 ("`frame`", "see Frames; the paper's rows are in its own (local) frame"),
+                 ("`method`", "the method flown: the paper's method of the case (on the truth "
+                              "model, its feedback form: the saturated LQR for Cases 3-4)"),
+                 ("`frame`", "see Frames; the paper's rows are marked `local`: the paper says "
+                             "that its results are presented in the local horizon frame "
+                             "(Section 4, eqs. 57-58), and Table 2's columns carry the names "
+                             "of eq. (58), though Table 2 itself names no frame"),
                  *((f"`{c}`", metrics.DESCRIPTIONS[c]) for c in metrics.MSE_COLUMNS)],
                 ("column", "meaning")),
         "",
@@ -586,8 +630,8 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
         f"(trapezoidal speed profiles from rest to rest at {NONLINEAR_MAX_ACCEL:g} ft/s^2, "
         "`r50lib.trajectories.feasible_trajectory`: a sharp corner at 10 ft/s cannot be "
         "flown with 5 deg of cyclic), at the same dt, in three rows per case: the paper's "
-        "law as published (designed on the cruise model; unbounded for Cases 1-2, clamped "
-        "by eq. 56 with p = Kx for Cases 3-4: the bounded optimum is an open-loop plan, "
+        "law as published (designed on the cruise model; unbounded for Cases 1-2, the "
+        "saturated LQR of eq. 56 with p = Kx for Cases 3-4: the bounded optimum is an open-loop plan, "
         "not a feedback law), the same weights designed on the hover model, and the "
         "flight-worthy tracker of `r50lib.flight`. Every error is inertial: where the "
         "helicopter is against where the reference is.",

@@ -67,7 +67,7 @@ schedule needs), ``divergence_time`` (s, NaN if none), and two verdicts:
   (:func:`r50lib.metrics.loop_stable`);
 - ``tracks``: stable, and the largest error at most ``track_bound`` (default
   :data:`TRACK_BOUND`, 10 ft). Stability alone cannot tell a lost flight from a good
-  one: the paper's clamped Case 3-4 law on the nonlinear model ends 14,000 to 21,000 ft
+  one: the paper's saturated Case 3-4 law on the nonlinear model ends 14,000 to 21,000 ft
   from its path with the heading through 180 deg (notebook 08), never crossing the
   divergence threshold and with a stable linear loop. Its rows are ``stable``; they do
   not ``track``.
@@ -588,7 +588,7 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
         The nominal quasi-nonlinear model (unscaled); its parameters are drawn.
     controller : r50lib.tracker.Tracker, r50lib.controller.PaperLaw or TrackingDesign
         Designed on the nominal model for ``reference``; a ``TrackingDesign`` is flown as
-        :func:`r50lib.controller.paper_law` (unbounded, eq. 33, dt = 0.01 s): for the clamped
+        :func:`r50lib.controller.paper_law` (unbounded, eq. 33, dt = 0.01 s): for the saturated
         law of Cases 3-4 pass ``paper_law(design, reference, bounds="saturate")``.
     reference : Reference
         The path, resampled to the controller's ``dt`` (the one it was planned for).

@@ -88,7 +88,7 @@ def robustness_study(out, *, samples: int = 1000, sigma=0.2, controller: str = "
         :data:`r50lib.robustness.MAX_SIGMA` (0.2: 20 %).
     controller : {"tracker", "paper"}
         The flight-worthy tracker (:func:`r50lib.tracker.tracker`), or the paper's law of
-        Case ``case`` (its weights; clamped by eq. 56 for Cases 3-4).
+        Case ``case`` (its weights; saturated by eq. 56 for Cases 3-4).
     case : int, optional
         1-4, for ``controller="paper"`` only (default 3); refused with the tracker,
         which has its own weights.

@@ -2,7 +2,7 @@
 
 The paper simulates its controller in Matlab without saying how. Here the loop is
 what an onboard computer does: every ``dt`` seconds it reads the state, computes the
-control of eq. (33) (optionally clamped to eqs. 45-48 by the logic of eq. 56) and holds
+control of eq. (33) (optionally clipped to eqs. 45-48 by the logic of eq. 56) and holds
 it until the next sample. The plant between samples is integrated exactly (zero-order
 hold via the matrix exponential, :func:`r50lib.discretize.zoh`).
 
@@ -17,7 +17,7 @@ position_augmented`):
     x_{aug,k} = M z_k + c_k, \\quad M = \\mathrm{blockdiag}(-\\eta I_3, I_{14}), \\quad
     c_k = [\\eta\\, r_k; 0],
 
-    u_k = -K x_{aug,k} \\;(\\text{clamped when } \\texttt{bounds="saturate"}), \\qquad
+    u_k = -K x_{aug,k} \\;(\\text{clipped when } \\texttt{bounds="saturate"}), \\qquad
     z_{k+1} = \\Phi z_k + \\Gamma u_k,
 
 from ``z_0 = 0`` (hover at the origin). Results are reported in the local horizon
@@ -78,7 +78,7 @@ def closed_loop(Phi, Gamma, K, M, offsets, *, z0=None, lower=None, upper=None):
     z0 : (n,) array_like, optional
         Initial state; zero by default.
     lower, upper : (m,) array_like, optional
-        Clamp each input to ``[lower, upper]`` (eq. 56). Give both or neither.
+        Clip each input to ``[lower, upper]`` (eq. 56). Give both or neither.
 
     Returns
     -------
@@ -103,8 +103,8 @@ def closed_loop(Phi, Gamma, K, M, offsets, *, z0=None, lower=None, upper=None):
     z0 = np.zeros(n) if z0 is None else as_finite_array(z0, "z0", shape=(n,))
     if (lower is None) != (upper is None):
         raise ValueError("lower and upper must be given together")
-    clamp = lower is not None
-    if clamp:
+    clip = lower is not None
+    if clip:
         lower = as_finite_array(lower, "lower", shape=(m,))
         upper = as_finite_array(upper, "upper", shape=(m,))
         if np.any(lower > upper):
@@ -117,7 +117,7 @@ def closed_loop(Phi, Gamma, K, M, offsets, *, z0=None, lower=None, upper=None):
     with np.errstate(over="ignore", invalid="ignore"):  # a diverging run is a result
         for k in range(steps):
             uk = feedforward[k] - gain @ z[k]
-            if clamp:
+            if clip:
                 np.clip(uk, lower, upper, out=uk)
             u[k] = uk
             z[k + 1] = Phi @ z[k] + Gamma @ uk
@@ -268,13 +268,13 @@ def simulate(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None,
         Controller sample period in s, ``0 < dt <= reference.duration``; default
         0.01 (100 Hz).
     bounds : {None, "saturate"}, optional
-        ``None``: the unbounded law. ``"saturate"``: each input clamped to its limit,
+        ``None``: the unbounded law. ``"saturate"``: each input clipped to its limit,
         i.e. eq. (56) with the costate replaced by ``p = P x_aug`` (the unbounded
-        solution clamped, which the paper warns is not the bounded optimum; NOTES
+        solution clipped, which the paper warns is not the bounded optimum; NOTES
         erratum 10).
     limits : optional
         Limits in degrees for :func:`r50lib.limits.to_bounds`; default eqs. (45)-(48).
-        Used to clamp when ``bounds="saturate"`` and by the metrics in any case.
+        Used to clip when ``bounds="saturate"`` and by the metrics in any case.
 
     Returns
     -------
@@ -299,7 +299,7 @@ def simulate(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None,
     ref = reference.resample(dt)
     offsets = np.zeros((ref.t.size - 1, M.shape[0]))
     offsets[:, :3] = design.eta * ref.xyz[:-1]
-    clamp = {"lower": lower, "upper": upper} if bounds == "saturate" else {}
-    z, u = closed_loop(Phi, Gamma, design.K, M, offsets, **clamp)
+    clip = {"lower": lower, "upper": upper} if bounds == "saturate" else {}
+    z, u = closed_loop(Phi, Gamma, design.K, M, offsets, **clip)
     return Simulation.from_states(design, ref, z, u, bounds=bounds, limits=limits,
                                   spectral_radius=_radius(Phi, Gamma, design.K, M))

@@ -150,12 +150,12 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
     Every combination of ``eta``, ``q`` and ``r`` gives the design of eqs. (40)-(44)
     with ``Q = q I_17`` and ``R = r I_4`` (:func:`r50lib.tracking.design`), flown
     along ``reference`` from rest with the control of eq. (33) (or, with
-    ``bounds="saturate"``, that control clamped to the limits as in eq. 56). The
+    ``bounds="saturate"``, that control clipped to the limits as in eq. 56). The
     designs of a chunk are integrated together (see the module docstring); every
     row equals ``simulation.simulate(design, reference, dt, bounds, limits)`` (to
     about 1e-9 relative: the grid's AREs are solved by a different method than
-    ``design``'s). One exception: a clamped loop whose linear sampled loop is
-    unstable (``error`` says so) is held bounded by the clamp but chaotic, so its
+    ``design``'s). One exception: a saturated loop whose linear sampled loop is
+    unstable (``error`` says so) is held bounded by the saturation but chaotic, so its
     metrics depend on rounding and agree with a single run only roughly.
 
     Parameters
@@ -171,7 +171,7 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
     dt : float
         Sample period in s, ``0 < dt <= reference.duration``.
     bounds : {None, "saturate"}
-        None: the unbounded input; "saturate": clamped to ``limits``.
+        None: the unbounded input; "saturate": clipped to ``limits``.
     executor : concurrent.futures.Executor, optional
         Runs the chunks, e.g. a ``ProcessPoolExecutor`` or the executor of a
         ``dask.distributed.Client`` (``client.get_executor()``). None: in this process.
@@ -193,7 +193,7 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
         of Q, R when these are multiples of the identity, NaN otherwise.
     limits : None, mapping or sequence
         Input limits in degrees as accepted by :func:`r50lib.limits.to_bounds`
-        (default: eqs. 45-48). Used to clamp (``bounds="saturate"``) and, in every
+        (default: eqs. 45-48). Used to clip (``bounds="saturate"``) and, in every
         case, to count ``saturated_fraction``.
 
     Returns

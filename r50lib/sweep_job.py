@@ -33,7 +33,7 @@ __all__ = ["SWEEP_DEFAULTS", "LAWS", "weight_sweep"]
 #: Default grid of ``sweep``: the paper's values (Cases 1-4) and a few between.
 SWEEP_DEFAULTS = {"eta": (0.01, 0.1, 1.0, 5.0), "q": (0.01, 0.1, 1.0), "r": (0.01, 0.1, 1.0)}
 #: The law each ``bounds`` flies, as the figure and the summary name it.
-LAWS = {None: "unbounded LQR", "saturate": "clamped LQR"}
+LAWS = {None: "unbounded LQR", "saturate": "saturated LQR"}
 #: The job in the messages about its files.
 _WHAT = "this sweep"
 #: Columns of the Pareto front that :func:`weight_sweep` prints.
@@ -70,7 +70,7 @@ def weight_sweep(out, *, trajectory: str = "rectangle", eta=SWEEP_DEFAULTS["eta"
     dt : float
         Controller sample period in s, ``0 < dt <= 0.1`` (:data:`r50lib.cases.MAX_DT`).
     bounds : {None, "saturate"}
-        Unbounded LQR (eq. 33) or its clamp to eqs. (45)-(48) (eq. 56 with p = Kx).
+        Unbounded LQR (eq. 33) or its saturation at eqs. (45)-(48) (eq. 56 with p = Kx).
     workers : int
         Processes to run chunks in (1: this process), capped by the chunks and the
         cores (:func:`r50lib._store.pool_size`, which says so).

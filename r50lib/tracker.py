@@ -24,11 +24,11 @@ The flight-worthy tracker (:func:`tracker`) is a two-degree-of-freedom design:
    the reference does (the tilt that an acceleration needs takes time to build, see
    :func:`r50lib.trajectories.from_waypoints`), which no causal law can. Rolled out on
    the linearization from the assumed start, this is the plan ``(x*_k, u*_k)``, a
-   trajectory of the truth model to second order. Its inputs are not clamped: on a
+   trajectory of the truth model to second order. Its inputs are not clipped: on a
    feasible reference they stay inside eqs. (45)-(48) but for moments (the start), and
-   on an infeasible one a plan clamped in its own rollout is the clamped LQR of eq.
-   (56) again, which can run away; the regulator clamps.
-2. *Regulator.* Online, ``u_k = clamp(u*_k - K(sigma_k) [x_k - x*_k; xi_k])`` with
+   on an infeasible one a plan clipped in its own rollout is the saturated LQR of eq.
+   (56) again, which can run away; the regulator clips.
+2. *Regulator.* Online, ``u_k = clip(u*_k - K(sigma_k) [x_k - x*_k; xi_k])`` with
    ``xi`` the integral of the inertial position error ``(N, E, D) - (N*, E*, D*)``
    (forward Euler). The gain is scheduled over ``sigma``, the reference velocity in
    the heading frame (forward, right; the climb rate is left out), on a grid of trims
@@ -42,7 +42,7 @@ The flight-worthy tracker (:func:`tracker`) is a two-degree-of-freedom design:
    limit, and the regulator sees (and integrates) at most :data:`ERROR_LIMIT` of
    position error (the horizontal error keeps its direction). Without the limit a
    position error of a few feet drives the cyclic onto its limits, where the loop
-   starts the same runaway as the clamped LQR of eq. (56); with it a large error is
+   starts the same runaway as the saturated LQR of eq. (56); with it a large error is
    closed at a bounded approach speed, and a steady wind is still integrated out.
 
 Why this and not the alternatives: a time-varying LQR along the reference gives the
@@ -213,7 +213,7 @@ class Tracker(Controller):
         that velocity (heading 0, :meth:`r50lib.nonlinear.R50.trim`), the truth model's
         Jacobian there sampled by ZOH at ``dt``, with the position integral ``xi``
         (``xi_k+1 = xi_k + dt (N, E, D)_k``), closed by the point's gain
-        ``u = -K [x - x_trim; xi]``, unclamped and without the error limit (both act on
+        ``u = -K [x - x_trim; xi]``, unsaturated and without the error limit (both act on
         large errors only). On the nominal model these are the loops the schedule was
         checked with when designed; on another model (a scaled one) the trims and
         Jacobians are that model's and the gains the nominal ones.
@@ -379,8 +379,8 @@ def _schedule(heli: R50, sigma, dt, step, Q, R):
 def _preview_plan(heli: R50, target_x, target_u, x0, dt, Q, R):
     """The preview plan (module docstring, step 1): the planned states and inputs (n + 1
     samples each), :func:`preview_lq` on the linearization along the target rolled out
-    from ``x0``. The inputs are not clamped here: a plan clamped in its own rollout is
-    the clamped LQR of eq. (56) again, which can run away; the regulator clamps."""
+    from ``x0``. The inputs are not clipped here: a plan clipped in its own rollout is
+    the saturated LQR of eq. (56) again, which can run away; the regulator clips."""
     Phi, Gamma, w = linearize_along(heli, target_x, target_u, dt)
     n = w.shape[0]
     lq = preview_lq(Phi, Gamma, w, Q, R)
@@ -421,7 +421,7 @@ def tracker(heli: R50, reference: Reference, dt=0.01, *, heading: str = "hold",
         :func:`r50lib.flight.fly`'s).
     limits : optional
         Input limits in degrees (:func:`r50lib.limits.to_bounds`); the inputs are
-        clamped to them. Default eqs. (45)-(48).
+        clipped to them. Default eqs. (45)-(48).
     schedule_step : float
         Grid spacing of the gain schedule in ft/s, > 0.
     plan, regulator : mapping, optional

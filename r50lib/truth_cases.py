@@ -52,7 +52,7 @@ def fly_case(case, dt=0.01, *, max_accel=1.0, heli: R50 | None = None,
     quasi-nonlinear model, from hover at its start:
 
     - ``"paper_cruise"``: the paper's law as published, designed on the cruise model
-      (``case.design()``), unbounded for Cases 1-2, clamped by eq. (56) for Cases 3-4
+      (``case.design()``), unbounded for Cases 1-2, saturated by eq. (56) for Cases 3-4
       (the bounded optimum is an open-loop plan, not a law: not flown);
     - ``"paper_hover"``: the same weights designed on the hover model, the model of the
       flight (so the difference to the first is the design model, not the frame);

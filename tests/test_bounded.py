@@ -142,12 +142,12 @@ def test_pmp_condition_with_the_bounded_costate(case3, short_ref):
     dt = 0.1
     sol = bounded.optimal(case3, short_ref, dt=dt, tol=1e-9)
     assert sol.pmp_residual < 1e-6
-    # Eq. (56) recomputed from the returned costate: u_k = clamp(-R^-1 (Gamma_aug/dt)' p_{k+1}).
+    # Eq. (56) recomputed from the returned costate: u_k = clip(-R^-1 (Gamma_aug/dt)' p_{k+1}).
     Phi, Gamma, M = loop_matrices(case3, dt)
     B = M @ Gamma / dt
     u_tilde = -np.linalg.solve(case3.R, (sol.costate[1:] @ B).T).T
-    clamped = np.clip(u_tilde, sol.lower, sol.upper)
-    assert np.max(np.abs(sol.u - clamped)) < 1e-6
+    clipped = np.clip(u_tilde, sol.lower, sol.upper)
+    assert np.max(np.abs(sol.u - clipped)) < 1e-6
     assert np.any(np.abs(u_tilde) > 1.5 * sol.upper)  # u~ really exceeds the limits
     # The costate of the continuous-time LQR, p = P x_aug, does not satisfy it.
     u_lqr = -(sol.x_aug[:-1] @ case3.K.T)

@@ -109,7 +109,7 @@ def test_case_rows_have_the_measures_and_when_a_run_diverged():
     assert list(rows.columns) == list(cases.ROW_COLUMNS)
     assert rows["method"].tolist() == [cases.METHODS[k].label for k in ("saturated", "lqr")]
     sat, lqr = rows.iloc[0], rows.iloc[1]
-    # the clamped law diverges: no measures (not 1e57), stable False, and when
+    # the saturated law diverges: no measures (not 1e57), stable False, and when
     assert runs["saturated"].diverged and not sat["stable"]
     assert rows.loc[0, list(metrics.SUMMARY_COLUMNS[:-1])].isna().all()
     assert sat["diverged_at"] == runs["saturated"].divergence_time > 0

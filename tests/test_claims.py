@@ -20,7 +20,7 @@ def all_cases():
     return cases.load_cases()
 
 
-def _hover(offset, n=N_SAMPLES, design=None, late=None):
+def _hover(offset, n=N_SAMPLES, design=None, late=None, bounds=None):
     """A run hovering ``offset`` (N, E, A in ft) away from a reference at the origin;
     ``late`` replaces the offset over the last quarter of the samples."""
     ref = Reference(t=0.5 * np.arange(n), position=np.zeros((n, 3)), velocity=np.zeros((n, 3)))
@@ -28,7 +28,7 @@ def _hover(offset, n=N_SAMPLES, design=None, late=None):
     z[:, :3] = np.asarray(offset, float) * [1.0, 1.0, -1.0]     # position, z down
     if late is not None:
         z[3 * n // 4:, :3] = np.asarray(late, float) * [1.0, 1.0, -1.0]
-    return Simulation.from_states(design, ref, z, np.zeros((n - 1, 4)))
+    return Simulation.from_states(design, ref, z, np.zeros((n - 1, 4)), bounds=bounds)
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +102,30 @@ def test_verdict(holds, expected):
     assert claims.verdict(holds) == expected
 
 
+def test_verdict_names_the_truth_model_as_a_plant_and_what_holds_by_construction():
+    why = {"truth": "the saturated LQR clips every input to its limit"}
+    assert claims.verdict({"body": False, "truth": True}) == (
+        "holds only on the truth model, inertial frame")
+    assert claims.verdict({"body": True, "inertial": True, "truth": True}, why) == (
+        "holds (on the truth model, inertial frame: by construction, the saturated LQR clips "
+        "every input to its limit)")
+    assert claims.verdict({"body": True, "local": None, "truth": None}) == (
+        "holds (cannot be judged in the local (eq. 58) frame and on the truth model, inertial "
+        "frame)")
+
+
+def test_inputs_within_limits_on_a_saturated_law_say_they_hold_by_construction(case3):
+    clipped = _hover((1, 0, 0), design=case3, bounds="saturate")
+    found = claims.CLAIMS[2].judge({3: View(clipped, "inertial", "test"),
+                                    4: View(clipped, "inertial", "test")}, PAPER)
+    assert found.holds and found.by_construction.startswith("the saturated LQR clips")
+    assert "by construction" in found.text
+    plain = claims.CLAIMS[2].judge({3: View(_hover((1, 0, 0), design=case3), "body", "test"),
+                                    4: View(_hover((1, 0, 0), design=case3), "body", "test")},
+                                   PAPER)
+    assert plain.holds and plain.by_construction == "" and "construction" not in plain.text
+
+
 def test_claim_lines_give_the_verdict_then_the_figures_per_frame(flown):
     lines = claims.claim_lines(claims.judge(flown, PAPER))
     assert lines[0] == ("1. Case 3 tracks with orders of magnitude lower MSE than Case 1 in N, "
@@ -118,16 +142,16 @@ def test_flights_take_the_paper_method_and_table2_every_frame(all_cases, case3):
     runs = {1: {"lqr": _hover((10, 0, 0), design=case3)},
             3: {"lqr": _hover((9, 0, 0), design=case3), "optimal": _hover((1, 0, 0), design=case3)}}
     flown = claims.flights(all_cases, runs)
-    assert list(flown) == list(claims.FRAMES) == ["body", "local", "inertial", "nonlinear"]
+    assert list(flown) == list(claims.FRAMES) == ["body", "local", "inertial", "truth"]
     assert flown["local"][3].run is runs[3]["optimal"]      # the paper's method of Case 3
     assert flown["body"][3].method == cases.METHODS["optimal"].label
     table = claims.table2(flown, PAPER)
     assert list(table.columns) == list(claims.TABLE2_COLUMNS)
     assert list(zip(table["case"], table["source"], table["frame"], strict=True)) == [
         (1, "paper", "local"), (1, "r50lib", "body"), (1, "r50lib", "local"),
-        (1, "r50lib", "inertial"), (1, "r50lib", "nonlinear"),
+        (1, "r50lib", "inertial"), (1, "r50lib", "truth"),
         (3, "paper", "local"), (3, "r50lib", "body"), (3, "r50lib", "local"),
-        (3, "r50lib", "inertial"), (3, "r50lib", "nonlinear")]
+        (3, "r50lib", "inertial"), (3, "r50lib", "truth")]
     assert table["mse_n"].tolist()[1:4] == [100.0] * 3 and table["mse_n"].tolist()[6] == 1.0
     with pytest.raises(ValueError, match=r"runs\[3\] has no run of Case 3's paper method "
                                          r"'optimal'"):
@@ -137,7 +161,7 @@ def test_flights_take_the_paper_method_and_table2_every_frame(all_cases, case3):
 
 
 def test_adding_a_frame_is_one_entry(all_cases, case3, monkeypatch):
-    # e.g. the nonlinear-model flight: another run of the same case, seen along its path
+    # e.g. the truth-model flight: another run of the same case, seen along its path
     other = _hover((2, 0, 0), design=case3)
     extra = claims.Frame("stand-in model", "another run of the same design",
                          lambda case, sim: (other, "inertial", f"stand-in of Case {case.number}"))

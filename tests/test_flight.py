@@ -266,7 +266,7 @@ def test_anti_windup_and_error_limit():
     x[14], x[15] = 0.6, 0.8                       # 1 ft off: the same input
     np.testing.assert_allclose(wide(0.0, x), u, rtol=1e-12)
     ctl.reset()
-    x[14], x[15] = 3.0, 4.0                       # with the paper's limits the cyclic clamps
+    x[14], x[15] = 3.0, 4.0                       # with the paper's limits the cyclic clips
     u = ctl(0.0, x)
     assert np.any(np.isclose(np.abs(u), ctl.upper))
     np.testing.assert_array_equal(ctl.integral, 0.0)   # frozen while an input is on a limit

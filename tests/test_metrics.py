@@ -98,7 +98,7 @@ def test_summary_keys(design):
 
 
 def test_a_diverged_run_has_no_measures(design):
-    # a clamped or unstable loop whose states pass 1e9: its MSE would be ~1e57 or inf;
+    # a saturated or unstable loop whose states pass 1e9: its MSE would be ~1e57 or inf;
     # the measures are NaN (empty CSV cells) and stable is False, as in a sweep table
     z = np.zeros((4, 17))
     z[2:, 3] = [1e10, 1e200]

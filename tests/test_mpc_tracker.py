@@ -83,7 +83,7 @@ def test_full_horizon_with_wide_limits_is_the_unconstrained_lq_plan():
 
 
 def test_a_window_is_the_bounded_problem_solved():
-    # Inside the limits, a clamp of the unconstrained plan is not the bounded optimum: the
+    # Inside the limits, a clip of the unconstrained plan is not the bounded optimum: the
     # window's solution satisfies the optimality conditions of the box (eq. 56 form).
     ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT)
     problem = ctl.window(0, controller.hover_start(CORNER))

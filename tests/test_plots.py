@@ -167,8 +167,8 @@ def test_pareto_figure_draws_the_front_and_the_paper_weights():
     assert ax.get_xscale() == ax.get_yscale() == "log"
     assert ax.get_xlabel() == "control energy sum u'u dt (rad$^2$ s)"
     assert ax.get_ylabel() == "position MSE N + E + A (ft$^2$), local frame (eq. 58)"
-    clamped = {line.get_label() for line in plots.pareto(table, law="clamped LQR").axes[0].get_lines()}
-    assert "paper's Cases 1-2 weights, clamped LQR (the paper: unbounded LQR)" in clamped
+    clipped = {line.get_label() for line in plots.pareto(table, law="saturated LQR").axes[0].get_lines()}
+    assert "paper's Cases 1-2 weights, saturated LQR (the paper: unbounded LQR)" in clipped
 
 
 def test_pareto_figure_needs_a_stable_design():

@@ -97,10 +97,10 @@ def test_cases_csv_columns_row_order_and_four_digits(stepwise):
     assert frame["method"].tolist()[2:5] == ["bounded optimum (eqs. 49-56)",
                                              "saturated LQR (eq. 56 with p = Kx)",
                                              "unbounded LQR (eq. 33)"]
-    # the clamped Case 3-4 law diverges: empty measure cells (no 1e57), stable False
-    clamped = frame[frame["method"].str.startswith("saturated")]
-    assert not clamped["stable"].any() and clamped[list(metrics.MSE_COLUMNS)].isna().all().all()
-    assert (clamped["diverged_at"] > 0).all()
+    # the saturated Case 3-4 law diverges: empty measure cells (no 1e57), stable False
+    clipped = frame[frame["method"].str.startswith("saturated")]
+    assert not clipped["stable"].any() and clipped[list(metrics.MSE_COLUMNS)].isna().all().all()
+    assert (clipped["diverged_at"] > 0).all()
     optimum = frame[frame["method"].str.startswith("bounded")]
     assert optimum["stable"].all()
     for name, limit in {"lat": 5, "lon": 5, "ped": 22, "col": 10}.items():
@@ -124,7 +124,7 @@ def test_table2_has_the_paper_and_ours_in_every_frame(stepwise):
     t2 = pd.read_csv(out / "table2.csv")
     assert list(t2.columns) == list(claims.TABLE2_COLUMNS)
     def ours(n):
-        return [(n, "r50lib", f) for f in ("body", "local", "inertial", "nonlinear")]
+        return [(n, "r50lib", f) for f in ("body", "local", "inertial", "truth")]
 
     assert list(zip(t2["case"], t2["source"], t2["frame"], strict=True)) == [
         (1, "paper", "local"), *ours(1), *ours(2), (3, "paper", "local"), *ours(3), *ours(4)]
@@ -132,10 +132,10 @@ def test_table2_has_the_paper_and_ours_in_every_frame(stepwise):
     assert paper1["mse_e"] == 2043 and paper1["mse_a"] == 771
     # one source of truth: Case 3's row is its paper method, the bounded optimum
     ours3 = (t2["case"] == 3) & (t2["source"] == "r50lib")
-    assert set(t2.loc[ours3 & (t2["frame"] != "nonlinear"), "method"]) == {METHODS["optimal"].label}
-    # on the truth model the bounded law is flown in its feedback form, the clamp of eq. 56
-    assert t2.loc[ours3 & (t2["frame"] == "nonlinear"), "method"].tolist() == [
-        "clamped LQR (eq. 56 with p = Kx), cruise design, on the quasi-nonlinear R-50"]
+    assert set(t2.loc[ours3 & (t2["frame"] != "truth"), "method"]) == {METHODS["optimal"].label}
+    # on the truth model the bounded law is flown in its feedback form, the saturated LQR
+    assert t2.loc[ours3 & (t2["frame"] == "truth"), "method"].tolist() == [
+        "saturated LQR (eq. 56 with p = Kx), cruise design, on the quasi-nonlinear R-50"]
     body3 = t2[(t2["case"] == 3) & (t2["frame"] == "body")].iloc[0]
     np.testing.assert_allclose(body3[list(metrics.MSE_COLUMNS)].to_numpy(float),
                                result.runs[3]["optimal"].mse("body").to_numpy(), rtol=5e-4)
@@ -147,16 +147,35 @@ def test_claims_csv_and_the_printed_verdicts(stepwise):
     assert table["claim"].tolist() == [c.key for c in claims.CLAIMS]
     assert list(table.columns) == ["claim", "statement", "measure", "paper", "body",
                                    "body_holds", "local", "local_holds", "inertial",
-                                   "inertial_holds", "nonlinear", "nonlinear_holds", "verdict"]
+                                   "inertial_holds", "truth", "truth_holds", "verdict"]
     for row in result.claims.to_dict("records"):
-        assert row["verdict"] == claims.verdict({f: row[f"{f}_holds"] for f in claims.FRAMES})
+        assert row["verdict"].startswith(claims.verdict({f: row[f"{f}_holds"]
+                                                         for f in claims.FRAMES}))
     within = result.claims.set_index("claim").loc["cases3_4_within_limits"]
-    assert within["verdict"] == "holds"      # the bounded optimum respects eqs. (45)-(48)
+    # the bounded optimum respects eqs. (45)-(48); the saturated LQR on the truth model
+    # meets them only because it clips its inputs, and the verdict says so
+    assert within["verdict"] == ("holds (on the truth model, inertial frame: by construction, "
+                                 "the saturated LQR clips every input to its limit)")
+    assert within["truth"].endswith("(by construction: the saturated LQR clips every input to "
+                                    "its limit)")
     text = reproduce.report(result)
     assert text.startswith("Table 2")
     verdicts = [line for line in text.splitlines() if re.match(r"\d\. ", line)]
     assert len(verdicts) == len(claims.CLAIMS)
-    assert [v.rsplit(": ", 1)[1] for v in verdicts] == result.claims["verdict"].tolist()
+    assert all(line.endswith(f": {v}")
+               for line, v in zip(verdicts, result.claims["verdict"], strict=True))
+
+
+def test_the_printed_table2_fits_the_report_width_one_format_per_column(stepwise):
+    _, result, _, _ = stepwise
+    lines = reproduce.report(result).split("\n\n")[0].splitlines()
+    assert lines[0].startswith("Table 2") and len(lines) > len(result.table2) + 1
+    assert max(len(line) for line in lines) <= reproduce.REPORT_WIDTH == 100
+    header, *rows = lines[1:len(result.table2) + 2]
+    assert header.split() == ["case", "method", "frame", *metrics.TABLE2_COLUMNS]
+    for k in range(3, 3 + len(metrics.TABLE2_COLUMNS)):
+        cells = [row.split()[k] for row in rows]
+        assert len({"e" in c for c in cells if c != "-"}) == 1, cells   # all plain or all 1e+n
 
 
 def test_nonlinear_csv_flies_every_case_on_the_truth_model(stepwise):
@@ -168,19 +187,19 @@ def test_nonlinear_csv_flies_every_case_on_the_truth_model(stepwise):
     assert table["trajectory"].str.contains("feasible").all()
     tracker = table[table["method"].str.startswith("flight-worthy tracker")]
     assert len(tracker) == 4 and tracker["tracks"].all() and (tracker["rms_n"] < 0.25).all()
-    # the paper's law as published (cruise design) loses the path in Cases 3-4 (clamped)
+    # the paper's law as published (cruise design) loses the path in Cases 3-4 (saturated)
     # without ever diverging: stable and yet not tracking
-    clamped = table[table["method"].str.contains("clamped") & table["method"].str.contains("cruise")]
-    assert clamped["case"].tolist() == [3, 4]
-    assert clamped["stable"].all() and not clamped["tracks"].any()
-    assert (clamped["max_error"] > 1000).all()
+    clipped = table[table["method"].str.contains("eq. 56") & table["method"].str.contains("cruise")]
+    assert clipped["case"].tolist() == [3, 4]
+    assert clipped["stable"].all() and not clipped["tracks"].any()
+    assert (clipped["max_error"] > 1000).all()
     assert reproduce.report(result).count(": loses the path") >= 2
 
 
-def test_the_nonlinear_frame_is_the_paper_law_on_the_truth_model(stepwise):
+def test_the_truth_entry_is_the_paper_law_on_the_truth_model(stepwise):
     _, result, _, _ = stepwise
     case = result.plan.cases[1]
-    seen = result.flights["nonlinear"][1]
+    seen = result.flights["truth"][1]
     sim = result.runs[1]["lqr"]
     again = claims.paper_law_on_truth(case, sim.reference, sim.dt)
     np.testing.assert_array_equal(seen.run.states, again.states)
@@ -216,7 +235,7 @@ def test_the_largest_dt_works_and_reports_the_diverged_loops(coarsest):
     table = pd.read_csv(out / "claims.csv", keep_default_na=False).set_index("claim")
     assert table.loc["case3_vs_case1", "verdict"] == "cannot be judged"
     assert table.loc["case3_vs_case1", "body"].startswith("Case 1 diverged at t = ")
-    assert table.loc["cases3_4_within_limits", "verdict"] == "holds"
+    assert table.loc["cases3_4_within_limits", "verdict"].startswith("holds")
     t2 = pd.read_csv(out / "table2.csv")
     assert t2.loc[(t2["case"] == 1) & (t2["source"] == "r50lib"), "mse_n"].isna().all()
 

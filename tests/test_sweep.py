@@ -54,7 +54,7 @@ def test_rows_equal_single_simulations(plant, reference, bounds):
         sim = simulation.simulate(design, reference, DT, bounds=bounds)
         _assert_row_matches(row, sim)
         assert row["stable"] and row["error"] == ""
-    # the grid is aggressive enough that the limits matter: the test covers the clamp
+    # the grid is aggressive enough that the limits matter: the test covers the clip
     assert table["saturated_fraction"].max() > 0.05
     if bounds == "saturate":
         peak = np.rad2deg(limits.to_radians())
