@@ -1,11 +1,11 @@
-"""Command line: ``python -m r50lib reproduce`` and ``python -m r50lib sweep``.
+"""Command line: ``python -m r50lib reproduce``, ``sweep`` and ``robustness``.
 
 This module only parses the arguments and calls the jobs of the library:
 
 - ``reproduce [--out DIR] [--force] [--dt DT] [--methods M ...] [--no-progress]``:
   :func:`r50lib.reproduce.reproduce`, the paper's Cases 1-4 flown and written to DIR
   (``claims.csv`` with a verdict per claim of the paper, ``table2.csv`` with Table 2
-  in every frame, ``cases.csv``, our analogs of Figs. 2-13 and a README);
+  in every frame and on the truth model, ``cases.csv``, our analogs of Figs. 2-13 and a README);
 - ``sweep --out FILE [--eta ...] [--q ...] [--r ...] ...``:
   :func:`r50lib.sweep_job.weight_sweep`, a grid of weights evaluated on one reference,
   the table written to FILE (resumable) and the Pareto figure beside it.
@@ -15,7 +15,7 @@ This module only parses the arguments and calls the jobs of the library:
   (resumable) and a figure beside it.
 
 :func:`main` turns the errors a user can cause into one line on stderr and an exit
-status, in one place: an invalid argument (ValueError, TypeError) exits with 2, a
+status: an invalid argument (ValueError, TypeError) exits with 2, a
 file that cannot be read or written (OSError) or a worker process that died
 (:class:`r50lib.WorkerLost`, saying how to resume) with 1, an interruption
 (Ctrl-C) with 130, saying what was kept. Run by ``make``, the environment variable

@@ -2,7 +2,7 @@
 
 Chapter 02 of the notebook series walks through the Hamilton-Jacobi-Bellman (HJB)
 derivation of the Riccati equations step by step; this module holds the sympy
-building blocks so that the notebook only calls them. Two kinds of objects are used:
+building blocks the chapter calls. Two kinds of objects are used:
 
 * **general symbolic matrices** (:class:`sympy.MatrixSymbol` of symbolic size
   ``n x n``, ``n x m``), where sympy's matrix calculus can do the step: the

@@ -5,8 +5,7 @@ The flight-worthy tracker (:mod:`r50lib.tracker`) and the receding-horizon track
 model (:mod:`r50lib.nonlinear`) linearized and sampled along the reference's trims
 (:func:`r50lib.sampled.linearize_along`), weighted by Bryson's rule, and the
 finite-horizon discrete LQ tracker over the known future. This module holds that shared
-design (one concept: the linear-quadratic design on the sampled truth model) so that
-neither tracker imports the other: the flight-worthy tracker rolls the preview LQ
+design, the linear-quadratic design on the sampled truth model: the flight-worthy tracker rolls the preview LQ
 solution out into its plan and designs its gain schedule with the same weights; the
 receding-horizon tracker takes the solution's cost-to-go as the terminal cost of its
 windows. What only one tracker uses (the gain schedule, the position-error integral,

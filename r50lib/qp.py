@@ -4,8 +4,8 @@ Engine of :mod:`r50lib.bounded` and of the receding-horizon tracker's windows
 (:meth:`r50lib.mpc_tracker.MPCTracker.window`), public because its types are theirs:
 a caller builds or inspects a :class:`BoxLQ`, solves it with :func:`solve`, reads a
 :class:`BoxLQSolution` and warm-starts the next window with :func:`shift` and filters
-its :class:`ConvergenceWarning` (one concept, the solver, hence one module over 500
-lines). The problem, with stages ``k = 0..N-1`` that may all differ (time-varying),
+its :class:`ConvergenceWarning`: the module holds one concept, the solver and its types.
+The problem, with stages ``k = 0..N-1`` that may all differ (time-varying),
 
 .. math::
 

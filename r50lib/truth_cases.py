@@ -8,12 +8,10 @@ trajectory, and :func:`case_rows` turns the flights into the rows of
 ``nonlinear.csv`` (:data:`ROW_COLUMNS`, inertial frame), as
 :func:`r50lib.cases.case_rows` does for the runs on the linear model.
 
-This is neither flying (:mod:`r50lib.flight`, which knows no case) nor judging the
-paper's claims (:mod:`r50lib.claims`, which views the paper's own method in every
-frame), nor the job that writes the files (:mod:`r50lib.reproduce`, which calls it): a
-module of its own, in the layer of ``claims``, so that each of them keeps one concept
-and ``reproduce``, the benchmarks and notebook 08 share one definition of these
-flights.
+The reproduce job (:mod:`r50lib.reproduce`), the benchmarks and notebook 08 fly these
+same flights. How a controller is flown is :mod:`r50lib.flight`; how the paper's own
+law is judged on the truth model, beside the frames of the linear model, is
+:mod:`r50lib.claims`.
 """
 
 from __future__ import annotations
