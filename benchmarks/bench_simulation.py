@@ -60,7 +60,7 @@ def _linear_loop(design, dt) -> control.StateSpace:
     return control.ss(Phi - Gamma @ design.K @ M, -Gamma @ Ke, C, D, dt)
 
 
-def _clamped_loop(design, dt, lower, upper) -> control.NonlinearIOSystem:
+def _saturated_loop(design, dt, lower, upper) -> control.NonlinearIOSystem:
     """The same loop with ``u = clip(-K (M z + [eta r; 0]))``, outputs z and u."""
     Phi, Gamma, M = loop_matrices(design, dt)
     KM, Ke = design.K @ M, design.K[:, :3] * design.eta
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
         compare("Case 1 unbounded LQR, rectangle (control.ss)", low, rectangle, None,
                 _linear_loop(low, DT)),
         compare("Case 3 saturated LQR, 5 ft hop (control.nlsys)", high, hop, "saturate",
-                _clamped_loop(high, DT, lower, upper)),
+                _saturated_loop(high, DT, lower, upper)),
     ]
     print(f"simulate vs control.input_output_response, dt = {DT} s (best of 5 / best of 3)")
     ok = True

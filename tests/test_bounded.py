@@ -154,7 +154,7 @@ def test_pmp_condition_with_the_bounded_costate(case3, short_ref):
     assert np.max(np.abs(sol.u - np.clip(u_lqr, sol.lower, sol.upper))) > 1e-3
 
 
-def test_optimal_beats_the_clamped_lqr(case3, short_ref):
+def test_optimal_beats_the_saturated_lqr(case3, short_ref):
     dt = 0.1
     sol = bounded.optimal(case3, short_ref, dt=dt)
     sat = bounded.saturated(case3, short_ref, dt=dt)
@@ -253,7 +253,7 @@ def test_asymmetric_limits(case3, short_ref):
     assert abs(sol.cost - cost) <= 1e-6 * abs(cost)
 
 
-def test_saturated_is_the_clamped_simulation(case3, short_ref):
+def test_saturated_is_the_simulation_with_bounds_saturate(case3, short_ref):
     sat = bounded.saturated(case3, short_ref, dt=0.02)
     sim = simulate(case3, short_ref, dt=0.02, bounds="saturate")
     np.testing.assert_array_equal(sat.u, sim.u)

@@ -211,7 +211,7 @@ def test_a_diverging_flight_is_a_result():
 
 # ------------------------------------------------------------------------------ the paper's law
 
-def test_clamped_paper_law_stays_within_the_limits():
+def test_saturated_paper_law_stays_within_the_limits():
     design = tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
     law = controller.paper_law(design, HOP, bounds="saturate")
     got = flight.fly(HELI, law, HOP)

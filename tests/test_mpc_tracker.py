@@ -59,7 +59,7 @@ def test_sharp_rectangle_and_circle_inside_the_limits_and_near_the_path(sharp_fl
     assert np.rad2deg(np.abs(fl.heading_error).max()) < 1.0
 
 
-def test_the_clamped_paper_law_loses_the_same_path(sharp_flight):
+def test_the_saturated_paper_law_loses_the_same_path(sharp_flight):
     law = controller.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), SHARP, DT,
                                bounds="saturate")
     paper = flight.fly(HELI, law, SHARP, DT, substeps=SUBSTEPS)

@@ -55,7 +55,7 @@ def test_saturated_scalar_closed_form():
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2 ** 31 - 1), st.floats(0.01, 5.0), st.floats(0.01, 5.0))
-def test_clamp_never_exceeds_a_bound_on_random_systems(seed, lo, hi):
+def test_clipping_never_exceeds_a_bound_on_random_systems(seed, lo, hi):
     rng = np.random.default_rng(seed)
     Phi = rng.normal(size=(4, 4))
     Gamma = rng.normal(size=(4, 2))
