@@ -423,16 +423,12 @@ class Run(ABC):
     of them, the views of the flight in each frame of :data:`FRAMES` and the verdicts
     (divergence, stability, Table 2).
 
-    Its peer in python-control, ``control.TimeResponseData``, is one class that holds
-    the arrays of a response on its time grid. Here a run is such data too, never
-    changed once flown, hence a frozen dataclass, whose subclasses add their own fields
-    (a certificate, a controller's label) as fields. It is also an abstract base class,
-    because the kinds of run store their states differently: a subclass provides ``x``
-    and ``position`` (as fields, or derived from its states) and says which states it
-    integrated (:meth:`_integrated_states`) and which columns it shows
-    (:meth:`_signals`). It lives with the rules (layer 4): :func:`as_run` checks its
-    type and it judges itself by those rules, so that in two modules of different layers
-    each would import the other.
+    Like python-control's ``control.TimeResponseData``, it holds the arrays of a
+    response on its time grid; a run is never changed once flown (frozen). The kinds of
+    run add their own fields (a certificate, a controller's label) and store their
+    states differently: each provides ``x`` and ``position`` (as fields, or derived from
+    its states) and says which states it integrated (:meth:`_integrated_states`) and
+    which columns it shows (:meth:`_signals`).
 
     Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from ``t[k]`` to
     ``t[k+1]``.
