@@ -12,7 +12,7 @@ Run from the repository root::
 
    - Case 1 (unbounded LQR) on the rectangle: the loop as a discrete linear
      ``control.StateSpace`` driven by the reference;
-   - the clamped Case 3 law (eq. 56 with p = K x) on a 5 ft hop at 1 ft/s (a reference
+   - the saturated Case 3 law (eq. 56 with p = K x) on a 5 ft hop at 1 ft/s (a reference
      it survives; on the paper's rectangle it diverges): a discrete ``control.nlsys``
      whose update clips the input.
 """
@@ -60,7 +60,7 @@ def _linear_loop(design, dt) -> control.StateSpace:
     return control.ss(Phi - Gamma @ design.K @ M, -Gamma @ Ke, C, D, dt)
 
 
-def _clamped_loop(design, dt, lower, upper) -> control.NonlinearIOSystem:
+def _saturated_loop(design, dt, lower, upper) -> control.NonlinearIOSystem:
     """The same loop with ``u = clip(-K (M z + [eta r; 0]))``, outputs z and u."""
     Phi, Gamma, M = loop_matrices(design, dt)
     KM, Ke = design.K @ M, design.K[:, :3] * design.eta
@@ -108,8 +108,8 @@ def main(argv=None) -> int:
     results = [
         compare("Case 1 unbounded LQR, rectangle (control.ss)", low, rectangle, None,
                 _linear_loop(low, DT)),
-        compare("Case 3 clamped LQR, 5 ft hop (control.nlsys)", high, hop, "saturate",
-                _clamped_loop(high, DT, lower, upper)),
+        compare("Case 3 saturated LQR, 5 ft hop (control.nlsys)", high, hop, "saturate",
+                _saturated_loop(high, DT, lower, upper)),
     ]
     print(f"simulate vs control.input_output_response, dt = {DT} s (best of 5 / best of 3)")
     ok = True

@@ -1,11 +1,11 @@
-"""Command line: ``python -m r50lib reproduce`` and ``python -m r50lib sweep``.
+"""Command line: ``python -m r50lib reproduce``, ``sweep`` and ``robustness``.
 
 This module only parses the arguments and calls the jobs of the library:
 
 - ``reproduce [--out DIR] [--force] [--dt DT] [--methods M ...] [--no-progress]``:
   :func:`r50lib.reproduce.reproduce`, the paper's Cases 1-4 flown and written to DIR
   (``claims.csv`` with a verdict per claim of the paper, ``table2.csv`` with Table 2
-  in every frame, ``cases.csv``, our analogs of Figs. 2-13 and a README);
+  in every frame and on the truth model, ``cases.csv``, our analogs of Figs. 2-13 and a README);
 - ``sweep --out FILE [--eta ...] [--q ...] [--r ...] ...``:
   :func:`r50lib.sweep_job.weight_sweep`, a grid of weights evaluated on one reference,
   the table written to FILE (resumable) and the Pareto figure beside it.
@@ -15,7 +15,7 @@ This module only parses the arguments and calls the jobs of the library:
   (resumable) and a figure beside it.
 
 :func:`main` turns the errors a user can cause into one line on stderr and an exit
-status, in one place: an invalid argument (ValueError, TypeError) exits with 2, a
+status: an invalid argument (ValueError, TypeError) exits with 2, a
 file that cannot be read or written (OSError) or a worker process that died
 (:class:`r50lib.WorkerLost`, saying how to resume) with 1, an interruption
 (Ctrl-C) with 130, saying what was kept. Run by ``make``, the environment variable
@@ -128,7 +128,8 @@ def _parser() -> argparse.ArgumentParser:
                           f"above about 0.03 the sampled LQR loops diverge, which is reported)")
     rep.add_argument("--methods", nargs="+", choices=list(METHODS), default=None,
                      help="run only these methods where they apply, at least 'lqr' and "
-                          "'optimal' (the paper's; default: all; 'mpc' is the slowest)")
+                          "'optimal' (the paper's; default: all; 'mpc' is the slowest): "
+                          + "; ".join(f"{k}: {m.label}" for k, m in METHODS.items()))
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     swp = sub.add_parser("sweep", help="evaluate a grid of weights (eta, Q = q I, R = r I) "
                                        "and write the table and a Pareto figure")
@@ -143,7 +144,8 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--dt", type=float, default=0.01,
                      help=f"controller sample period in s, 0 < dt <= {MAX_DT:g} (default 0.01)")
     swp.add_argument("--bounds", choices=["saturate"], default=None,
-                     help="clamp the LQR input to eqs. (45)-(48) (default: unbounded)")
+                     help="saturate: fly the saturated LQR, the LQR input clipped to eqs. "
+                          "(45)-(48) (eq. 56 with p = Kx; default: unbounded)")
     swp.add_argument("--workers", type=int, default=1,
                      help="worker processes, at most one per chunk and per core (default 1: "
                           "this process)")

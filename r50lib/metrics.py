@@ -238,7 +238,7 @@ def peak_over_limit(peak, limit) -> np.ndarray:
 def saturation_mask(u, lower, upper, rtol=SATURATION_RTOL) -> np.ndarray:
     """Whether at least one input is at or beyond its bound, at each step.
 
-    An input within ``rtol * (upper - lower)`` of a bound counts as on it, so a clamped
+    An input within ``rtol * (upper - lower)`` of a bound counts as on it, so a clipped
     input is on its bound despite rounding.
 
     Parameters
@@ -347,7 +347,7 @@ def loop_stable(diverged, radius=np.nan, max_real_pole=np.nan) -> np.ndarray:
     a stable continuous design (every pole with a negative real part) and a stable
     sampled-data loop (spectral radius < 1).
 
-    A clamped law can diverge although its linear loop is stable (saturation opens the
+    A saturated law can diverge although its linear loop is stable (saturation opens the
     loop), so divergence counts in every case.
 
     Parameters
@@ -422,16 +422,12 @@ class Run(ABC):
     of them, the views of the flight in each frame of :data:`FRAMES` and the verdicts
     (divergence, stability, Table 2).
 
-    Its peer in python-control, ``control.TimeResponseData``, is one class that holds
-    the arrays of a response on its time grid. Here a run is such data too, never
-    changed once flown, hence a frozen dataclass, whose subclasses add their own fields
-    (a certificate, a controller's label) as fields. It is also an abstract base class,
-    because the kinds of run store their states differently: a subclass provides ``x``
-    and ``position`` (as fields, or derived from its states) and says which states it
-    integrated (:meth:`_integrated_states`) and which columns it shows
-    (:meth:`_signals`). It lives with the rules (layer 4): :func:`as_run` checks its
-    type and it judges itself by those rules, so that in two modules of different layers
-    each would import the other.
+    Like python-control's ``control.TimeResponseData``, it holds the arrays of a
+    response on its time grid; a run is never changed once flown (frozen). The kinds of
+    run add their own fields (a certificate, a controller's label) and store their
+    states differently: each provides ``x`` and ``position`` (as fields, or derived from
+    its states) and says which states it integrated (:meth:`_integrated_states`) and
+    which columns it shows (:meth:`_signals`).
 
     Sample k is at ``t[k]``, k = 0..N; the input ``u[k]`` is held from ``t[k]`` to
     ``t[k+1]``.
@@ -586,7 +582,7 @@ class Run(ABC):
         continuous design and the sampled-data loop are stable (spectral radius < 1):
         :func:`loop_stable`.
 
-        A clamped law (``bounds="saturate"``) can diverge although its linear loop is
+        A saturated law (``bounds="saturate"``) can diverge although its linear loop is
         stable: saturation opens the loop.
         """
         pole = np.nan if self.design is None else self.design.closed_loop_poles.real.max()

@@ -142,19 +142,19 @@ def test_pmp_condition_with_the_bounded_costate(case3, short_ref):
     dt = 0.1
     sol = bounded.optimal(case3, short_ref, dt=dt, tol=1e-9)
     assert sol.pmp_residual < 1e-6
-    # Eq. (56) recomputed from the returned costate: u_k = clamp(-R^-1 (Gamma_aug/dt)' p_{k+1}).
+    # Eq. (56) recomputed from the returned costate: u_k = clip(-R^-1 (Gamma_aug/dt)' p_{k+1}).
     Phi, Gamma, M = loop_matrices(case3, dt)
     B = M @ Gamma / dt
     u_tilde = -np.linalg.solve(case3.R, (sol.costate[1:] @ B).T).T
-    clamped = np.clip(u_tilde, sol.lower, sol.upper)
-    assert np.max(np.abs(sol.u - clamped)) < 1e-6
+    clipped = np.clip(u_tilde, sol.lower, sol.upper)
+    assert np.max(np.abs(sol.u - clipped)) < 1e-6
     assert np.any(np.abs(u_tilde) > 1.5 * sol.upper)  # u~ really exceeds the limits
     # The costate of the continuous-time LQR, p = P x_aug, does not satisfy it.
     u_lqr = -(sol.x_aug[:-1] @ case3.K.T)
     assert np.max(np.abs(sol.u - np.clip(u_lqr, sol.lower, sol.upper))) > 1e-3
 
 
-def test_optimal_beats_the_clamped_lqr(case3, short_ref):
+def test_optimal_beats_the_saturated_lqr(case3, short_ref):
     dt = 0.1
     sol = bounded.optimal(case3, short_ref, dt=dt)
     sat = bounded.saturated(case3, short_ref, dt=dt)
@@ -253,7 +253,7 @@ def test_asymmetric_limits(case3, short_ref):
     assert abs(sol.cost - cost) <= 1e-6 * abs(cost)
 
 
-def test_saturated_is_the_clamped_simulation(case3, short_ref):
+def test_saturated_is_the_simulation_with_bounds_saturate(case3, short_ref):
     sat = bounded.saturated(case3, short_ref, dt=0.02)
     sim = simulate(case3, short_ref, dt=0.02, bounds="saturate")
     np.testing.assert_array_equal(sat.u, sim.u)

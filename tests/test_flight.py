@@ -211,7 +211,7 @@ def test_a_diverging_flight_is_a_result():
 
 # ------------------------------------------------------------------------------ the paper's law
 
-def test_clamped_paper_law_stays_within_the_limits():
+def test_saturated_paper_law_stays_within_the_limits():
     design = tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
     law = controller.paper_law(design, HOP, bounds="saturate")
     got = flight.fly(HELI, law, HOP)
@@ -266,7 +266,7 @@ def test_anti_windup_and_error_limit():
     x[14], x[15] = 0.6, 0.8                       # 1 ft off: the same input
     np.testing.assert_allclose(wide(0.0, x), u, rtol=1e-12)
     ctl.reset()
-    x[14], x[15] = 3.0, 4.0                       # with the paper's limits the cyclic clamps
+    x[14], x[15] = 3.0, 4.0                       # with the paper's limits the cyclic clips
     u = ctl(0.0, x)
     assert np.any(np.isclose(np.abs(u), ctl.upper))
     np.testing.assert_array_equal(ctl.integral, 0.0)   # frozen while an input is on a limit

@@ -59,7 +59,7 @@ def test_sharp_rectangle_and_circle_inside_the_limits_and_near_the_path(sharp_fl
     assert np.rad2deg(np.abs(fl.heading_error).max()) < 1.0
 
 
-def test_the_clamped_paper_law_loses_the_same_path(sharp_flight):
+def test_the_saturated_paper_law_loses_the_same_path(sharp_flight):
     law = controller.paper_law(tracking.design(model.r50("hover"), 5.0, 1.0, 1.0), SHARP, DT,
                                bounds="saturate")
     paper = flight.fly(HELI, law, SHARP, DT, substeps=SUBSTEPS)
@@ -83,7 +83,7 @@ def test_full_horizon_with_wide_limits_is_the_unconstrained_lq_plan():
 
 
 def test_a_window_is_the_bounded_problem_solved():
-    # Inside the limits, a clamp of the unconstrained plan is not the bounded optimum: the
+    # Inside the limits, a clip of the unconstrained plan is not the bounded optimum: the
     # window's solution satisfies the optimality conditions of the box (eq. 56 form).
     ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT)
     problem = ctl.window(0, controller.hover_start(CORNER))
