@@ -17,7 +17,8 @@ from pathlib import Path
 STATES = {
     "e_x": (r"e_x", r"ft, scaled by $\eta$", "tracking error along the body-integrated x (eq. 38)",
             r"$e = \eta\,(r - \text{position})$: positive while the reference is ahead"),
-    "e_y": (r"e_y", r"ft, scaled by $\eta$", "tracking error along the body-integrated y (eq. 38)", "as $e_x$"),
+    "e_y": (r"e_y", r"ft, scaled by $\eta$", "tracking error along the body-integrated y (eq. 38)",
+            "as $e_x$"),
     "e_z": (r"e_z", r"ft, scaled by $\eta$", "tracking error along the body-integrated z (eq. 38)",
             "as $e_x$; z is down"),
     "u": (r"u", "ft/s", "forward velocity, body x axis", "positive forward"),

@@ -28,16 +28,15 @@ different, linear one.
 the bounds, the JSON file). Each subclass has a ``kind``, written in its file, by which
 :func:`load` finds the class again in :data:`KINDS`, the table of every kind (the
 paper's law here, :class:`r50lib.tracker.Tracker`, :class:`r50lib.mpc_tracker.MPCTracker`);
-:func:`load` imports the class's module when it reads a file of that kind (the trackers
-sit in lower layers than this module), so that it reads every kind in a fresh
-interpreter.
+:func:`load` imports the class's module when it reads a file of that kind, so a file of
+any kind loads in a fresh interpreter.
 
 **The paper's law** (:func:`paper_law`), a :class:`r50lib.tracking.TrackingDesign`
 adapted to the 17-state: ``u = -K [eta (r - position); x]`` (eq. 33) with ``position``
 the integral of the body velocities ``u, v, w`` (eqs. 38-39), which the controller
 integrates itself (trapezoidal rule over its samples, from the measured N, E, D at the
 first sample): that is what the paper's law compares with the reference, not where
-the helicopter is. Unbounded for Cases 1-2, clamped to eqs. (45)-(48) by eq. (56)
+the helicopter is. Unbounded for Cases 1-2, saturated at eqs. (45)-(48) by eq. (56)
 with ``p = K x`` for Cases 3-4. The paper's bounded optimum is an open-loop plan on
 the design model (:func:`r50lib.bounded.optimal`), not a feedback law: it is not
 flown here.
@@ -254,7 +253,7 @@ class PaperLaw(Controller):
     def _details(self) -> list[str]:
         """The design's plant (when known), eta and the bounds (eq. 33 or eq. 56)."""
         plant = [] if self.design is None else [self.design.plant.name]
-        return [*plant, f"eta={self.eta:g}", "clamped (eq. 56)" if self.bounds else "unbounded"]
+        return [*plant, f"eta={self.eta:g}", "saturated (eq. 56)" if self.bounds else "unbounded"]
 
     def reset(self) -> None:
         super().reset()
@@ -275,14 +274,14 @@ class PaperLaw(Controller):
         return u
 
     def sampled_loop(self, heli: R50) -> np.ndarray:
-        """This law's sampled linear loop on ``heli`` about hover, unclamped.
+        """This law's sampled linear loop on ``heli`` about hover, unsaturated.
 
         The loop as flown, linearized: the truth model's Jacobian at the hover trim
         (the origin, an equilibrium of every scaled model) restricted to the 14 states,
         sampled by ZOH at ``dt``, ``x_k+1 = Phi x_k + Gamma u_k``; the law's own position
         ``p`` (the trapezoidal integral of ``u, v, w``, module docstring) as three more
         states, ``p_k+1 = p_k + dt/2 S (x_k + x_k+1)``; and ``u_k = eta K_e p_k - K_x x_k``
-        (eq. 33 with the reference at the origin; the clamp of eq. 56 is left out: it is
+        (eq. 33 with the reference at the origin; the saturation of eq. 56 is left out: it is
         not linear).
 
         Parameters
@@ -309,7 +308,7 @@ class PaperLaw(Controller):
         return closed.reshape(A.shape[:-2] + (17, 17))
 
     def loop_radius(self, heli: R50) -> np.ndarray:
-        """Spectral radius of :meth:`sampled_loop` (below 1: the unclamped loop is stable
+        """Spectral radius of :meth:`sampled_loop` (below 1: the unsaturated loop is stable
         at ``dt``), of shape ``heli.batch_shape``."""
         return metrics.spectral_radius(self.sampled_loop(heli))
 
@@ -352,7 +351,7 @@ def paper_law(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None
     dt : float
         Sample period in s, ``0 < dt <= reference.duration``.
     bounds : {None, "saturate"}
-        Unbounded (Cases 1-2) or clamped by eq. (56) with ``p = K x`` (Cases 3-4).
+        Unbounded (Cases 1-2) or saturated by eq. (56) with ``p = K x`` (Cases 3-4).
     limits : optional
         Degrees, :func:`r50lib.limits.to_bounds`; default eqs. (45)-(48).
     label : str, optional
@@ -368,7 +367,7 @@ def paper_law(design: TrackingDesign, reference: Reference, dt=0.01, bounds=None
     as_choice(bounds, "bounds", _PAPER_BOUNDS)
     lower, upper = to_bounds(limits)
     ref = reference.resample(dt)
-    name = label or (f"paper's law ({'clamped, eq. 56' if bounds else 'unbounded, eq. 33'}; "
+    name = label or (f"paper's law ({'saturated, eq. 56' if bounds else 'unbounded, eq. 33'}; "
                      f"{design.plant.name})")
     return PaperLaw(design.K, design.eta, ref.xyz, float(dt), ref.t[0], bounds, lower, upper,
                     name, design=design)

@@ -676,10 +676,10 @@ def test_the_package_reaches_the_truth_model_and_its_controllers():
 def test_reprs_of_the_controllers_and_their_flights(tmp_path, hop_tracker):
     law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP,
                                bounds="saturate")
-    assert repr(law) == "PaperLaw(dt 0.01 s, R-50 hover, eta=1, clamped (eq. 56), 15.21 s plan)"
+    assert repr(law) == "PaperLaw(dt 0.01 s, R-50 hover, eta=1, saturated (eq. 56), 15.21 s plan)"
     # Read back from its file the law has no design: its plant is not known.
     loaded = controller.load(law.export(tmp_path / "law.json"))
-    assert repr(loaded) == "PaperLaw(dt 0.01 s, eta=1, clamped (eq. 56), 15.21 s plan)"
+    assert repr(loaded) == "PaperLaw(dt 0.01 s, eta=1, saturated (eq. 56), 15.21 s plan)"
     assert repr(hop_tracker) == (
         "Tracker(dt 0.01 s, heading hold, preview feedforward, 2x2 gain schedule, 15.21 s plan)")
     window = tracker.tracker(HELI, HOP.window(2.0, 8.0), heading="course", feedforward="trim")

@@ -226,7 +226,7 @@ def test_closed_loop_rejects():
 
 def test_repr_is_what_flew_the_grid_and_the_verdicts(case1, case3, short_ref):
     # At dt = 0.1 s the sampled loop of Cases 3-4 is unstable (spectral radius > 1) and
-    # diverges within the 3 s; the clamped Case 1 law does not diverge in that time.
+    # diverges within the 3 s; the saturated Case 1 law does not diverge in that time.
     assert repr(simulate(case3, short_ref, dt=0.1)) == (
         "Simulation(R-50 cruise, eta=5, unbounded, 0 to 3 s at dt 0.1 s; diverged at 1.4 s, "
         "spectral radius 6.478)")
