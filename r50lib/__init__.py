@@ -54,8 +54,9 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   truth model sampled and linearized; the
                                                   LQ design both trackers share
  6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
-      ``flight``\*                                flight-worthy tracker; flights on the
-                                                  truth model
+      ``flight``\*, ``exercises``                 flight-worthy tracker; flights on the
+                                                  truth model; exercises on eqs. 15-56
+                                                  whose checks give hints
  7    ``cases``, ``mpc_tracker``\*                Section 4's four cases and methods; the
                                                   receding-horizon tracker
  8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
