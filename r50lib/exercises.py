@@ -339,10 +339,10 @@ def _box_unbounded(g):
 _HJB_HINT = ("Erratum 11: the paper prints J_t* = min_u H (eqs. 23 and 28), but the cost-to-go "
              "decreases along time: with J*(x, t) = min of the cost from t on, J* = L dt + J*(x + dx, "
              "t + dt) gives 0 = L + J_x* f + J_t*, i.e. -J_t* = min_u H.")
-_CLAMP_HINT = ("This is the clamp of the unbounded minimizer, not the bounded optimum (the "
-               "paper's warning after eq. 56). With coupled inputs (R not diagonal) moving one "
-               "input onto its bound changes the best value of the other: minimize over the box "
-               "(check the KKT conditions, or scipy.optimize.minimize with bounds).")
+_CLAMP_HINT = ("This is the clamp of the unbounded minimizer (eqs. 55-56), not the minimizer over "
+               "the box: with a coupled R eq. (52) does not split into eq. (54) per input, and "
+               "moving one input onto its bound changes the best value of the other. Minimize "
+               "over the box (the KKT conditions, or scipy.optimize.minimize with bounds).")
 
 _EXERCISES: dict[str, _Exercise] = {
     # --- chapter 02: the HJB derivation ---------------------------------------------------
@@ -422,14 +422,15 @@ _EXERCISES: dict[str, _Exercise] = {
     # --- chapter 03: the Riccati solution -------------------------------------------------
     "are_double_integrator": _Exercise(
         chapter="03",
-        prompt="Solve the ARE (32), 0 = Q + PA + A'P - PBR^-1B'P, by hand for the double "
+        prompt="Solve the ARE of eq. (32), 0 = Q + PA + A'P - PBR^-1B'P, by hand for the double "
                "integrator of given() (A = [[0, 1], [0, 0]], B = [0, 1]', Q = diag(q1, q2), R = r, "
                "positive symbols): give the stabilizing P as a 2 x 2 sympy Matrix.",
         given=_double_integrator,
         reference=_di_are,
         compare=_symbolic,
         hint="Write the three equations of the entries (1,1), (1,2), (2,2): the first gives p12, "
-             "the last p22, the middle p11; pick the roots that make P positive definite.",
+             "the last p22, the middle p11; pick the roots that make P positive definite, and "
+             "substitute your P back into eq. (32) to see that it solves it.",
         mistakes=(
             ("negative p12", lambda g: _di_are(g, p12_sign=-1),
              "You took p12 = -sqrt(q1 r): that solves the ARE but P is not positive definite and "
@@ -462,7 +463,7 @@ _EXERCISES: dict[str, _Exercise] = {
     "closed_loop_poles": _Exercise(
         chapter="03",
         prompt="For the double integrator with q1 = q2 = r = 1 (given(): numpy A, B, Q, R), give "
-               "the poles of the LQR loop x_dot = (A - BK)x as a numpy array (any order).",
+               "the poles of the LQR loop of eq. (33), x_dot = (A - BK)x as a numpy array (any order).",
         given=_di_numbers,
         reference=_di_poles,
         compare=_poles,
@@ -603,9 +604,11 @@ _EXERCISES: dict[str, _Exercise] = {
     ),
     "box_minimizer": _Exercise(
         chapter="06",
-        prompt="One step of the bounded problem: minimize f(u) = 1/2 u'Ru + g'u over the box "
-               "lower <= u <= upper (given(): R coupled, g, the box). Is the clamp of the "
-               "unbounded minimizer -R^-1 g the answer? Give the box minimizer (a numpy array).",
+        prompt="Eq. (52) minimizes the input terms of the Hamiltonian, 1/2 u'Ru + p'Bu, over the "
+               "box of eqs. (45)-(48); eqs. (53)-(56) split it into one clamp per input, which "
+               "needs R diagonal. For a coupled R (given(): R, g = B'p, the box lower <= u <= "
+               "upper) give the minimizer of 1/2 u'Ru + g'u over the box (a numpy array). Is it "
+               "the clamp of the unbounded minimizer -R^-1 g?",
         given=_box_given,
         reference=lambda g: np.array([1.0, 0.0]),
         compare=_numeric(atol=1e-6),
@@ -619,7 +622,7 @@ _EXERCISES: dict[str, _Exercise] = {
     ),
     "switching_time": _Exercise(
         chapter="06",
-        prompt="Scalar bounded problem: x_dot = u, |u| <= 1, J = 1/2 int_0^inf (x^2 + u^2) dt, "
+        prompt="A scalar bounded problem (eqs. 44-56 with one state and one input): x_dot = u, |u| <= 1, J = 1/2 int_0^inf (x^2 + u^2) dt, "
                "x(0) = 3 (given()). The bounded optimum is u = -1 up to a switching time t_s and "
                "then the LQR law u = -x. Give t_s in s (a float).",
         given=lambda: {"x0": 3.0, "bound": 1.0},
