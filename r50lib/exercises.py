@@ -622,9 +622,10 @@ _EXERCISES: dict[str, _Exercise] = {
     ),
     "switching_time": _Exercise(
         chapter="06",
-        prompt="A scalar bounded problem (eqs. 44-56 with one state and one input): x_dot = u, |u| <= 1, J = 1/2 int_0^inf (x^2 + u^2) dt, "
-               "x(0) = 3 (given()). The bounded optimum is u = -1 up to a switching time t_s and "
-               "then the LQR law u = -x. Give t_s in s (a float).",
+        prompt="A scalar bounded problem (eqs. 44-56 with one state and one input): x_dot = u, "
+               "|u| <= 1, J = 1/2 int_0^inf (x^2 + u^2) dt, x(0) = 3 (given()). The bounded "
+               "optimum is u = -1 up to a switching time t_s and then the LQR law u = -x (with "
+               "one input, the clamp of -Kx is the bounded optimum). Give t_s in s (a float).",
         given=lambda: {"x0": 3.0, "bound": 1.0},
         reference=lambda g: g["x0"] - g["bound"],
         compare=_numeric(rtol=1e-3),
