@@ -625,12 +625,12 @@ _EXERCISES: dict[str, _Exercise] = {
         prompt="A scalar bounded problem (eqs. 44-56 with one state and one input): x_dot = u, "
                "|u| <= 1, J = 1/2 int_0^inf (x^2 + u^2) dt, x(0) = 3 (given()). The bounded "
                "optimum is u = -1 up to a switching time t_s and then the LQR law u = -x (with "
-               "one input, the clamp of -Kx is the bounded optimum). Give t_s in s (a float).",
+               "this problem, the clamp of -Kx is the bounded optimum). Give t_s in s (a float).",
         given=lambda: {"x0": 3.0, "bound": 1.0},
         reference=lambda g: g["x0"] - g["bound"],
         compare=_numeric(rtol=1e-3),
         hint="The ARE of this problem gives K = 1, so the LQR law is u = -x; the saturated phase "
-             "ends where -Kx enters the box, |x| = 1, and x falls at 1 ft per s until then.",
+             "ends where -Kx enters the box, |x| = 1, and x falls at the rate |u| = 1 until then.",
         mistakes=(
             ("x = 0", lambda g: g["x0"],
              "The bang phase ends where the LQR law -Kx enters the box (|x| = 1), not at x = 0."),

@@ -8,10 +8,17 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from r50lib import exercises
+
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 CHAPTERS = ("00_overview", "01_model_r50", "02_derivation_hjb_riccati", "03_riccati_solution",
             "04_tracking_formulation", "05_four_cases", "06_bounded_control", "07_weight_sweep",
             "08_flying_the_path", "09_robustness")
+
+
+EXERCISES = NOTEBOOKS / "exercises"
+#: One exercise notebook per chapter that has exercises (r50lib.exercises.CHAPTERS).
+EXERCISE_NOTEBOOKS = ("02_derivation", "03_riccati", "04_tracking", "06_bounded")
 
 
 def test_every_chapter_exists_and_nothing_else():
@@ -33,6 +40,46 @@ def test_chapter_structure(name):
         assert not any(o.output_type == "error" for o in c.outputs), c.source[:60]
         # A cell longer than a screen means a function is missing from the package.
         assert len(c.source.splitlines()) <= 40, c.source[:60]
+
+
+def test_every_exercise_notebook_exists_and_nothing_else():
+    assert sorted(p.stem for p in EXERCISES.glob("*.ipynb")) == list(EXERCISE_NOTEBOOKS)
+    assert [name[:2] for name in EXERCISE_NOTEBOOKS] == list(exercises.CHAPTERS)
+
+
+@pytest.mark.parametrize("name", EXERCISE_NOTEBOOKS)
+def test_exercise_notebook_structure(name):
+    """Like a chapter (title, summary, executed in order, short cells), and per exercise of its
+    chapter, in order: a template cell, a check cell and a solution cell the book collapses."""
+    nb = nbformat.read(EXERCISES / f"{name}.ipynb", as_version=4)
+    assert nb.metadata["kernelspec"]["name"] == "python3"
+    first, last = nb.cells[0], nb.cells[-1]
+    assert first.cell_type == "markdown" and first.source.startswith(f"# Exercises {name[:2]} ·")
+    assert last.cell_type == "markdown" and "## Summary" in last.source
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
+    for c in code:
+        assert not any(o.output_type == "error" for o in c.outputs), c.source[:60]
+        assert len(c.source.splitlines()) <= 40, c.source[:60]
+    asked = [n for n in exercises.names() if exercises.chapter(n) == name[:2]]
+    checks = [c for c in code if "exercises.check(" in c.source]
+    checked = [re.search(r'check\("(\w+)"', c.source).group(1) for c in checks]
+    assert checked == [n for n in asked for _ in ("template", "solution")]
+    for k, exercise in enumerate(asked):
+        check, solved = checks[2 * k], checks[2 * k + 1]
+        template = code[code.index(check) - 1]
+        assert "# your answer here" in template.source
+        assert "hide-cell" not in template.metadata.get("tags", [])
+        assert "".join(o.get("text", "") for o in check.outputs).startswith(
+            f"{exercise}: not passed ({exercises.NOT_ANSWERED})\nhint: ")
+        assert "hide-cell" in solved.metadata.get("tags", [])
+        assert f"{exercise}: passed (correct)" in "".join(o.get("text", "") for o in solved.outputs)
+
+
+def test_the_exercise_readme_maps_every_exercise_notebook():
+    text = (EXERCISES / "README.md").read_text()
+    assert all(f"({name}.ipynb)" in text for name in EXERCISE_NOTEBOOKS)
+    assert "(exercises/README.md)" in (NOTEBOOKS / "README.md").read_text()
 
 
 def test_readme_maps_every_chapter():
@@ -57,7 +104,7 @@ def test_significant_digits_are_counted_as_a_reader_reads_them():
     assert counted == {"36224.075": 8, "36,220": 4, "0.000233": 3, "32.1740": 5, "1000": 1}
 
 
-@pytest.mark.parametrize("name", CHAPTERS)
+@pytest.mark.parametrize("name", CHAPTERS + tuple(f"exercises/{n}" for n in EXERCISE_NOTEBOOKS))
 def test_stored_outputs_show_only_digits_that_survive_another_machine(name):
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     long = []
