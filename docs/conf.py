@@ -6,7 +6,9 @@ docstrings. Before Sphinx reads anything, this file lays out the generated sourc
 them git-ignored and rewritten only when their text changes (so a second build is
 incremental):
 
-- ``chapters/``: the notebooks of ``notebooks/`` and their README (the chapter map), copied;
+- ``chapters/``: the notebooks of ``notebooks/`` and their README (the chapter map), copied,
+  and the exercise notebooks of ``notebooks/exercises/`` with their README in
+  ``chapters/exercises/``;
 - ``api/``: one page per public module of r50lib, found with pkgutil (every module whose
   name does not start with ``_``), and an index;
 - ``_generated/``: the chapter map (the table of ``notebooks/README.md``), the notation tables
@@ -83,15 +85,29 @@ def _copy(src: Path, dst: Path) -> None:
         shutil.copyfile(src, dst)
 
 
-def _chapters() -> None:
-    out = DOCS / "chapters"
+def _mirror(src: Path, out: Path, wanted: set[str], keep: set[str] = frozenset()) -> None:
+    """Copy the files ``wanted`` of ``src`` into ``out``; remove the other files of ``out``
+    except the folders ``keep``."""
     out.mkdir(exist_ok=True)
-    wanted = {p.name for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb")} | {"README.md"}
     for name in wanted:
-        _copy(ROOT / "notebooks" / name, out / name)
+        _copy(src / name, out / name)
     for stale in out.iterdir():
-        if stale.name not in wanted:
+        if stale.name in wanted | keep:
+            continue
+        if stale.is_dir():
+            shutil.rmtree(stale)
+        else:
             stale.unlink()
+
+
+def _chapters() -> None:
+    """The chapters and their map into ``chapters/``, the exercises into ``chapters/exercises/``
+    (where the chapter map's links to them, relative to the notebooks' README, still hold)."""
+    notebooks, exercises = ROOT / "notebooks", ROOT / "notebooks" / "exercises"
+    _mirror(notebooks, DOCS / "chapters",
+            {p.name for p in notebooks.glob("[0-9][0-9]_*.ipynb")} | {"README.md"}, {"exercises"})
+    _mirror(exercises, DOCS / "chapters" / "exercises",
+            {p.name for p in exercises.glob("[0-9][0-9]_*.ipynb")} | {"README.md"})
 
 
 def public_modules() -> list[str]:
@@ -159,7 +175,7 @@ def _chapter_map() -> None:
     """The chapter table of notebooks/README.md (its one source), linked from the landing page."""
     rows = [line for line in (ROOT / "notebooks" / "README.md").read_text(encoding="utf-8").splitlines()
             if line.startswith("|")]
-    text = "\n".join(re.sub(r"\]\((\d\d_\w+)\.ipynb\)", r"](chapters/\1.ipynb)", row)
+    text = "\n".join(re.sub(r"\]\((\d\d_\w+\.ipynb|exercises/README\.md)\)", r"](chapters/\1)", row)
                      for row in rows)
     _write(DOCS / "_generated" / "chapter_map.md", text + "\n")
 
