@@ -34,6 +34,7 @@ Result(name='hjb_sign', passed=True, message='correct')
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -85,7 +86,9 @@ class Result:
 
     def __str__(self) -> str:
         head = f"{self.name}: {'passed' if self.passed else 'not passed'} ({self.message})"
-        return head if self.passed else f"{head}\nhint: {self.hint}"
+        if self.passed:
+            return head
+        return f"{head}\n" + textwrap.fill(self.hint, 88, initial_indent="hint: ", subsequent_indent="      ")
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,8 @@ def _numeric(rtol: float = 1e-6, atol: float = 1e-9) -> Callable[[Any, Any], str
         if np.allclose(a, b, rtol=rtol, atol=atol):
             return None
         worst = int(np.argmax(np.abs(a - b) - rtol * np.abs(b)))
-        where = f" at index {np.unravel_index(worst, b.shape)}" if b.ndim else ""
+        index = tuple(int(i) for i in np.unravel_index(worst, b.shape))
+        where = f" at index {index[0] if len(index) == 1 else index}" if b.ndim else ""
         return f"differs{where}: {number(a.flat[worst])} instead of {number(b.flat[worst])}"
     return compare
 
@@ -753,6 +757,10 @@ def check(name: str, answer) -> Result:
     >>> print(check("limits_radians", None))
     limits_radians: not passed (not answered yet)
     hint: Each input's half-width in degrees times pi/180, in the order of INPUT_NAMES.
+    >>> print(check("limits_radians", [5, 5, 22, 10]))
+    limits_radians: not passed (differs at index 2: 22 instead of 0.384)
+    hint: Degrees instead of radians: multiply by pi/180 (numpy.deg2rad); the code works in
+          rad.
     >>> check("limits_radians", [5, 5, 22, 10]).hint[:27]
     'Degrees instead of radians:'
     """
