@@ -311,13 +311,13 @@ def _bryson_given() -> dict:
             "max_input_deg": dict(PAPER_LIMITS_DEG)}
 
 
-def _bryson(g, eta=None, input_scale=1.0, power=2):
+def _bryson(g, eta=None, input_scale=1.0, squared=True):
+    """Bryson's weights of :func:`r50lib.tracking.bryson`; ``input_scale`` multiplies the
+    input maxima (180/pi: in degrees), ``squared=False`` takes 1/x_max for 1/x_max^2."""
     eta = g["eta"] if eta is None else eta
     Q, R = bryson(eta, g["max_position_error_ft"], g["max_state"], g["max_input_deg"])
-    R = np.diag(1.0 / (np.sqrt(1.0 / np.diag(R)) * input_scale) ** 2)
-    if power != 2:
-        Q, R = np.sqrt(Q), np.sqrt(R)
-    return Q, R
+    R = R / input_scale**2
+    return (Q, R) if squared else (np.sqrt(Q), np.sqrt(R))
 
 
 def _sat(u, lower, upper):
@@ -558,7 +558,7 @@ _EXERCISES: dict[str, _Exercise] = {
              "error d gives Q_ii = 1/(eta d)^2."),
             ("degrees", lambda g: _bryson(g, input_scale=180.0 / np.pi),
              "Degrees instead of radians: R_jj = 1/u_j,max^2 with u_j,max in rad (numpy.deg2rad)."),
-            ("not squared", lambda g: _bryson(g, power=1),
+            ("not squared", lambda g: _bryson(g, squared=False),
              "Q_ii = 1/x_i,max^2: the maxima are squared (each term of the cost is a square)."),
         ),
     ),
@@ -652,6 +652,7 @@ def names() -> tuple[str, ...]:
     Returns
     -------
     tuple of str
+        At least two for each chapter of :data:`CHAPTERS` (see :func:`chapter`).
     """
     return tuple(_EXERCISES)
 
@@ -668,6 +669,15 @@ def _exercise(name) -> _Exercise:
 def chapter(name: str) -> str:
     """The chapter of exercise ``name``: ``"02"``, ``"03"``, ``"04"`` or ``"06"``.
 
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+
+    Returns
+    -------
+    str
+
     Raises
     ------
     ValueError
@@ -678,6 +688,16 @@ def chapter(name: str) -> str:
 
 def prompt(name: str) -> str:
     """The task of exercise ``name``, as text citing the paper's equations.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+
+    Returns
+    -------
+    str
+        The notebooks show the same task with the equations typeset.
 
     Raises
     ------
@@ -690,7 +710,16 @@ def prompt(name: str) -> str:
 def given(name: str) -> dict:
     """What exercise ``name`` starts from: symbols, matrices (sympy or numpy), numbers.
 
-    A fresh dictionary on every call (changing it changes nothing else).
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+
+    Returns
+    -------
+    dict
+        A fresh dictionary on every call (changing it changes nothing else); numbers in
+        ft, s and rad unless a key says otherwise (``max_input_deg``, ``limits_deg``).
 
     Raises
     ------
@@ -702,6 +731,17 @@ def given(name: str) -> dict:
 
 def solution(name: str):
     """The reference answer of exercise ``name``: the kind of object a student gives.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+
+    Returns
+    -------
+    object
+        A sympy expression or matrix, a numpy array, a tuple of them, a number or a
+        function, as :func:`prompt` asks; :func:`check` passes it.
 
     Raises
     ------
@@ -719,6 +759,16 @@ def solution(name: str):
 
 def mistakes(name: str) -> tuple[Mistake, ...]:
     """The typical wrong answers of exercise ``name`` that :func:`check` recognises.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+
+    Returns
+    -------
+    tuple of Mistake
+        Each with the hint :func:`check` gives for its answer.
 
     Raises
     ------

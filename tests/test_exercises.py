@@ -129,7 +129,25 @@ def test_every_exercise_has_a_student_written_wrong_answer():
 
 
 def test_a_student_s_right_answer_passes_in_another_form():
-    _, lam, _, B, _, R, _, _ = _regulator()
+    x, lam, A, B, Q, R, K, _ = _regulator()
+    di = exercises.given("are_double_integrator")
+    q1, q2, r = di["q1"], di["q2"], di["r"]
+    s = sp.sqrt(q2 + 2 * sp.sqrt(q1 * r))
+    P = sp.Matrix([[sp.sqrt(q1) * s, sp.sqrt(q1 * r)], [sp.sqrt(q1 * r), sp.sqrt(r) * s]])
+    assert exercises.check("are_double_integrator", P).passed
+    assert exercises.check("lqr_gain", sp.Matrix([[sp.sqrt(q1 / r), s / sp.sqrt(r)]])).passed
+    hjb = (x.T * Q * x / 2 + lam.T * A * x - lam.T * B * R.inv() * B.T * lam / 2)[0, 0]
+    assert exercises.check("min_hamiltonian", hjb).passed
+    # dK/dt entry by entry is the same matrix written as Q + K A + A'K - K B R^-1 B'K, negated
+    assert exercises.check("riccati_ode", -(K * A + (K * A).T + Q - K * B * (K * B * R.inv()).T)).passed
+    hover = r50("hover")
+    A_aug = np.zeros((17, 17))
+    A_aug[3:, 3:] = hover.A
+    A_aug[[0, 1, 2], [3, 4, 11]] = -2.0                       # u, v, w at indices 3 + 0, 1, 8
+    assert exercises.check("augmented_matrices", (A_aug, np.vstack([np.zeros((3, 4)), hover.B]))).passed
+    assert exercises.check("velocity_selector", np.eye(14)[[0, 1, 8]]).passed
+    assert exercises.check("switching_time", 2).passed
+    assert exercises.check("box_minimizer", [1, 0]).passed
     assert exercises.check("stationary_control", -(R.inv() * B.T) * lam).passed
     assert exercises.check("limits_radians", [np.pi / 36, np.pi / 36, 22 * np.pi / 180, np.pi / 18]).passed
     assert exercises.check("saturation", lambda u, lo, hi: np.clip(u, lo, hi)).passed
