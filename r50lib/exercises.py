@@ -88,7 +88,7 @@ class Result:
         head = f"{self.name}: {'passed' if self.passed else 'not passed'} ({self.message})"
         if self.passed:
             return head
-        return f"{head}\n" + textwrap.fill(self.hint, 88, initial_indent="hint: ", subsequent_indent="      ")
+        return f"{head}\n" + textwrap.fill(self.hint, 76, initial_indent="hint: ", subsequent_indent="      ")
 
 
 @dataclass(frozen=True)
@@ -809,8 +809,8 @@ def check(name: str, answer) -> Result:
     hint: Each input's half-width in degrees times pi/180, in the order of INPUT_NAMES.
     >>> print(check("limits_radians", [5, 5, 22, 10]))
     limits_radians: not passed (differs at index 2: 22 instead of 0.384)
-    hint: Degrees instead of radians: multiply by pi/180 (numpy.deg2rad); the code works in
-          rad.
+    hint: Degrees instead of radians: multiply by pi/180 (numpy.deg2rad); the
+          code works in rad.
     >>> check("limits_radians", [5, 5, 22, 10]).hint[:27]
     'Degrees instead of radians:'
     """
