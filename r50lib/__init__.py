@@ -54,8 +54,10 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   truth model sampled and linearized; the
                                                   LQ design both trackers share
  6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
-      ``flight``\*                                flight-worthy tracker; flights on the
-                                                  truth model
+      ``flight``\*, ``first_example``             flight-worthy tracker; flights on the
+                                                  truth model; the double integrator of
+                                                  eqs. 34-44 in closed form (the book's
+                                                  first example)
  7    ``cases``, ``mpc_tracker``\*                Section 4's four cases and methods; the
                                                   receding-horizon tracker
  8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the

@@ -21,7 +21,7 @@ LAYERS = (
     ("trajectories", "limits", "disturbance", "_store", "generic_qp"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq"),
-    ("bounded", "sweep", "tracker", "flight"),
+    ("bounded", "sweep", "tracker", "flight", "first_example"),
     ("cases", "mpc_tracker"),
     ("plots", "claims", "robustness", "truth_cases"),
     ("reproduce", "sweep_job", "robustness_job"),
