@@ -86,7 +86,7 @@ def _copy(src: Path, dst: Path) -> None:
 def _chapters() -> None:
     out = DOCS / "chapters"
     out.mkdir(exist_ok=True)
-    wanted = {p.name for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb")} | {"README.md"}
+    wanted = {p.name for p in (ROOT / "notebooks").glob("[0-9][0-9]*_*.ipynb")} | {"README.md"}
     for name in wanted:
         _copy(ROOT / "notebooks" / name, out / name)
     for stale in out.iterdir():
@@ -159,7 +159,7 @@ def _chapter_map() -> None:
     """The chapter table of notebooks/README.md (its one source), linked from the landing page."""
     rows = [line for line in (ROOT / "notebooks" / "README.md").read_text(encoding="utf-8").splitlines()
             if line.startswith("|")]
-    text = "\n".join(re.sub(r"\]\((\d\d_\w+)\.ipynb\)", r"](chapters/\1.ipynb)", row)
+    text = "\n".join(re.sub(r"\]\((\d\d[a-z]?_\w+)\.ipynb\)", r"](chapters/\1.ipynb)", row)
                      for row in rows)
     _write(DOCS / "_generated" / "chapter_map.md", text + "\n")
 

@@ -62,11 +62,11 @@ def write(folder: Path, modules, chapters: Path) -> None:
         for n in cited(doc):
             short = full.removeprefix("r50lib.")
             where[n].append(f"{{py:obj}}`{short} <{full}>`")
-    for path in sorted(chapters.glob("[0-9][0-9]_*.ipynb")):
+    for path in sorted(chapters.glob("[0-9][0-9]*_*.ipynb")):
         nb = json.loads(path.read_text(encoding="utf-8"))
         text = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
         for n in cited(text):
-            where[n].append(f"{{doc}}`chapter {path.name[:2]} <chapters/{path.stem}>`")
+            where[n].append(f"{{doc}}`chapter {path.stem.split('_')[0]} <chapters/{path.stem}>`")
     lines = []
     for first, last, section in SECTIONS:
         lines.append(f"## Section {section} (eqs. {first}-{last})\n" if first != last

@@ -9,9 +9,9 @@ import nbformat
 import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
-CHAPTERS = ("00_overview", "01_model_r50", "02_derivation_hjb_riccati", "03_riccati_solution",
-            "04_tracking_formulation", "05_four_cases", "06_bounded_control", "07_weight_sweep",
-            "08_flying_the_path", "09_robustness")
+CHAPTERS = ("00_overview", "00b_first_example", "01_model_r50", "02_derivation_hjb_riccati",
+            "03_riccati_solution", "04_tracking_formulation", "05_four_cases", "06_bounded_control",
+            "07_weight_sweep", "08_flying_the_path", "09_robustness")
 
 
 def test_every_chapter_exists_and_nothing_else():
@@ -23,7 +23,7 @@ def test_chapter_structure(name):
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     assert nb.metadata["kernelspec"]["name"] == "python3"
     first, last = nb.cells[0], nb.cells[-1]
-    assert first.cell_type == "markdown" and first.source.startswith(f"# {name[:2]} ·")
+    assert first.cell_type == "markdown" and first.source.startswith(f"# {name.split('_')[0]} ·")
     assert last.cell_type == "markdown" and "## Summary" in last.source
     code = [c for c in nb.cells if c.cell_type == "code"]
     # Executed top to bottom in one session, outputs stored, no errors.
