@@ -1,8 +1,11 @@
-"""Symbolic checks of the paper's derivation, eqs. (15)-(33), and of its misprints.
+"""Symbolic checks of the paper's derivation, eqs. (15)-(33), and of its misprints (one
+concept: the derivation in sympy).
 
 Chapter 02 of the notebook series walks through the Hamilton-Jacobi-Bellman (HJB)
 derivation of the Riccati equations step by step; this module holds the sympy
-building blocks the chapter calls. Two kinds of objects are used:
+building blocks the chapter calls. :func:`steps` returns every step of eqs. (19)-(33),
+each derived from the one before, on a system whose size and matrices the reader
+chooses (:class:`Steps`). Two kinds of objects are used:
 
 * **general symbolic matrices** (:class:`sympy.MatrixSymbol` of symbolic size
   ``n x n``, ``n x m``), where sympy's matrix calculus can do the step: the
@@ -38,7 +41,7 @@ raises an ImportError that says so.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -72,6 +75,8 @@ __all__ = [
     "double_integrator_are",
     "are_solution_properties",
     "augment_as_printed",
+    "Steps",
+    "steps",
 ]
 
 HALF = sp.Rational(1, 2)
@@ -268,7 +273,11 @@ def riccati_from_hjb(sys: ConcreteSystem, as_printed: bool = False) -> sp.Matrix
     sympy.Matrix
         ``dK/dt``, symmetric, in terms of the entries of ``K(t)``.
     """
-    equation = hjb_equation(sys, as_printed)
+    return _rates_for_every_state(hjb_equation(sys, as_printed), sys)
+
+
+def _rates_for_every_state(equation: sp.Eq, sys: ConcreteSystem) -> sp.Matrix:
+    """The ``dK/dt`` that makes ``equation`` (quadratic in ``x``) hold for every ``x``."""
     n, t = sys.x.rows, sys.t
     rates = {sp.Derivative(sys.K[i, j], t): sp.Symbol(f"kdot{i + 1}{j + 1}")
              for i in range(n) for j in range(i, n)}
@@ -471,3 +480,139 @@ def augment_as_printed(plant, eta) -> tuple[np.ndarray, np.ndarray]:
     A_aug[:3, 3:] = 0.0
     A_aug[range(3), range(3, 6)] = -eta
     return A_aug, B_aug
+
+
+@dataclass(frozen=True)
+class Steps:
+    """The derivation of eqs. (19)-(33) on one concrete system, one field per step.
+
+    Each step is computed from the one before it (:func:`steps`), as scalar or matrix
+    sympy expressions in the entries of the system's matrices.
+
+    Attributes
+    ----------
+    system : ConcreteSystem
+        The system and weights (:func:`concrete_system`, possibly with given matrices).
+    u, lam : sympy.Matrix
+        The input (m x 1) and the costate ``lambda = J_x*'`` (n x 1), free symbols.
+    J_x_free, J_t_free : sympy.Matrix, sympy.Symbol
+        The row ``J_x*`` and ``J_t*`` as free symbols, before the ansatz.
+    hamiltonian : sympy.Expr
+        Eq. (19), ``H = 1/2 x'Qx + 1/2 u'Ru + lambda'(A x + B u)``.
+    gradient : sympy.Matrix
+        Eq. (20), ``dH/du`` as a column (``R u + B' lambda``).
+    control : sympy.Matrix
+        Eq. (21), ``u*``: the root of the gradient (``-R^-1 B' lambda``).
+    hjb : sympy.Eq
+        Eq. (23), ``-J_t* = H(x, u*, J_x*)``, the HJB equation with ``u*`` substituted and
+        ``lambda = J_x*'`` (the sign as corrected, erratum 11).
+    ansatz : sympy.Eq
+        Eq. (25) corrected (erratum 2), ``J* = 1/2 x' K(t) x``.
+    J_x, J_t : sympy.Matrix, sympy.Expr
+        Eqs. (26)-(27): the partial derivatives of the ansatz, ``x'K`` and ``1/2 x' dK/dt x``.
+    hjb_quadratic : sympy.Eq
+        Eq. (28): eq. (23) with eqs. (26)-(27) substituted, a quadratic form in ``x`` on
+        both sides.
+    riccati_ode : sympy.Eq
+        Eq. (31), ``dK/dt = -(Q + KA + A'K - K B R^-1 B' K)``: the rates that make eq. (28)
+        hold for every ``x`` (eqs. 29-30 match the coefficients of every ``x_i x_j``).
+    P : sympy.Matrix
+        A constant symmetric matrix of symbols ``p_ij``, the steady state of ``K(t)``.
+    are : sympy.Eq
+        Eq. (32), ``0 = Q + PA + A'P - P B R^-1 B' P``: eq. (31) with ``dK/dt = 0``.
+    gain : sympy.Matrix
+        Eq. (33), the gain ``R^-1 B' P`` of ``u* = -gain x``: eq. (21) with
+        ``lambda = P x``.
+    """
+
+    system: ConcreteSystem
+    u: sp.Matrix
+    lam: sp.Matrix
+    J_x_free: sp.Matrix
+    J_t_free: sp.Symbol
+    hamiltonian: sp.Expr
+    gradient: sp.Matrix
+    control: sp.Matrix
+    hjb: sp.Eq
+    ansatz: sp.Eq
+    J_x: sp.Matrix
+    J_t: sp.Expr
+    hjb_quadratic: sp.Eq
+    riccati_ode: sp.Eq
+    P: sp.Matrix
+    are: sp.Eq
+    gain: sp.Matrix
+
+    def named(self) -> dict[str, object]:
+        """The steps by the paper's equation number, in order (for display)."""
+        return {"(19) Hamiltonian": self.hamiltonian, "(20) gradient dH/du": self.gradient,
+                "(21) stationary control u*": self.control, "(23) HJB with u*": self.hjb,
+                "(25) ansatz": self.ansatz, "(26) J_x*": self.J_x, "(27) J_t*": self.J_t,
+                "(28) HJB with the ansatz": self.hjb_quadratic,
+                "(31) Riccati ODE": self.riccati_ode, "(32) ARE": self.are, "(33) gain": self.gain}
+
+
+def _given(value, default: sp.Matrix, name: str) -> sp.Matrix:
+    if value is None:
+        return default
+    M = sp.Matrix(value)
+    if M.shape != default.shape:
+        raise ValueError(f"{name} must be {default.rows} x {default.cols}, got {M.rows} x {M.cols}")
+    return M
+
+
+def steps(n: int = 2, m: int = 1, *, A=None, B=None, Q=None, R=None) -> Steps:
+    """The derivation of eqs. (19)-(33), step by step, on an ``n``-state, ``m``-input system.
+
+    Each step is derived from the previous one: the gradient (20) differentiates the
+    Hamiltonian (19); the control (21) solves ``gradient = 0``; eq. (23) substitutes it
+    and ``lambda = J_x*'``; eqs. (26)-(27) differentiate the ansatz (25); eq. (28)
+    substitutes them into eq. (23); eq. (31) reads ``dK/dt`` off eq. (28) for every
+    ``x``; eq. (32) sets ``dK/dt = 0``; eq. (33) puts ``lambda = P x`` into eq. (21).
+
+    Parameters
+    ----------
+    n, m : int
+        Sizes, as for :func:`concrete_system` (``1 <= m <= n <= 4``).
+    A, B, Q, R : array_like or sympy.Matrix, optional
+        Matrices to use instead of the symbolic ones (numbers or sympy expressions), e.g.
+        ``A=[[0, 1], [0, 0]], B=[[0], [1]]`` for the double integrator or
+        ``Q=sympy.diag(q, q)`` for one weight. ``Q`` and ``R`` must be symmetric.
+
+    Returns
+    -------
+    Steps
+    """
+    base = concrete_system(n, m)
+    sys = replace(base, A=_given(A, base.A, "A"), B=_given(B, base.B, "B"),
+                  Q=_given(Q, base.Q, "Q"), R=_given(R, base.R, "R"))
+    for name in ("Q", "R"):
+        M = getattr(sys, name)
+        if sp.simplify(M - M.T) != sp.zeros(*M.shape):
+            raise ValueError(f"{name} must be symmetric")
+    x, t = sys.x, sys.t
+    u = sp.Matrix(m, 1, lambda i, _j: sp.Symbol(f"u{i + 1}", real=True))
+    lam = sp.Matrix(n, 1, lambda i, _j: sp.Symbol(f"lambda{i + 1}", real=True))
+    H = sp.expand((HALF * x.T * sys.Q * x + HALF * u.T * sys.R * u + lam.T * (sys.A * x + sys.B * u))[0, 0])
+    gradient = sp.Matrix([sp.diff(H, ui) for ui in u])
+    solved = sp.solve(list(gradient), list(u), dict=True)[0]
+    control = u.subs(solved).applyfunc(sp.simplify)
+    J_x_free = sp.Matrix(1, n, lambda _i, j: sp.Symbol(f"J_x{j + 1}", real=True))
+    J_t_free = sp.Symbol("J_t", real=True)
+    costate = dict(zip(lam, J_x_free, strict=True))
+    hjb = sp.Eq(-J_t_free, sp.expand(H.subs(dict(zip(u, control, strict=True))).subs(costate)))
+    J = (HALF * x.T * sys.K * x)[0, 0]
+    J_x = sp.Matrix([[sp.expand(sp.diff(J, xi)) for xi in x]])
+    J_t = sp.expand(sp.diff(J, t))
+    hjb_quadratic = sp.Eq(-J_t, sp.expand(hjb.rhs.subs(dict(zip(J_x_free, J_x, strict=True)))))
+    K_dot = _rates_for_every_state(hjb_quadratic, sys)
+    P = _symmetric("p", n)
+    steady = {sys.K[i, j]: P[i, j] for i in range(n) for j in range(i, n)}
+    are = sp.Eq(sp.zeros(n, n), (-K_dot).subs(steady).applyfunc(sp.expand), evaluate=False)
+    u_steady = control.subs(dict(zip(lam, P * x, strict=True)))
+    gain = (-u_steady.jacobian(x)).applyfunc(sp.simplify)
+    return Steps(system=sys, u=u, lam=lam, J_x_free=J_x_free, J_t_free=J_t_free, hamiltonian=H,
+                 gradient=gradient, control=control, hjb=hjb,
+                 ansatz=sp.Eq(sp.Symbol("J^*"), sp.expand(J)), J_x=J_x, J_t=J_t,
+                 hjb_quadratic=hjb_quadratic,
+                 riccati_ode=sp.Eq(sys.K.diff(t), K_dot, evaluate=False), P=P, are=are, gain=gain)

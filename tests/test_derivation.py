@@ -182,3 +182,72 @@ def test_only_one_solution_of_the_double_integrator_are_stabilizes(values, compl
         for p in mixed:
             assert p["definite"] == "indefinite"
             assert sorted(np.sign(p["closed_loop_poles"].real)) == [-1.0, 1.0]
+
+
+@pytest.fixture(scope="module")
+def steps21():
+    return derivation.steps(2, 1)
+
+
+def test_each_step_follows_from_the_one_before(steps21):
+    st, sys = steps21, steps21.system
+    x, u, lam = sys.x, st.u, st.lam
+    # (20) is the gradient of (19), and (21) zeroes it
+    assert st.gradient == sp.Matrix([sp.diff(st.hamiltonian, ui) for ui in u])
+    assert sp.simplify(st.gradient.subs(dict(zip(u, st.control, strict=True)))) == sp.zeros(1, 1)
+    # (21) is -R^-1 B' lambda
+    assert sp.simplify(st.control + sys.R.inv() * sys.B.T * lam) == sp.zeros(1, 1)
+    # (23): (19) with (21) and lambda = J_x' is the matrix form of eq. (23)
+    J_x = st.J_x_free
+    rhs23 = (J_x * sys.A * x + x.T * sys.Q * x / 2 - J_x * sys.B * sys.R.inv() * sys.B.T * J_x.T / 2)[0, 0]
+    assert sp.expand(st.hjb.rhs - rhs23) == 0 and st.hjb.lhs == -st.J_t_free
+    # (26)-(27) differentiate (25); (28) is (23) with them substituted
+    assert st.J_x == sp.Matrix([[sp.expand(sp.diff(st.ansatz.rhs, xi)) for xi in x]])
+    assert sp.expand(st.J_t - sp.diff(st.ansatz.rhs, sys.t)) == 0
+    assert sp.expand(st.hjb_quadratic.rhs - st.hjb.rhs.subs(dict(zip(J_x, st.J_x, strict=True)))) == 0
+    assert st.hjb_quadratic.lhs == -st.J_t
+    # (31) makes (28) hold for every x, and is -(the right side of eq. 31 as riccati_rhs writes it)
+    F = derivation.riccati_rhs(sys.A, sys.B, sys.Q, sys.R, sys.K)
+    assert sp.expand(st.riccati_ode.rhs + F) == sp.zeros(2, 2)
+    rates = {sp.Derivative(sys.K[i, j], sys.t): st.riccati_ode.rhs[i, j]
+             for i in range(2) for j in range(i, 2)}
+    assert sp.expand((st.hjb_quadratic.lhs - st.hjb_quadratic.rhs).subs(rates)) == 0
+    # (32) is (31) at a constant K = P; (33) is (21) with lambda = P x
+    assert sp.expand(st.are.rhs - derivation.riccati_rhs(sys.A, sys.B, sys.Q, sys.R, st.P)) == sp.zeros(2, 2)
+    assert sp.simplify(st.gain - sys.R.inv() * sys.B.T * st.P) == sp.zeros(1, 2)
+    assert list(st.named())[0] == "(19) Hamiltonian" and len(st.named()) == 11
+
+
+def test_steps_agree_with_the_general_helpers(steps21):
+    sys = steps21.system
+    assert sp.expand(steps21.hjb_quadratic.rhs - derivation.hjb_equation(sys).rhs) == 0
+    assert sp.expand(steps21.riccati_ode.rhs - derivation.riccati_from_hjb(sys)) == sp.zeros(2, 2)
+
+
+def test_steps_on_the_double_integrator_give_its_are_and_gain():
+    q1, q2, r = sp.symbols("q1 q2 r", positive=True)
+    st = derivation.steps(A=[[0, 1], [0, 0]], B=[[0], [1]], Q=sp.diag(q1, q2), R=[[r]])
+    (sq1, sq2, sr), solutions = derivation.double_integrator_are()
+    P = [S for S in solutions if derivation.are_solution_properties(
+        sp.Matrix([[0, 1], [0, 0]]), sp.Matrix([0, 1]), sp.Matrix([[sr]]), S,
+        {sq1: 4, sq2: 1, sr: sp.Rational(1, 4)})["stabilizing"]][0].subs({sq1: q1, sq2: q2, sr: r})
+    values = {st.P[i, j]: P[i, j] for i in range(2) for j in range(2)}
+    assert st.are.rhs.subs(values).applyfunc(sp.simplify) == sp.zeros(2, 2)
+    gain = np.array(st.gain.subs(values).subs({q1: 4, q2: 1, r: sp.Rational(1, 4)}), dtype=float)
+    P_num = riccati.care([[0, 1], [0, 0]], [[0], [1]], np.diag([4.0, 1.0]), 0.25)
+    np.testing.assert_allclose(gain, (np.array([[0.0, 1.0]]) @ P_num) / 0.25, rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_steps_with_two_inputs():
+    st = derivation.steps(3, 2)
+    sys = st.system
+    F = derivation.riccati_rhs(sys.A, sys.B, sys.Q, sys.R, sys.K)
+    assert sp.simplify(st.riccati_ode.rhs + F) == sp.zeros(3, 3)
+
+
+def test_steps_validation():
+    with pytest.raises(ValueError, match="A must be 2 x 2"):
+        derivation.steps(A=[[0, 1]])
+    with pytest.raises(ValueError, match="Q must be symmetric"):
+        derivation.steps(Q=[[1, 2], [0, 1]])
