@@ -1,5 +1,5 @@
-"""Symbolic checks of the paper's derivation, eqs. (15)-(33), and of its misprints (one
-concept: the derivation in sympy).
+"""Symbolic checks of the paper's derivation, eqs. (15)-(33), and of its misprints
+(one concept: the derivation in sympy).
 
 Chapter 02 of the notebook series walks through the Hamilton-Jacobi-Bellman (HJB)
 derivation of the Riccati equations step by step; this module holds the sympy
