@@ -105,7 +105,7 @@ def _chapters() -> None:
     (where the chapter map's links to them, relative to the notebooks' README, still hold)."""
     notebooks, exercises = ROOT / "notebooks", ROOT / "notebooks" / "exercises"
     _mirror(notebooks, DOCS / "chapters",
-            {p.name for p in notebooks.glob("[0-9][0-9]_*.ipynb")} | {"README.md"}, {"exercises"})
+            {p.name for p in notebooks.glob("[0-9][0-9]*_*.ipynb")} | {"README.md"}, {"exercises"})
     _mirror(exercises, DOCS / "chapters" / "exercises",
             {p.name for p in exercises.glob("[0-9][0-9]_*.ipynb")} | {"README.md"})
 
@@ -175,7 +175,7 @@ def _chapter_map() -> None:
     """The chapter table of notebooks/README.md (its one source), linked from the landing page."""
     rows = [line for line in (ROOT / "notebooks" / "README.md").read_text(encoding="utf-8").splitlines()
             if line.startswith("|")]
-    text = "\n".join(re.sub(r"\]\((\d\d_\w+\.ipynb|exercises/README\.md)\)", r"](chapters/\1)", row)
+    text = "\n".join(re.sub(r"\]\((\d\d[a-z]?_\w+\.ipynb|exercises/README\.md)\)", r"](chapters/\1)", row)
                      for row in rows)
     _write(DOCS / "_generated" / "chapter_map.md", text + "\n")
 
