@@ -298,3 +298,25 @@ def test_equation_and_erratum_numbers_link_to_their_pages():
     frames = (BOOK / "api" / "r50lib.frames.html").read_text(encoding="utf-8")
     assert 'href="../equations.html#eq-58"' in frames
     assert 'href="../NOTES.html#erratum-8"' in frames   # "erratum N" links to the errata page
+
+
+#: Per solution on an exercise page: whether it is open and whether a reader sees its code
+#: (``innerText`` is the rendered text: empty for what a closed ``<details>`` hides).
+SOLUTIONS_JS = """
+return Array.from(document.querySelectorAll('details.hide')).map(
+    d => ({open: d.open, shown: Array.from(d.querySelectorAll('pre'))
+                               .some(p => p.innerText.trim().length > 0)}));
+"""
+
+
+def test_the_exercise_solutions_are_collapsed(driver, server):
+    from r50lib import exercises
+
+    pages = {p.stem[:2]: p for p in (BOOK / "chapters" / "exercises").glob("[0-9][0-9]_*.html")}
+    assert sorted(pages) == list(exercises.CHAPTERS)
+    for chapter, page in sorted(pages.items()):
+        driver.get(server + page.relative_to(BOOK).as_posix())
+        solutions = driver.execute_script(SOLUTIONS_JS)
+        expected = sum(exercises.chapter(name) == chapter for name in exercises.names())
+        assert len(solutions) == expected, f"{page.name}: {len(solutions)} solutions, {expected} exercises"
+        assert not any(s["open"] or s["shown"] for s in solutions), f"{page.name}: a solution is open"
