@@ -40,7 +40,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import sympy as sp
+
+try:
+    import sympy as sp
+except ImportError as exc:  # only the notebooks (and the symbolic modules) need sympy
+    raise ImportError("r50lib.exercises needs sympy, which comes with the notebooks extra: "
+                      "pip install 'r50lib[notebooks]'") from exc
 
 from ._validation import InputTypeError
 from .derivation import augment_as_printed, riccati_rhs

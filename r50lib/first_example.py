@@ -31,7 +31,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
+
+try:
+    import sympy as sp
+except ImportError as exc:  # only the notebooks (and the symbolic modules) need sympy
+    raise ImportError("r50lib.first_example needs sympy, which comes with the notebooks extra: "
+                      "pip install 'r50lib[notebooks]'") from exc
 from scipy import signal
 
 from . import riccati

@@ -106,14 +106,17 @@ def test_validation():
         derivation.scalar_regulator_costs(1, 1, 0, 1)
 
 
-def test_without_sympy_the_import_says_how_to_get_it(monkeypatch):
+@pytest.mark.parametrize("module", ["r50lib.derivation", "r50lib.first_example", "r50lib.exercises"])
+def test_without_sympy_the_import_says_how_to_get_it(monkeypatch, module):
     import importlib
     import sys
 
+    importlib.import_module(module)
     monkeypatch.setitem(sys.modules, "sympy", None)   # as if sympy were not installed
-    monkeypatch.delitem(sys.modules, "r50lib.derivation")
-    with pytest.raises(ImportError, match=r"needs sympy.*pip install 'r50lib\[notebooks\]'"):
-        importlib.import_module("r50lib.derivation")
+    for name in ("r50lib.derivation", "r50lib.first_example", "r50lib.exercises"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    with pytest.raises(ImportError, match=rf"{module} needs sympy.*pip install 'r50lib\[notebooks\]'"):
+        importlib.import_module(module)
 
 
 def test_value_function_and_its_derivatives_are_eqs_25_to_27():
