@@ -20,9 +20,9 @@ answer and returns a :class:`Result`:
 
 :func:`solution` returns the reference answer, the same kind of object a student gives,
 and :func:`mistakes` the typical wrong answers with their hints (the tests check that each
-one is recognised). The exercises are one table, :data:`_EXERCISES`: each entry holds its
-prompt, what it gives, its reference, how it compares and its mistakes. The module holds
-one concept, the exercises with their checks; it is long because the table is.
+one is recognised). The module holds one concept, the exercises with their checks: one
+table in which each exercise holds its prompt, what it gives, its reference, how an answer
+is compared with it, and its typical mistakes.
 
 >>> names()[:2]
 ('stationary_control', 'min_hamiltonian')
@@ -30,6 +30,9 @@ one concept, the exercises with their checks; it is long because the table is.
 Result(name='hjb_sign', passed=True, message='correct')
 >>> check("hjb_sign", 1).hint[:40]
 'Erratum 11: the paper prints J_t* = min_'
+
+Every function that takes an exercise's ``name`` (one of :func:`names`) refuses any other
+with a ValueError that lists them.
 """
 
 from __future__ import annotations
@@ -674,19 +677,9 @@ def _exercise(name) -> _Exercise:
 def chapter(name: str) -> str:
     """The chapter of exercise ``name``: ``"02"``, ``"03"``, ``"04"`` or ``"06"``.
 
-    Parameters
-    ----------
-    name : str
-        One of :func:`names`.
-
     Returns
     -------
     str
-
-    Raises
-    ------
-    ValueError
-        If ``name`` is not an exercise (the message lists them).
     """
     return _exercise(name).chapter
 
@@ -694,20 +687,10 @@ def chapter(name: str) -> str:
 def prompt(name: str) -> str:
     """The task of exercise ``name``, as text citing the paper's equations.
 
-    Parameters
-    ----------
-    name : str
-        One of :func:`names`.
-
     Returns
     -------
     str
         The notebooks show the same task with the equations typeset.
-
-    Raises
-    ------
-    ValueError
-        If ``name`` is not an exercise (the message lists them).
     """
     return _exercise(name).prompt
 
@@ -715,21 +698,11 @@ def prompt(name: str) -> str:
 def given(name: str) -> dict:
     """What exercise ``name`` starts from: symbols, matrices (sympy or numpy), numbers.
 
-    Parameters
-    ----------
-    name : str
-        One of :func:`names`.
-
     Returns
     -------
     dict
         A fresh dictionary on every call (changing it changes nothing else); numbers in
         ft, s and rad unless a key says otherwise (``max_input_deg``, ``limits_deg``).
-
-    Raises
-    ------
-    ValueError
-        If ``name`` is not an exercise (the message lists them).
     """
     return _exercise(name).given()
 
@@ -737,21 +710,12 @@ def given(name: str) -> dict:
 def solution(name: str):
     """The reference answer of exercise ``name``: the kind of object a student gives.
 
-    Parameters
-    ----------
-    name : str
-        One of :func:`names`.
-
     Returns
     -------
     object
         A sympy expression or matrix, a numpy array, a tuple of them, a number or a
         function, as :func:`prompt` asks; :func:`check` passes it.
 
-    Raises
-    ------
-    ValueError
-        If ``name`` is not an exercise (the message lists them).
 
     Examples
     --------
@@ -765,20 +729,10 @@ def solution(name: str):
 def mistakes(name: str) -> tuple[Mistake, ...]:
     """The typical wrong answers of exercise ``name`` that :func:`check` recognises.
 
-    Parameters
-    ----------
-    name : str
-        One of :func:`names`.
-
     Returns
     -------
     tuple of Mistake
         Each with the hint :func:`check` gives for its answer.
-
-    Raises
-    ------
-    ValueError
-        If ``name`` is not an exercise (the message lists them).
     """
     ex = _exercise(name)
     g = ex.given()
