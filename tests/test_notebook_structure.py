@@ -25,21 +25,28 @@ def test_every_chapter_exists_and_nothing_else():
     assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == list(CHAPTERS)
 
 
-@pytest.mark.parametrize("name", CHAPTERS)
-def test_chapter_structure(name):
-    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+def _code_of_a_chapter(path, title: str) -> list:
+    """The code cells of the notebook ``path``, after checking what every chapter obeys: the
+    ``python3`` kernel, a first cell titled ``title``, a last cell with the summary, and the
+    code executed top to bottom in one session, with no error and no cell longer than a screen."""
+    nb = nbformat.read(path, as_version=4)
     assert nb.metadata["kernelspec"]["name"] == "python3"
     first, last = nb.cells[0], nb.cells[-1]
-    assert first.cell_type == "markdown" and first.source.startswith(f"# {name.split('_')[0]} ·")
+    assert first.cell_type == "markdown" and first.source.startswith(title)
     assert last.cell_type == "markdown" and "## Summary" in last.source
     code = [c for c in nb.cells if c.cell_type == "code"]
-    # Executed top to bottom in one session, outputs stored, no errors.
     assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
-    assert any(c.outputs for c in code)
     for c in code:
         assert not any(o.output_type == "error" for o in c.outputs), c.source[:60]
         # A cell longer than a screen means a function is missing from the package.
         assert len(c.source.splitlines()) <= 40, c.source[:60]
+    return code
+
+
+@pytest.mark.parametrize("name", CHAPTERS)
+def test_chapter_structure(name):
+    code = _code_of_a_chapter(NOTEBOOKS / f"{name}.ipynb", f"# {name.split('_')[0]} ·")
+    assert any(c.outputs for c in code)
 
 
 def test_every_exercise_notebook_exists_and_nothing_else():
@@ -51,16 +58,7 @@ def test_every_exercise_notebook_exists_and_nothing_else():
 def test_exercise_notebook_structure(name):
     """Like a chapter (title, summary, executed in order, short cells), and per exercise of its
     chapter, in order: a template cell, a check cell and a solution cell the book collapses."""
-    nb = nbformat.read(EXERCISES / f"{name}.ipynb", as_version=4)
-    assert nb.metadata["kernelspec"]["name"] == "python3"
-    first, last = nb.cells[0], nb.cells[-1]
-    assert first.cell_type == "markdown" and first.source.startswith(f"# Exercises {name[:2]} ·")
-    assert last.cell_type == "markdown" and "## Summary" in last.source
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
-    for c in code:
-        assert not any(o.output_type == "error" for o in c.outputs), c.source[:60]
-        assert len(c.source.splitlines()) <= 40, c.source[:60]
+    code = _code_of_a_chapter(EXERCISES / f"{name}.ipynb", f"# Exercises {name[:2]} ·")
     asked = [n for n in exercises.names() if exercises.chapter(n) == name[:2]]
     checks = [c for c in code if "exercises.check(" in c.source]
     checked = [re.search(r'check\("(\w+)"', c.source).group(1) for c in checks]
