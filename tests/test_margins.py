@@ -1,0 +1,226 @@
+"""Tests of r50lib.margins: margins at the plant input against theorems, closed forms and
+python-control."""
+
+import importlib.util
+
+import control
+import numpy as np
+import pytest
+
+from r50lib import InputTypeError, margins
+from r50lib.discretize import zoh
+from r50lib.model import r50
+from r50lib.tracking import design
+
+#: python-control's disk_margins (0.10.2 on) with SLICOT's mu bound (slycot) for MIMO loops.
+HAS_DISK = hasattr(control, "disk_margins")
+HAS_SLYCOT = importlib.util.find_spec("slycot") is not None
+
+
+@pytest.fixture(scope="module")
+def hover3():
+    return design(r50("hover"), eta=5, Q=1, R=1)
+
+
+@pytest.fixture(scope="module", params=[("hover", 0.01, 0.01, 0.01), ("hover", 5, 1, 1),
+                                        ("cruise", 0.01, 0.01, 0.01), ("cruise", 5, 1, 1)],
+                ids=lambda p: f"{p[0]}-eta{p[1]}")
+def paper_design(request):
+    condition, eta, q, r = request.param
+    return design(r50(condition), eta=eta, Q=q, R=r)
+
+
+# -- the LQR guarantees (a theorem: a miss is a bug) --------------------------------------
+
+def test_continuous_lqr_keeps_kalmans_margins_on_every_loop(paper_design):
+    m = margins.at_input(paper_design)
+    assert list(m.index) == list(margins.INPUTS) and list(m.columns) == list(margins.COLUMNS)
+    assert (m.gm_down_db >= margins.LQR_GAIN_MARGIN_DB - 1e-9).all(), m
+    assert np.isinf(m.gm_up_db).all(), m
+    assert (m.pm_deg >= margins.LQR_PHASE_MARGIN_DEG - 1e-9).all(), m
+    # |1 + L| >= 1 puts the symmetric disk at alpha >= 2/3: 6.02 dB and 36.87 deg at once
+    assert (m.disk_gm_db >= margins.disk_gain_db(margins.LQR_DISK_ALPHA) - 1e-9).all(), m
+    assert (m.disk_pm_deg >= margins.disk_phase_deg(margins.LQR_DISK_ALPHA) - 1e-9).all(), m
+
+
+def test_return_difference_holds_for_the_lqr_and_fails_sampled(paper_design):
+    margin, _ = margins.return_difference(margins.design_loop(paper_design), paper_design.R)
+    assert margin >= -1e-9
+    sampled, w = margins.return_difference(margins.design_loop(paper_design, 0.02),
+                                           paper_design.R)
+    assert sampled < -0.01 and 0 < w <= np.pi / 0.02
+
+
+def test_return_difference_is_the_smallest_singular_value_for_R_scalar(hover3):
+    loop = margins.design_loop(hover3)
+    omega = np.array([0.1, 1.0, 10.0])
+    margin, w = margins.return_difference(loop, 1.0, omega)
+    s = np.linalg.svd(np.eye(4) + loop.response(omega), compute_uv=False)[:, -1]
+    assert margin == pytest.approx(s.min() ** 2 - 1, abs=1e-12)
+    assert w == omega[np.argmin(s)]
+
+
+def test_disk_formulas_at_known_points():
+    assert margins.disk_gain_db(2 / 3) == pytest.approx(20 * np.log10(2), abs=1e-12)
+    assert margins.disk_phase_deg(2 / 3) == pytest.approx(np.degrees(np.arccos(0.8)), abs=1e-12)
+    assert margins.disk_gain_db(2.0) == np.inf and margins.disk_phase_deg(2.0) == 90.0
+    assert np.isnan(margins.disk_gain_db(np.nan))
+
+
+# -- closed forms -------------------------------------------------------------------------
+
+def test_first_order_loop_margins_in_closed_form():
+    # x_dot = a x + u, u = -k x: L = k/(s - a), stable for gains above a/k, |L| = 1 at
+    # w^2 = k^2 - a^2 where Re L = -a/k
+    a, k = 0.7, 3.0
+    c = margins.channel_margins(margins.state_feedback_loop([[a]], [[1.0]], [[k]]))
+    assert c.gm_down_db == pytest.approx(20 * np.log10(k / a), rel=1e-10)
+    assert c.gm_up_db == np.inf
+    assert c.pm_deg == pytest.approx(np.degrees(np.arccos(a / k)), rel=1e-10)
+    assert c.w_phase == pytest.approx(np.sqrt(k ** 2 - a ** 2), rel=1e-10)
+
+
+def test_sampled_first_order_loop_margins_in_closed_form():
+    # L(z) = k G / (z - F): real at z = 1 (L = kG/(1 - F) < 0 for F > 1) and z = -1
+    a, k, dt = 0.7, 3.0, 0.1
+    F, G = np.exp(a * dt), (np.exp(a * dt) - 1) / a
+    c = margins.channel_margins(margins.sampled_loop([[F]], [[G]], [[k]], dt))
+    assert c.gm_up_db == pytest.approx(20 * np.log10((1 + F) / (k * G)), rel=1e-10)
+    assert c.gm_down_db == pytest.approx(-20 * np.log10((F - 1) / (k * G)), rel=1e-10)
+    assert c.w_up == pytest.approx(np.pi / dt) and c.w_down == 0.0
+    # the phase margin: |L| = 1 on the unit circle, checked on the loop itself
+    L = k * G / (np.exp(1j * c.w_phase * dt) - F)
+    assert abs(L) == pytest.approx(1, abs=1e-9)
+    assert c.pm_deg == pytest.approx(np.degrees(np.arccos(-L.real)), abs=1e-7)
+
+
+def test_sampled_critical_gain_is_where_the_loop_goes_unstable(hover3):
+    # independent of the crossing search: the spectral radius of the loop closed with the
+    # gain just below and just above the critical one
+    loop = margins.design_loop(hover3, 0.02)
+    for i in range(4):
+        single = loop.channel(i)
+        c = margins.channel_margins(single)
+        k = 10 ** (c.gm_up_db / 20)
+        radius = [np.abs(np.linalg.eigvals(single.A - g * single.B @ single.C)).max()
+                  for g in (k * (1 - 1e-6), k * (1 + 1e-6))]
+        assert radius[0] < 1 < radius[1], (i, radius)
+
+
+def test_sampled_margins_shrink_with_dt_until_the_loop_goes_unstable(hover3):
+    tables = [margins.at_input(hover3, dt) for dt in (0.005, 0.01, 0.02, 0.03)]
+    for column in ("gm_up_db", "disk_gm_db"):
+        values = np.array([t.loc["col", column] for t in tables])
+        assert np.all(np.diff(values) < 0), (column, values)
+    pm = np.array([t.pm_deg.min() for t in tables])
+    # below the continuous loop's from the first sample period on, below the LQR's 60
+    # degrees at dt = 0.03 s
+    assert np.all(np.diff(pm) < 0) and pm[0] < margins.at_input(hover3).pm_deg.min()
+    assert pm[-1] < margins.LQR_PHASE_MARGIN_DEG
+    assert margins.at_input(hover3, 0.035).notna().all().all()
+    assert margins.at_input(hover3, 0.045).isna().all().all()
+
+
+def test_discrete_lqr_gain_is_stable_where_the_held_gain_is_not(hover3):
+    held = margins.at_input(hover3, 0.045)
+    lqr = margins.at_input(hover3, 0.045, gain="discrete")
+    assert held.isna().all().all() and (lqr.gm_up_db > 0).all() and (lqr.pm_deg > 0).all()
+
+
+# -- python-control where it applies -------------------------------------------------------
+
+def test_gain_and_phase_margins_agree_with_python_control(hover3):
+    loop = margins.design_loop(hover3)
+    for i in range(4):
+        single = loop.channel(i)
+        c = margins.channel_margins(single)
+        gm, pm, _, _, wpc, _ = control.stability_margins(single.system, returnall=True)
+        j = np.argmin(np.abs(pm))
+        assert abs(pm[j]) == pytest.approx(c.pm_deg, abs=1e-6)
+        assert wpc[j] == pytest.approx(c.w_phase, rel=1e-6)
+        if np.isfinite(c.gm_down_db):
+            # python-control's gains at its crossings; the largest below 1 is the margin
+            down = gm[(gm < 1) & (gm > 1e-5)]
+            assert -20 * np.log10(down.max()) == pytest.approx(c.gm_down_db, abs=1e-6)
+
+
+@pytest.mark.skipif(not HAS_DISK, reason="control.disk_margins needs python-control >= 0.10.2")
+@pytest.mark.parametrize("dt", [None, 0.02])
+def test_loop_at_a_time_disk_margins_agree_with_python_control(hover3, dt):
+    loop = margins.design_loop(hover3, dt)
+    omega = margins.frequency_grid(dt, 500)
+    mine = margins.disk_margins(loop, omega, refine=False)
+    for i, name in enumerate(loop.names):
+        DM, DGM, DPM = control.disk_margins(loop.channel(i).system, omega)
+        assert mine.loc[name, "alpha"] == pytest.approx(DM, abs=1e-6)
+        assert mine.loc[name, "disk_pm_deg"] == pytest.approx(DPM, abs=1e-6)
+        if np.isfinite(DGM):
+            assert mine.loc[name, "disk_gm_db"] == pytest.approx(DGM, abs=1e-6)
+    refined = margins.disk_margins(loop, omega)
+    assert (refined.alpha <= mine.alpha + 1e-15).all()
+
+
+@pytest.mark.skipif(not (HAS_DISK and HAS_SLYCOT), reason="MIMO disk margins need slycot")
+def test_multiloop_disk_margin_agrees_with_python_control(hover3):
+    loop = margins.design_loop(hover3)
+    omega = margins.frequency_grid(None, 400)
+    alpha, _ = margins.multiloop_disk_margin(loop, omega, refine=False)
+    DM, _, _ = control.disk_margins(loop.system, omega)
+    assert alpha == pytest.approx(DM, rel=1e-6)
+    # all four loops at once cannot have more margin than the weakest alone
+    assert alpha <= margins.disk_margins(loop, omega, refine=False).alpha.min() + 1e-9
+
+
+# -- the loop itself -------------------------------------------------------------------------
+
+def test_the_loop_is_the_state_feedback_broken_at_the_input(hover3):
+    loop = margins.design_loop(hover3)
+    w = 2.5
+    expected = hover3.K @ np.linalg.solve(1j * w * np.eye(17) - hover3.A, hover3.B)
+    np.testing.assert_allclose(loop.response([w])[0], expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.sort_complex(loop.closed_loop_poles),
+                               np.sort_complex(hover3.closed_loop_poles), rtol=1e-8)
+    Phi, Gamma = zoh(hover3.A, hover3.B, 0.02)
+    sampled = margins.design_loop(hover3, 0.02)
+    np.testing.assert_allclose(sampled.A, Phi) and np.testing.assert_allclose(sampled.C, hover3.K)
+
+
+def test_a_channel_is_the_others_closed(hover3):
+    loop = margins.design_loop(hover3)
+    w = 3.0
+    L = loop.response([w])[0]
+    # closing loops 1-3 of L: the loop seen at input 0
+    others = [1, 2, 3]
+    inner = np.linalg.solve(np.eye(3) + L[np.ix_(others, others)], L[others, 0])
+    expected = L[0, 0] - L[0, others] @ inner
+    assert loop.channel(0).response([w])[0, 0, 0] == pytest.approx(expected, rel=1e-9)
+
+
+# -- bad input: refused before any work ----------------------------------------------------
+
+@pytest.mark.parametrize("omega, match", [([], "omega must hold at least one"),
+                                          ([0.0, 1.0], "omega must hold frequencies > 0"),
+                                          ([-1.0], "omega must hold frequencies > 0"),
+                                          ([1.0, np.nan], "omega must contain only finite")])
+def test_a_bad_frequency_grid_is_refused(hover3, omega, match):
+    with pytest.raises(ValueError, match=match):
+        margins.at_input(hover3, omega=omega)
+    with pytest.raises(ValueError, match=match):
+        margins.return_difference(margins.design_loop(hover3), 1.0, omega)
+
+
+@pytest.mark.parametrize("dt", [-0.01, 0.0, np.inf, np.nan])
+def test_a_bad_dt_is_refused(hover3, dt):
+    with pytest.raises(ValueError, match="dt must be"):
+        margins.at_input(hover3, dt)
+
+
+def test_other_bad_arguments_are_refused(hover3):
+    with pytest.raises(ValueError, match="gain must be one of"):
+        margins.at_input(hover3, 0.01, gain="tustin")
+    with pytest.raises(InputTypeError, match="design must be"):
+        margins.at_input("case 3")
+    with pytest.raises(ValueError, match="Nyquist"):
+        margins.at_input(hover3, 0.1, omega=[1.0, 100.0])
+    with pytest.raises(ValueError, match="q must be >= 0"):
+        margins.lqg_loop(hover3, np.eye(17), 1.0, 1.0, q=-1.0)
