@@ -432,7 +432,9 @@ def kalman_gain(A, C, W, V) -> np.ndarray:
                        np.asarray(C, float).T if np.ndim(C) == 2 else C, ("A'", "C'"))
     W = as_weight(W, At.shape[0], "W", definite=False)
     V = as_weight(V, Ct.shape[1], "V", definite=True)
-    P = riccati.care(At, Ct, W, V)
+    # the Hamiltonian-Schur solver with Newton refinement: with the large fictitious noise of
+    # loop transfer recovery SciPy's generalized-Schur reordering can fail where it converges
+    P = riccati.care(At, Ct, W, V, method="schur")
     return np.linalg.solve(V, Ct.T @ P).T
 
 

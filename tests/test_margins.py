@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from r50lib import InputTypeError, margins
+from r50lib import InputTypeError, margins, riccati, sensors
 from r50lib.discretize import zoh
 from r50lib.model import r50
 from r50lib.tracking import design
@@ -224,3 +224,74 @@ def test_other_bad_arguments_are_refused(hover3):
         margins.at_input(hover3, 0.1, omega=[1.0, 100.0])
     with pytest.raises(ValueError, match="q must be >= 0"):
         margins.lqg_loop(hover3, np.eye(17), 1.0, 1.0, q=-1.0)
+
+
+# -- LQG loses the margins (Doyle 1978); loop transfer recovery wins them back ------------
+
+def _doyle(size):
+    """Doyle's example: x_dot = [[1, 1], [0, 1]] x + [0; 1] u, y = x_1; LQR gain
+    f [1, 1] and Kalman gain d [1; 1] with f = d = 2 + sqrt(4 + size)."""
+    A, B, C = np.array([[1.0, 1.0], [0.0, 1.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+    f = 2 + np.sqrt(4 + size)
+    return margins.observer_loop(A, B, C, f * np.ones((1, 2)), f * np.ones((2, 1))), f
+
+
+def test_doyles_lqg_example_has_margins_that_vanish():
+    previous = np.inf
+    for size in (0.0, 10.0, 100.0, 1e3, 1e4):
+        loop, f = _doyle(size)
+        c = margins.channel_margins(loop)
+        # the closed-loop polynomial's s coefficient d + f - 4 + 2 (m - 1) d f must stay
+        # positive (Doyle): a bound the gain reduction cannot pass
+        assert 10 ** (-c.gm_down_db / 20) >= 1 - (2 * f - 4) / (2 * f * f) - 1e-12
+        # the critical gains are where the closed loop goes unstable (eigenvalues)
+        for k, side in ((10 ** (-c.gm_down_db / 20), -1), (10 ** (c.gm_up_db / 20), 1)):
+            inside = np.linalg.eigvals(loop.A - k * (1 - side * 1e-6) * loop.B @ loop.C).real.max()
+            outside = np.linalg.eigvals(loop.A - k * (1 + side * 1e-6) * loop.B @ loop.C).real.max()
+            assert inside < 0 < outside
+        assert c.gm_up_db < previous
+        previous = c.gm_up_db
+    assert c.gm_up_db < 0.01 and c.pm_deg < 0.1
+
+
+def test_loop_transfer_recovery_brings_back_the_lqr_disk_margin(hover3):
+    suite = sensors.load("rtk")
+    C = margins.measurement_on_augmented(suite.matrix(), hover3.eta)
+    V = np.diag(suite.noise ** 2 / suite.rate_hz)     # sampled white noise as an intensity
+    omega = margins.frequency_grid(None, 600)
+    lqr = margins.disk_margins(margins.design_loop(hover3), omega).alpha
+    alphas = []
+    for q in (0.0, 1.0, 10.0, 100.0, 1000.0):
+        loop = margins.lqg_loop(hover3, C, 1e-2, V, q)
+        assert loop.is_stable
+        alphas.append(margins.disk_margins(loop, omega).alpha)
+    weakest = np.array([a.min() for a in alphas])
+    assert np.all(np.diff(weakest) > 0), weakest
+    # the filter costs margin on every loop, a third of it on the weakest
+    assert (alphas[0] < lqr).all() and (alphas[0] / lqr).min() < 0.8
+    np.testing.assert_allclose(alphas[-1], lqr, rtol=2e-3)       # recovered, every loop
+
+
+def test_the_kalman_gain_solves_the_dual_riccati_equation():
+    A = np.array([[0.0, 1.0], [-2.0, -0.5]])
+    C = np.array([[1.0, 0.0]])
+    W, V = np.diag([0.1, 1.0]), np.array([[0.01]])
+    L = margins.kalman_gain(A, C, W, V)
+    P = riccati.care(A.T, C.T, W, V, method="scipy")    # the other solver
+    np.testing.assert_allclose(L, P @ C.T / V[0, 0], rtol=1e-9)
+    assert np.all(np.linalg.eigvals(A - L @ C).real < 0)
+    # the observer loop closes on the poles of A - B K and A - L C (separation)
+    B, K = np.array([[0.0], [1.0]]), np.array([[1.0, 2.0]])
+    poles = margins.observer_loop(A, B, C, K, L).closed_loop_poles
+    expected = np.concatenate([np.linalg.eigvals(A - B @ K), np.linalg.eigvals(A - L @ C)])
+    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(expected), rtol=1e-9)
+
+
+def test_measurement_on_augmented_reads_the_error_as_position():
+    C = np.zeros((2, 17))
+    C[0, 14], C[1, 3] = 1.0, 1.0                        # N and q
+    Ca = margins.measurement_on_augmented(C, 5.0)
+    e = np.zeros(17)
+    e[0] = 5.0 * -2.0                                   # e_x = eta (0 - N) with N = 2 ft
+    e[3 + 3] = 0.1                                      # q
+    np.testing.assert_allclose(Ca @ e, [2.0, 0.1])
