@@ -11,6 +11,7 @@
 #                       (docs/_build/r50lib-book.pdf) where Chromium is installed
 #   make test-oldest -- the whole suite and every notebook (outputs not compared) on the
 #                       oldest versions pyproject.toml allows (requirements/oldest.txt), in .venv-oldest
+#                       (the extra "suite": the test extra without slycot, which needs numpy >= 2)
 #   make lock        -- regenerate requirements/lock.txt: the newest versions pyproject.toml allows
 PYTHON ?= python3
 VENV := .venv
@@ -71,7 +72,7 @@ check: lint
 $(OLD_TESTING): pyproject.toml $(OLDEST)
 	$(PYTHON) -m venv $(OLD)
 	$(OLD)/bin/python -m pip install --quiet --upgrade pip
-	$(OLD)/bin/python -m pip install --quiet -e ".[test]" -c $(OLDEST)
+	$(OLD)/bin/python -m pip install --quiet -e ".[suite]" -c $(OLDEST)
 	touch $(OLD_TESTING)
 
 # Outputs are not compared (--nbval-lax): they were made with the locked versions, and older
