@@ -896,12 +896,15 @@ def multiloop_disk_margin(loop: Loop, omega=None, *, refine: bool = True) -> tup
     return float(inv_mu), float(w)
 
 
-def return_difference(loop: Loop, R, omega=None) -> tuple[float, float]:
+def return_difference(loop: Loop, R, omega=None, *, weight=None) -> tuple[float, float]:
     """The smallest margin of the return-difference inequality over a frequency grid.
 
     Kalman's inequality for the LQR, ``(I + L(jw))^H R (I + L(jw)) >= R``: the smallest
-    eigenvalue of ``R^-1/2 (I + L)^H R (I + L) R^-1/2 - I`` over the grid, >= 0 (to
-    rounding) when it holds everywhere, negative where it fails.
+    eigenvalue of ``R^-1/2 (I + L)^H W (I + L) R^-1/2 - I`` over the grid (``W = R``),
+    >= 0 (to rounding) where it holds, negative where it fails. A discrete LQR obeys it
+    with ``W = R + Gamma' P Gamma`` on the left (the discrete identity
+    ``(I + L)^H (R + Gamma' P Gamma) (I + L) = R + H^H Q H``, ``H = (zI - Phi)^-1 Gamma``),
+    not with ``W = R``.
 
     Parameters
     ----------
@@ -910,6 +913,8 @@ def return_difference(loop: Loop, R, omega=None) -> tuple[float, float]:
         The input weight, positive definite (eq. 44).
     omega : (k,) array_like, optional
         Frequencies (rad/s, > 0); default :func:`frequency_grid`.
+    weight : (m, m) array_like, optional
+        ``W``, positive definite; default ``R``.
 
     Returns
     -------
@@ -919,13 +924,14 @@ def return_difference(loop: Loop, R, omega=None) -> tuple[float, float]:
     """
     as_instance(loop, "loop", Loop, "a r50lib.margins.Loop")
     R = as_weight(R, loop.ninputs, "R", definite=True)
+    W = R if weight is None else as_weight(weight, loop.ninputs, "weight", definite=True)
     omega = frequency_grid(loop.dt) if omega is None else _grid(omega, "omega", loop.dt)
     F = np.eye(loop.ninputs) + loop.response(omega)
-    w, V = np.linalg.eigh(R)
-    root = (V * np.sqrt(w)) @ V.T              # R^1/2
-    inv_root = (V / np.sqrt(w)) @ V.T
-    G = root @ F @ inv_root                    # R^1/2 (I + L) R^-1/2
-    smallest = np.linalg.svd(G, compute_uv=False)[:, -1] ** 2 - 1.0
+    lam, V = np.linalg.eigh(R)
+    inv_root = (V / np.sqrt(lam)) @ V.T        # R^-1/2
+    G = F @ inv_root
+    M = np.conj(np.swapaxes(G, -1, -2)) @ W @ G
+    smallest = np.linalg.eigvalsh(0.5 * (M + np.conj(np.swapaxes(M, -1, -2))))[:, 0] - 1.0
     k = int(np.argmin(smallest))
     return float(smallest[k]), float(omega[k])
 

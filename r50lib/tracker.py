@@ -211,6 +211,43 @@ class Tracker(Controller):
         i, j = self._used_points()
         return np.column_stack([self.grid_forward[i], self.grid_right[j]])
 
+    def sampled_models(self, heli: R50) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The regulator's sampled model and gain at each of :attr:`schedule_points`.
+
+        The pieces of :meth:`sampled_loops` before they are closed: ``Phi``, ``Gamma``
+        of ``[x; xi]_k+1 = Phi [x; xi]_k + Gamma du_k`` and the gain ``K`` of
+        ``du_k = -K [x - x_trim; xi]_k`` (for the margins at the plant input,
+        :func:`r50lib.margins.sampled_loop`).
+
+        Parameters
+        ----------
+        heli : R50
+            As for :meth:`sampled_loops`.
+
+        Returns
+        -------
+        Phi : numpy.ndarray
+            ``(G,) + heli.batch_shape + (20, 20)``.
+        Gamma : numpy.ndarray
+            ``(G,) + heli.batch_shape + (20, 4)``.
+        K : numpy.ndarray
+            ``(G,) + (1,) * len(heli.batch_shape) + (4, 20)``.
+
+        Raises
+        ------
+        ValueError
+            When ``heli`` (some row of it) has no straight-flight trim at a point.
+        """
+        i, j = self._used_points()
+        expand = (i.size,) + (1,) * len(heli.batch_shape)
+        velocity = np.stack([self.grid_forward[i], self.grid_right[j], np.zeros(i.size)],
+                            axis=-1).reshape(expand + (3,))
+        trims = heli.trim(velocity, 0.0)
+        A, B = heli.jacobian(trims.x, trims.u)
+        Phi, Gamma = zoh_stack(A.reshape(-1, NSTATES, NSTATES), B.reshape(-1, NSTATES, NINPUTS), self.dt)
+        Phi_a, Gamma_a = _with_integral(Phi.reshape(A.shape), Gamma.reshape(B.shape), self.dt)
+        return Phi_a, Gamma_a, self.gains[i, j].reshape(expand + (NINPUTS, NSTATES + 3))
+
     def sampled_loops(self, heli: R50) -> np.ndarray:
         """The regulator's sampled linear loop on ``heli`` at each of :attr:`schedule_points`.
 
@@ -241,15 +278,7 @@ class Tracker(Controller):
         ValueError
             When ``heli`` (some row of it) has no straight-flight trim at a point.
         """
-        i, j = self._used_points()
-        expand = (i.size,) + (1,) * len(heli.batch_shape)
-        velocity = np.stack([self.grid_forward[i], self.grid_right[j], np.zeros(i.size)],
-                            axis=-1).reshape(expand + (3,))
-        trims = heli.trim(velocity, 0.0)
-        A, B = heli.jacobian(trims.x, trims.u)
-        Phi, Gamma = zoh_stack(A.reshape(-1, NSTATES, NSTATES), B.reshape(-1, NSTATES, NINPUTS), self.dt)
-        Phi_a, Gamma_a = _with_integral(Phi.reshape(A.shape), Gamma.reshape(B.shape), self.dt)
-        gains = self.gains[i, j].reshape(expand + (NINPUTS, NSTATES + 3))
+        Phi_a, Gamma_a, gains = self.sampled_models(heli)
         return Phi_a - Gamma_a @ gains
 
     def loop_radius(self, heli: R50) -> np.ndarray:

@@ -7,9 +7,10 @@ import control
 import numpy as np
 import pytest
 
-from r50lib import InputTypeError, margins, riccati, sensors
+from r50lib import InputTypeError, lq, margins, riccati, sensors, tracker, trajectories
 from r50lib.discretize import zoh
 from r50lib.model import r50
+from r50lib.nonlinear import R50
 from r50lib.tracking import design
 
 #: python-control's disk_margins (0.10.2 on) with SLICOT's mu bound (slycot) for MIMO loops.
@@ -295,3 +296,24 @@ def test_measurement_on_augmented_reads_the_error_as_position():
     e[0] = 5.0 * -2.0                                   # e_x = eta (0 - N) with N = 2 ft
     e[3 + 3] = 0.1                                      # q
     np.testing.assert_allclose(Ca @ e, [2.0, 0.1])
+
+
+# -- the flight-worthy tracker's regulator: a discrete LQR on the truth model -------------
+
+def test_the_trackers_regulator_obeys_the_discrete_return_difference_inequality():
+    heli = R50()
+    rest = trajectories.Reference(t=[0.0, 4.0], position=np.zeros((2, 3)),
+                                  velocity=np.zeros((2, 3)))
+    ctl = tracker.tracker(heli, rest)
+    Phi, Gamma, K = ctl.sampled_models(heli)
+    np.testing.assert_allclose(Phi[0] - Gamma[0] @ K[0], ctl.sampled_loops(heli)[0], rtol=1e-14)
+    loop = margins.sampled_loop(Phi[0], Gamma[0], K[0], ctl.dt)
+    Q, R = lq.bryson_weights(**lq.REGULATOR_MAXIMA)
+    K_d, P = riccati.dlqr(Phi[0], Gamma[0], Q, R)
+    np.testing.assert_allclose(K[0], K_d, rtol=1e-9, atol=1e-12)      # the regulator is this LQR
+    discrete, _ = margins.return_difference(loop, R, weight=R + Gamma[0].T @ P @ Gamma[0])
+    assert discrete >= -1e-9
+    plain, _ = margins.return_difference(loop, R)
+    assert plain < -0.01                                   # Kalman's continuous form fails
+    m = margins.table(loop)
+    assert m.notna().all().all() and (m.pm_deg > 0).all() and np.isfinite(m.gm_up_db).all()
