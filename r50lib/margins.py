@@ -111,6 +111,7 @@ __all__ = [
     "disk_margins",
     "multiloop_disk_margin",
     "return_difference",
+    "return_difference_curve",
     "table",
     "at_input",
 ]
@@ -896,6 +897,32 @@ def multiloop_disk_margin(loop: Loop, omega=None, *, refine: bool = True) -> tup
     return float(inv_mu), float(w)
 
 
+def return_difference_curve(loop: Loop, R, omega=None, *, weight=None) -> np.ndarray:
+    """The margin of the return-difference inequality at each frequency of a grid.
+
+    The smallest eigenvalue of ``R^-1/2 (I + L)^H W (I + L) R^-1/2 - I`` (``W = R`` by
+    default); :func:`return_difference` gives its smallest value.
+
+    Parameters
+    ----------
+    loop, R, omega, weight
+        As for :func:`return_difference`.
+
+    Returns
+    -------
+    (k,) numpy.ndarray
+    """
+    as_instance(loop, "loop", Loop, "a r50lib.margins.Loop")
+    R = as_weight(R, loop.ninputs, "R", definite=True)
+    W = R if weight is None else as_weight(weight, loop.ninputs, "weight", definite=True)
+    omega = frequency_grid(loop.dt) if omega is None else _grid(omega, "omega", loop.dt)
+    F = np.eye(loop.ninputs) + loop.response(omega)
+    lam, V = np.linalg.eigh(R)
+    G = F @ ((V / np.sqrt(lam)) @ V.T)         # (I + L) R^-1/2
+    M = np.conj(np.swapaxes(G, -1, -2)) @ W @ G
+    return np.linalg.eigvalsh(0.5 * (M + np.conj(np.swapaxes(M, -1, -2))))[:, 0] - 1.0
+
+
 def return_difference(loop: Loop, R, omega=None, *, weight=None) -> tuple[float, float]:
     """The smallest margin of the return-difference inequality over a frequency grid.
 
@@ -923,17 +950,10 @@ def return_difference(loop: Loop, R, omega=None, *, weight=None) -> tuple[float,
         The frequency of the smallest margin, rad/s.
     """
     as_instance(loop, "loop", Loop, "a r50lib.margins.Loop")
-    R = as_weight(R, loop.ninputs, "R", definite=True)
-    W = R if weight is None else as_weight(weight, loop.ninputs, "weight", definite=True)
     omega = frequency_grid(loop.dt) if omega is None else _grid(omega, "omega", loop.dt)
-    F = np.eye(loop.ninputs) + loop.response(omega)
-    lam, V = np.linalg.eigh(R)
-    inv_root = (V / np.sqrt(lam)) @ V.T        # R^-1/2
-    G = F @ inv_root
-    M = np.conj(np.swapaxes(G, -1, -2)) @ W @ G
-    smallest = np.linalg.eigvalsh(0.5 * (M + np.conj(np.swapaxes(M, -1, -2))))[:, 0] - 1.0
-    k = int(np.argmin(smallest))
-    return float(smallest[k]), float(omega[k])
+    curve = return_difference_curve(loop, R, omega, weight=weight)
+    k = int(np.argmin(curve))
+    return float(curve[k]), float(omega[k])
 
 
 def table(loop: Loop, omega=None) -> pd.DataFrame:

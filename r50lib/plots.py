@@ -1039,3 +1039,157 @@ def sensitivity_ranking(ranking, *, measure: str = "the RMS error", title: str |
     if title:
         fig.suptitle(title)
     return fig
+
+
+# ---------------------------------------------------------------------------------
+# Stability margins at the plant input (r50lib.margins): LQR, sampled, LQG, recovery.
+# ---------------------------------------------------------------------------------
+
+__all__ += ["return_difference_curves", "nyquist_margins", "margins_sweep"]
+
+#: The columns of a margins table (r50lib.margins.COLUMNS) as the sweep's panels show them.
+_MARGIN_PANELS = (("gm_up_db", "gain margin up (dB)"), ("gm_down_db", "gain margin down (dB)"),
+                  ("pm_deg", "phase margin (deg)"), ("disk_gm_db", "disk margin, +/- gain (dB)"))
+
+
+def return_difference_curves(omega, curves, *, title: str | None = None) -> Figure:
+    """The return-difference inequality against frequency, one curve per loop.
+
+    Parameters
+    ----------
+    omega : (k,) array_like
+        Frequencies, rad/s (log axis).
+    curves : mapping of label -> (k,) array_like
+        The margin of the inequality at each frequency
+        (:func:`r50lib.margins.return_difference_curve`): >= 0 where it holds.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``1 + margin`` (the smallest eigenvalue of ``R^-1/2 (I + L)^H R (I + L) R^-1/2``)
+        on a log scale, with the inequality's bound 1 drawn; a curve below it breaks
+        the inequality.
+    """
+    omega = np.asarray(omega, float)
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for k, (label, curve) in enumerate(curves.items()):
+        value = 1.0 + np.asarray(curve, float)
+        ax.loglog(omega, np.where(value > 0, value, np.nan), color=f"C{k}", lw=1.3, label=label)
+    ax.axhline(1.0, color="k", ls="--", lw=1.0, label="bound of the inequality (1)")
+    ax.set_xlabel(r"$\omega$ (rad/s)")
+    ax.set_ylabel(r"$\lambda_{min}\,(R^{-1/2}(I+L)^H R\,(I+L)\,R^{-1/2})$")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def nyquist_margins(loops, omega, *, title: str | None = None, radius: float = 3.0) -> Figure:
+    """Nyquist curves of scalar loops near -1, with the LQR's forbidden disk.
+
+    Parameters
+    ----------
+    loops : mapping of label -> r50lib.margins.Loop
+        Scalar loops (one input broken, the others closed: :meth:`r50lib.margins.Loop.
+        channel`).
+    omega : (k,) array_like
+        Frequencies, rad/s (positive; the mirror image for negative ones is drawn thin);
+        a sampled loop's up to its Nyquist frequency ``pi/dt``.
+    title : str, optional
+    radius : float
+        Half width of the view around the origin.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The curves, the critical point -1, and the disk of radius 1 about -1 that a
+        continuous LQR loop never enters (``|1 + L| >= 1``).
+    """
+    fig = Figure(figsize=(6.2, 6.2), layout="constrained")
+    ax = fig.subplots()
+    theta = np.linspace(0.0, 2 * np.pi, 361)
+    ax.fill(-1 + np.cos(theta), np.sin(theta), color="0.9", zorder=0,
+            label="|1 + L| < 1 (no LQR loop enters)")
+    omega = np.asarray(omega, float)
+    for k, (label, loop) in enumerate(loops.items()):
+        # a sampled loop up to its Nyquist frequency (beyond it the curve repeats)
+        w = omega if loop.dt is None else omega[omega <= np.pi / loop.dt]
+        L = loop.response(w)[:, 0, 0]
+        ax.plot(L.real, L.imag, color=f"C{k}", lw=1.4, label=label)
+        ax.plot(L.real, -L.imag, color=f"C{k}", lw=0.6, alpha=0.6)
+    ax.plot([-1.0], [0.0], "k+", ms=12, mew=2, label="-1")
+    ax.set_xlim(-radius, radius)
+    ax.set_ylim(-radius, radius)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re L")
+    ax.set_ylabel("Im L")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def margins_sweep(x, tables, *, xlabel: str, reference=None, logx: bool = False,
+                  title: str | None = None) -> Figure:
+    """Margins at the plant input against a parameter (a sample period, a recovery gain).
+
+    Parameters
+    ----------
+    x : (k,) array_like
+        The parameter's values.
+    tables : sequence of pandas.DataFrame
+        One margins table per value (:func:`r50lib.margins.at_input`,
+        :func:`r50lib.margins.table`): rows the inputs, columns
+        :data:`r50lib.margins.COLUMNS`. NaN (an unstable loop) leaves a gap; inf is
+        drawn at the top of its panel.
+    xlabel : str
+    reference : pandas.DataFrame, optional
+        A table drawn as dashed levels (e.g. the continuous LQR's).
+    logx : bool
+        A log axis for the parameter (values <= 0 are drawn at the left edge).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Four panels: gain margin up and down, phase margin, disk margin; one line per
+        input; the LQR's guarantees (6.02 dB, 60 deg) as dotted lines.
+    """
+    x = np.asarray(x, float)
+    names = list(tables[0].index)
+    fig = Figure(figsize=(11, 6.8), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, (column, label) in zip(axes, _MARGIN_PANELS, strict=True):
+        values = np.array([[t.loc[n, column] for n in names] for t in tables], float)
+        finite = values[np.isfinite(values)]
+        top = 1.15 * max(float(finite.max(initial=1.0)), 1.0)
+        if reference is not None:
+            levels = reference[column].to_numpy(float)
+            top = max(top, 1.15 * float(levels[np.isfinite(levels)].max(initial=1.0)))
+        for k, name in enumerate(names):
+            shown = np.where(np.isinf(values[:, k]), top, values[:, k])
+            ax.plot(x, shown, "-o", color=f"C{k}", ms=3, lw=1.3, label=name)
+            if reference is not None:
+                level = float(reference.loc[name, column])
+                ax.axhline(min(level, top), color=f"C{k}", ls="--", lw=0.8)
+        guarantee = 60.0 if column == "pm_deg" else 20 * np.log10(2.0)
+        if column != "gm_up_db":
+            ax.axhline(guarantee, color="k", ls=":", lw=1.0)
+        ax.set_ylim(0.0, top * 1.02)
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+        if logx:
+            ax.set_xscale("symlog", linthresh=float(np.min(x[x > 0], initial=1.0)))
+    for ax in axes[2:]:
+        ax.set_xlabel(xlabel)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center",
+               ncols=len(names), fontsize=8,
+               title="input (dashed: reference; dotted: the LQR's guarantee; top edge: inf)",
+               title_fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
