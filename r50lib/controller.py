@@ -273,6 +273,40 @@ class PaperLaw(Controller):
             u = np.clip(u, self.lower, self.upper)
         return u
 
+    def sampled_model(self, heli: R50) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The pieces of :meth:`sampled_loop` before it is closed.
+
+        ``Phi``, ``Gamma`` of ``[x; p]_k+1 = Phi [x; p]_k + Gamma u_k`` and the gain
+        ``K = [K_x, -eta K_e]`` of ``u_k = -K [x; p]_k`` (for the margins at the plant
+        input, :func:`r50lib.margins.sampled_loop`).
+
+        Parameters
+        ----------
+        heli : R50
+            As for :meth:`sampled_loop`.
+
+        Returns
+        -------
+        Phi : numpy.ndarray
+            ``heli.batch_shape + (17, 17)``.
+        Gamma : numpy.ndarray
+            ``heli.batch_shape + (17, 4)``.
+        K : (4, 17) numpy.ndarray
+        """
+        A, B = heli.jacobian(np.zeros(NSTATES), np.zeros(NINPUTS))
+        Phi, Gamma = zoh_stack(A[..., :14, :14].reshape(-1, 14, 14),
+                               B[..., :14, :].reshape(-1, 14, NINPUTS), self.dt)
+        select = np.zeros((3, 14))
+        select[range(3), list(VELOCITY_INDEX)] = 1.0
+        half = 0.5 * self.dt * select
+        model = np.zeros((Phi.shape[0], 17, 17))
+        model[:, :14, :14] = Phi
+        model[:, 14:, :14] = half @ (np.eye(14) + Phi)
+        model[:, 14:, 14:] = np.eye(3)
+        inputs = np.concatenate([Gamma, half @ Gamma], axis=1)
+        return (model.reshape(A.shape[:-2] + (17, 17)), inputs.reshape(A.shape[:-2] + (17, NINPUTS)),
+                np.hstack([self._kx, -self._ke]))
+
     def sampled_loop(self, heli: R50) -> np.ndarray:
         """This law's sampled linear loop on ``heli`` about hover, unsaturated.
 
@@ -294,18 +328,8 @@ class PaperLaw(Controller):
         numpy.ndarray
             ``heli.batch_shape + (17, 17)``: ``[x_k+1; p_k+1] = M [x_k; p_k]``.
         """
-        A, B = heli.jacobian(np.zeros(NSTATES), np.zeros(NINPUTS))
-        Phi, Gamma = zoh_stack(A[..., :14, :14].reshape(-1, 14, 14),
-                               B[..., :14, :].reshape(-1, 14, NINPUTS), self.dt)
-        select = np.zeros((3, 14))
-        select[range(3), list(VELOCITY_INDEX)] = 1.0
-        half = 0.5 * self.dt * select
-        closed = np.zeros((Phi.shape[0], 17, 17))
-        closed[:, :14, :14] = Phi
-        closed[:, 14:, :14] = half @ (np.eye(14) + Phi)
-        closed[:, 14:, 14:] = np.eye(3)
-        closed += np.concatenate([Gamma, half @ Gamma], axis=1) @ np.hstack([-self._kx, self._ke])
-        return closed.reshape(A.shape[:-2] + (17, 17))
+        Phi, Gamma, K = self.sampled_model(heli)
+        return Phi - Gamma @ K
 
     def loop_radius(self, heli: R50) -> np.ndarray:
         """Spectral radius of :meth:`sampled_loop` (below 1: the unsaturated loop is stable

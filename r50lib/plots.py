@@ -1134,7 +1134,7 @@ def nyquist_margins(loops, omega, *, title: str | None = None, radius: float = 3
 
 
 def margins_sweep(x, tables, *, xlabel: str, reference=None, logx: bool = False,
-                  title: str | None = None) -> Figure:
+                  caps=(40.0, 120.0), title: str | None = None) -> Figure:
     """Margins at the plant input against a parameter (a sample period, a recovery gain).
 
     Parameters
@@ -1144,13 +1144,15 @@ def margins_sweep(x, tables, *, xlabel: str, reference=None, logx: bool = False,
     tables : sequence of pandas.DataFrame
         One margins table per value (:func:`r50lib.margins.at_input`,
         :func:`r50lib.margins.table`): rows the inputs, columns
-        :data:`r50lib.margins.COLUMNS`. NaN (an unstable loop) leaves a gap; inf is
-        drawn at the top of its panel.
+        :data:`r50lib.margins.COLUMNS`. NaN (an unstable loop) leaves a gap.
     xlabel : str
     reference : pandas.DataFrame, optional
         A table drawn as dashed levels (e.g. the continuous LQR's).
     logx : bool
         A log axis for the parameter (values <= 0 are drawn at the left edge).
+    caps : pair of float
+        The largest gain (dB) and phase (degrees) drawn: a panel with a value at or
+        beyond it (inf included) ends there and draws those values on its top edge.
     title : str, optional
 
     Returns
@@ -1164,21 +1166,22 @@ def margins_sweep(x, tables, *, xlabel: str, reference=None, logx: bool = False,
     fig = Figure(figsize=(11, 6.8), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
     for ax, (column, label) in zip(axes, _MARGIN_PANELS, strict=True):
+        cap = caps[1] if column == "pm_deg" else caps[0]
         values = np.array([[t.loc[n, column] for n in names] for t in tables], float)
-        finite = values[np.isfinite(values)]
-        top = 1.15 * max(float(finite.max(initial=1.0)), 1.0)
-        if reference is not None:
-            levels = reference[column].to_numpy(float)
-            top = max(top, 1.15 * float(levels[np.isfinite(levels)].max(initial=1.0)))
+        levels = (np.full(len(names), np.nan) if reference is None
+                  else np.array([reference.loc[n, column] for n in names], float))
+        every = np.concatenate([values.ravel(), levels])
+        every = every[~np.isnan(every)]
+        finite = every[np.isfinite(every)]
+        top = cap if np.any(every >= cap) else 1.15 * max(float(finite.max(initial=1.0)), 1.0)
         for k, name in enumerate(names):
-            shown = np.where(np.isinf(values[:, k]), top, values[:, k])
-            ax.plot(x, shown, "-o", color=f"C{k}", ms=3, lw=1.3, label=name)
-            if reference is not None:
-                level = float(reference.loc[name, column])
-                ax.axhline(min(level, top), color=f"C{k}", ls="--", lw=0.8)
-        guarantee = 60.0 if column == "pm_deg" else 20 * np.log10(2.0)
+            ax.plot(x, np.minimum(values[:, k], top), "-o", color=f"C{k}", ms=3, lw=1.3,
+                    label=name)
+            if not np.isnan(levels[k]):
+                ax.axhline(min(levels[k], top), color=f"C{k}", ls="--", lw=0.8)
         if column != "gm_up_db":
-            ax.axhline(guarantee, color="k", ls=":", lw=1.0)
+            ax.axhline(60.0 if column == "pm_deg" else 20 * np.log10(2.0), color="k", ls=":",
+                       lw=1.0)
         ax.set_ylim(0.0, top * 1.02)
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
@@ -1188,8 +1191,8 @@ def margins_sweep(x, tables, *, xlabel: str, reference=None, logx: bool = False,
         ax.set_xlabel(xlabel)
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center",
                ncols=len(names), fontsize=8,
-               title="input (dashed: reference; dotted: the LQR's guarantee; top edge: inf)",
-               title_fontsize=8)
+               title=f"input (dashed: reference; dotted: the LQR's guarantee; top edge: "
+                     f"{caps[0]:g} dB, {caps[1]:g} deg or more, inf included)", title_fontsize=8)
     if title:
         fig.suptitle(title)
     return fig

@@ -56,7 +56,8 @@ def test_margins_sweep_draws_each_input_with_gaps_and_tops():
     np.testing.assert_array_equal(lat_up.get_ydata(), [6.0, 4.0, 2.0])
     assert np.isnan(lon_up.get_ydata()).all()                          # unstable: a gap
     lon_down = down.get_lines()[2]
-    assert np.all(lon_down.get_ydata() == down.get_ylim()[1] / 1.02)   # inf at the top
+    assert np.all(lon_down.get_ydata() == 40.0) and down.get_ylim()[1] == 40.0 * 1.02  # inf: top
+    assert pm.get_ylim()[1] == pytest.approx(1.15 * 50.0 * 1.02)      # no cap reached
     assert pm.get_lines()[-1].get_ydata()[0] == 60.0                   # the LQR's 60 deg
     assert [t.get_text() for t in fig.legends[0].get_texts()] == rows
     assert disk.get_xlabel() == "dt (s)"
