@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from r50lib import InputTypeError, lq, margins, riccati, sensors, tracker, trajectories
+from r50lib import InputTypeError, controller, lq, margins, riccati, sensors, tracker, trajectories
 from r50lib.discretize import zoh
 from r50lib.model import r50
 from r50lib.nonlinear import R50
@@ -317,3 +317,49 @@ def test_the_trackers_regulator_obeys_the_discrete_return_difference_inequality(
     assert plain < -0.01                                   # Kalman's continuous form fails
     m = margins.table(loop)
     assert m.notna().all().all() and (m.pm_deg > 0).all() and np.isfinite(m.gm_up_db).all()
+
+
+def test_the_paper_law_on_the_truth_model_has_the_linear_margins_at_hover(hover3):
+    rest = trajectories.Reference(t=[0.0, 4.0], position=np.zeros((2, 3)),
+                                  velocity=np.zeros((2, 3)))
+    heli = R50()
+    law = controller.paper_law(hover3, rest, 0.01)
+    Phi, Gamma, K = law.sampled_model(heli)
+    np.testing.assert_allclose(Phi - Gamma @ K, law.sampled_loop(heli), rtol=1e-14, atol=1e-15)
+    truth = margins.table(margins.sampled_loop(Phi, Gamma, K, law.dt))
+    linear = margins.at_input(hover3, 0.01)
+    # the same loop but for the law's trapezoidal position integral
+    np.testing.assert_allclose(truth.to_numpy(), linear.to_numpy(), rtol=0, atol=0.05)
+
+
+def test_sampled_margins_agree_with_python_control_on_a_small_loop():
+    # python-control's polynomial method is exact for a first-order sampled loop; it looks
+    # for crossings below the Nyquist frequency only, so it misses the one at z = -1, where
+    # the upward margin of a sampled loop sits (checked by the closed loop's eigenvalues in
+    # test_sampled_critical_gain_is_where_the_loop_goes_unstable)
+    a, k, dt = 0.7, 3.0, 0.1
+    F, G = np.exp(a * dt), (np.exp(a * dt) - 1) / a
+    loop = margins.sampled_loop([[F]], [[G]], [[k]], dt)
+    c = margins.channel_margins(loop)
+    gm, pm, _, w_gm, w_pm, _ = control.stability_margins(loop.system, returnall=True)
+    assert -20 * np.log10(gm.min()) == pytest.approx(c.gm_down_db, abs=1e-6)
+    assert w_gm[np.argmin(gm)] == c.w_down == 0.0
+    assert np.all(w_gm < np.pi / dt) and c.w_up == pytest.approx(np.pi / dt)
+    j = np.argmin(np.abs(pm))
+    assert abs(pm[j]) == pytest.approx(c.pm_deg, abs=1e-6)
+    assert w_pm[j] == pytest.approx(c.w_phase, rel=1e-6)
+
+
+def test_recovery_is_partial_when_the_sensors_see_zeros_on_the_imaginary_axis(hover3):
+    suite = sensors.load("rtk", channels=("N", "E", "D", "psi"))
+    C = margins.measurement_on_augmented(suite.matrix(), hover3.eta)
+    zeros = margins.transmission_zeros(hover3.A, hover3.B, C)
+    on_axis = zeros[np.abs(zeros.real) < 1e-6 * np.maximum(1.0, np.abs(zeros))]
+    assert on_axis.size >= 2 and np.all(np.abs(on_axis.imag) > 1.0)
+    V = np.diag(suite.noise ** 2 / suite.rate_hz)
+    omega = margins.frequency_grid(None, 600)
+    lqr = margins.disk_margins(margins.design_loop(hover3), omega).alpha["lat"]
+    lat = [margins.disk_margins(margins.lqg_loop(hover3, C, 1e-2, V, q), omega).alpha["lat"]
+           for q in (0.0, 10.0, 1000.0, 1e4)]
+    assert np.all(np.diff(lat) > 0) and lat[0] < 0.25 * lqr
+    assert lat[-1] < 0.95 * lqr                      # still short of the LQR's at q = 1e4
