@@ -21,7 +21,7 @@ LAYERS = (
     ("trajectories", "limits", "disturbance", "_store", "generic_qp"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq",
-     "sensors"),
+     "sensors", "margins"),
     ("bounded", "sweep", "tracker", "flight", "first_example", "exercises"),
     ("cases", "mpc_tracker"),
     ("plots", "claims", "robustness", "truth_cases"),
