@@ -49,10 +49,12 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
  5    ``simulation``, ``derivation``,             the sampled loop; sympy checks of
       ``_engine``, ``tradeoff``,                  eqs. 15-33; the sweep's batched loops;
       ``controller``\*, ``sampled``\*,            the Pareto front of a table of runs;
-      ``lq``\*                                    the controllers' interface and the
+      ``lq``\*, ``waypoint``\*                    the controllers' interface and the
                                                   paper's law on the truth model; the
                                                   truth model sampled and linearized; the
-                                                  LQ design both trackers share
+                                                  LQ design both trackers share; the
+                                                  concluding remarks' terminal condition,
+                                                  minimum effort and terminal control
  6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
       ``flight``\*, ``first_example``,            flight-worthy tracker; flights on the
       ``exercises``                               truth model; the double integrator of

@@ -87,6 +87,7 @@ from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
+from .waypoint import MAX_STEPS, TERMINAL_TOLERANCE, TerminalProblem, reach, terminal_problem
 
 __all__ = ["COMPARE_HORIZON", "TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc",
            "compare", "checked_box"]
@@ -516,3 +517,219 @@ def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None,
         row["solve_time"] = getattr(run, "solve_time", float("nan"))
         rows[name] = row
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("method")
+
+
+# ---------------------------------------------------------------------------------
+# The concluding remarks' first criterion: minimum time to a waypoint (eqs. 45-48).
+# ---------------------------------------------------------------------------------
+
+__all__ += ["MinimumTime", "minimum_time"]
+
+
+@dataclass(frozen=True, repr=False)
+class MinimumTime:
+    """The minimum-time flight to a terminal state (:func:`minimum_time`).
+
+    Attributes
+    ----------
+    feasible : bool
+        A horizon within ``max_time`` meets the terminal condition; otherwise the search
+        says so here and ``t``, ``x``, ``u`` are None and ``t_min`` is NaN.
+    t_min : float
+        s, ``N_min dt``: the smallest horizon found feasible.
+    t : (N + 1,) numpy.ndarray or None
+        Sample times ``k dt``, s.
+    x : (N + 1, n) numpy.ndarray or None
+        States (``x[0] = x0``), propagated exactly under the held inputs.
+    u : (N, m) numpy.ndarray or None
+        Held inputs, in the plant's units (rad for the R-50), inside the box.
+    miss : float
+        Scaled terminal miss ``|(x_N - target) / tolerance|_2`` (<= 1), NaN if infeasible.
+    problem : TerminalProblem
+        The plant, box, target and tolerance searched.
+    searched : dict
+        Every horizon solved (samples) and its scaled miss, in the order solved.
+    converged : bool
+        Every feasibility solve reached its tolerance.
+    solve_time : float
+        Wall time of the search, s.
+    """
+
+    feasible: bool
+    t_min: float
+    t: np.ndarray | None
+    x: np.ndarray | None
+    u: np.ndarray | None
+    miss: float
+    problem: TerminalProblem
+    searched: dict
+    converged: bool
+    solve_time: float
+
+    def __repr__(self) -> str:
+        """One line: the minimum time (or that there is none within the search) and the miss."""
+        if not self.feasible:
+            longest = max(self.searched) * self.problem.dt
+            return (f"MinimumTime(infeasible: no horizon up to {number(longest)} s meets the "
+                    f"terminal condition)")
+        return (f"MinimumTime(t_min {number(self.t_min)} s = {self.u.shape[0]} samples, miss "
+                f"{number(self.miss, 2)} tolerance, {len(self.searched)} horizons solved)")
+
+    @property
+    def steps(self) -> int:
+        """``N_min``, samples (0 when infeasible)."""
+        return 0 if self.u is None else int(self.u.shape[0])
+
+    def interior(self, margin: float = 1e-3) -> np.ndarray:
+        """Samples with an input strictly inside its bounds, per input: the switches.
+
+        An input counts as on a bound within ``margin`` of the box's half-width.
+
+        Returns
+        -------
+        (m,) numpy.ndarray of int
+        """
+        if self.u is None:
+            return np.zeros(self.problem.Gamma.shape[1], dtype=int)
+        tp = self.problem
+        gap = margin * 0.5 * (tp.upper - tp.lower)
+        inside = (self.u > tp.lower + gap) & (self.u < tp.upper - gap)
+        return inside.sum(axis=0)
+
+    def to_frame(self) -> pd.DataFrame:
+        """States and inputs against time (the inputs held from each sample; NaN at the end)."""
+        if self.t is None:
+            raise ValueError("an infeasible search has no trajectory")
+        tp = self.problem
+        u = np.vstack([self.u, np.full((1, self.u.shape[1]), np.nan)])
+        data = np.hstack([self.x, u])
+        return pd.DataFrame(data, columns=list(tp.state_names) + list(tp.input_names),
+                            index=pd.Index(self.t, name="t"))
+
+
+def minimum_time(plant, target, x0=None, dt=0.05, limits=None, max_time=60.0, *,
+                 tolerance=TERMINAL_TOLERANCE) -> MinimumTime:
+    """Criterion 1 of the concluding remarks: fly to a waypoint in minimum time, eqs. (45)-(48).
+
+    The smallest horizon ``N`` (a multiple of ``dt``) for which some admissible held input
+    sequence brings ``x0`` to the terminal condition ``|(x_N - target) / tolerance|_2 <= 1``:
+    the discrete minimum-time problem. Each horizon's feasibility is decided by the
+    structured solver (:func:`reach`); the search doubles ``N`` from 1 until a horizon is
+    feasible, then bisects between the last infeasible and the first feasible one, so
+    the answer's predecessor ``N_min - 1`` has been solved and found infeasible.
+
+    Bisection needs feasibility to be monotone in N. It is for the exact terminal
+    equality when the target is an equilibrium held by an input strictly inside the box
+    (:func:`terminal_problem` checks it): reach the target in N steps, then hold that
+    input, and N + 1 steps reach it too. Within a tolerance one more held sample moves
+    the final state by ``(Phi - I)(x_N - target)``, a fraction ``O(dt)`` of the miss,
+    so monotonicity holds up to that margin; the tests check the horizons just below
+    ``N_min`` on the examples.
+
+    The answer is a Pontryagin bang-bang control: by the minimum principle the inputs of
+    the minimum-time problem sit on their bounds (eq. 56 with the costate of the
+    terminal condition, ``R -> 0``) except at the switches, or along singular arcs
+    (:meth:`MinimumTime.interior` counts them). On a double integrator with ``|u| <= 1``
+    from rest to rest over ``d`` it is ``u = +1`` then ``-1``, ``t_min = 2 sqrt(d)`` in
+    continuous time; on the R-50 see chapter 11.
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        Continuous time. An R-50 model (:func:`r50lib.model.r50`) gets its position
+        states first (:func:`with_position`): 17 states ``x_pos, y_pos, z_pos, u, ...``.
+    target : (n,) array_like
+        The terminal state as an equality (within ``tolerance``); for the R-50 the
+        waypoint's position (ft, z down) and every other state at hover trim (zero).
+        An equilibrium held by an input strictly inside the box (see
+        :func:`terminal_problem`).
+    x0 : (n,) array_like, optional
+        Initial state, zero by default.
+    dt : float
+        Hold period in s, > 0. Default 0.05 (20 Hz).
+    limits : optional
+        R-50: degrees for :func:`r50lib.limits.to_bounds`, default eqs. (45)-(48); any
+        other plant: ``(lower, upper)`` in its own units, e.g. ``(-1, 1)``.
+    max_time : float
+        Largest horizon searched, s, ``dt <= max_time``. Default 60.
+    tolerance : float or (n,) array_like
+        Terminal tolerance in each state's own unit, default :data:`TERMINAL_TOLERANCE`:
+        for the R-50 0.01 ft of position, 0.01 ft/s of velocity, 0.01 rad (0.57 deg) of
+        attitude and flapping, 0.01 rad/s of rate, jointly (Euclidean norm of the scaled
+        miss). A horizon whose best miss lies between 0.9 and 1 tolerance may be decided
+        either way (:func:`reach`).
+
+    Returns
+    -------
+    MinimumTime
+        ``feasible`` False (no trajectory) when no horizon up to ``max_time`` meets the
+        terminal condition.
+
+    Raises
+    ------
+    ValueError
+        Naming the argument, before any work: NaN in ``target`` or ``x0``, a wrong
+        shape, ``dt <= 0``, ``max_time < dt`` (or beyond 100,000 samples), a target
+        that is not an admissible equilibrium.
+
+    Warns
+    -----
+    r50lib.qp.ConvergenceWarning
+        When a feasibility solve that decided "infeasible" stopped before its tolerance.
+
+    Examples
+    --------
+    >>> import control
+    >>> di = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]])
+    >>> sol = minimum_time(di, [1.0, 0.0], dt=0.05, limits=(-1, 1))
+    >>> bool(abs(sol.t_min - 2.0) <= 0.05)
+    True
+    """
+    start = time.perf_counter()
+    tp = terminal_problem(plant, target, x0=x0, dt=dt, limits=limits, tolerance=tolerance)
+    max_time = as_finite_float(max_time, "max_time", positive=True)
+    longest = int(np.floor(max_time / tp.dt + 1e-9))
+    if longest < 1 or longest > MAX_STEPS:
+        raise ValueError(f"max_time must be in [dt, {MAX_STEPS} dt] = [{tp.dt:g}, "
+                         f"{MAX_STEPS * tp.dt:g}] s, got {max_time:g}")
+    searched: dict[int, float] = {}
+    found: dict[int, np.ndarray] = {}
+    failed = 0
+
+    def feasible(steps: int) -> bool:
+        nonlocal failed
+        miss, u, converged = reach(tp, steps)
+        searched[steps] = miss
+        if miss <= 1.0:
+            found[steps] = u
+            return True
+        failed += not converged
+        return False
+
+    low, high, steps = 0, None, 1
+    while high is None:
+        if feasible(steps):
+            high = steps
+        elif steps == longest:
+            break
+        else:
+            low, steps = steps, min(2 * steps, longest)
+    if high is None:
+        return MinimumTime(feasible=False, t_min=float("nan"), t=None, x=None, u=None,
+                           miss=float("nan"), problem=tp, searched=searched,
+                           converged=failed == 0, solve_time=time.perf_counter() - start)
+    while high - low > 1:
+        mid = (low + high) // 2
+        if feasible(mid):
+            high = mid
+        else:
+            low = mid
+    if failed:
+        warnings.warn(f"bounded.minimum_time: {failed} feasibility solves stopped before their "
+                      f"tolerance; the horizons they ruled out may be feasible",
+                      qp.ConvergenceWarning, stacklevel=2)
+    u = found[high]
+    x = tp.propagate(u)
+    return MinimumTime(feasible=True, t_min=high * tp.dt, t=tp.dt * np.arange(high + 1), x=x, u=u,
+                       miss=tp.scaled_miss(x[-1]), problem=tp, searched=searched,
+                       converged=failed == 0, solve_time=time.perf_counter() - start)
