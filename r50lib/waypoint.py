@@ -316,8 +316,10 @@ def reach(tp: TerminalProblem, steps: int) -> tuple[float, np.ndarray, bool]:
         The solve reached its tolerance (a feasible answer is certified either way).
     """
     problem, mid, half = _miss_problem(tp, int(steps))
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
         sol = qp.solve(problem, tol=_REACH_TOL, max_iter=_REACH_MAX_ITER, warn=False)
+    if not np.all(np.isfinite(sol.u)):
+        return float("inf"), np.tile(mid, (int(steps), 1)), False
     u = np.clip(mid + half * sol.u, tp.lower, tp.upper)
     return tp.scaled_miss(tp.propagate(u)[-1]), u, bool(sol.converged)
 
@@ -337,7 +339,7 @@ def _horizon(t_f, dt: float, name: str = "t_f") -> int:
 # --- criterion 2: minimum effort -------------------------------------------------------
 
 #: Bracket of the terminal multiplier searched by :func:`minimum_effort` (relative units).
-_WEIGHT_RANGE = (1e-6, 1e12)
+_WEIGHT_RANGE = (1e-6, 1e10)
 #: The search stops once the miss is within [1 - _MISS_BAND, 1] tolerance.
 _MISS_BAND = 0.01
 _EFFORT_MAX_SOLVES = 60
@@ -460,12 +462,16 @@ def minimum_effort(plant, target, t_f, x0=None, dt=0.05, limits=None, *,
     def solve(weight):
         nonlocal solves, warm
         problem, E0 = _effort_problem(tp, steps, weight)
-        with threadpool_limits(limits=1, user_api="blas"):
+        # A far too large multiplier can overflow inside the solver: that solve is then a
+        # miss, not an answer (its states are not finite).
+        with threadpool_limits(limits=1, user_api="blas"), np.errstate(all="ignore"):
             sol = qp.solve(problem, tol=_REACH_TOL, max_iter=_REACH_MAX_ITER, warm=warm, warn=False)
             if not sol.converged and warm is not None:
                 sol = qp.solve(problem, tol=_REACH_TOL, max_iter=_REACH_MAX_ITER, warn=False)
         solves += 1
         warm = sol if sol.converged else None
+        if not np.all(np.isfinite(sol.u)):
+            return float("inf"), None
         u = np.clip(tp.held + sol.u, tp.lower, tp.upper)
         return tp.scaled_miss(tp.propagate(u)[-1]), u
 
