@@ -87,7 +87,14 @@ from .limits import to_bounds
 from .simulation import Simulation, loop_matrices, simulate
 from .tracking import AUG_STATE_NAMES, TrackingDesign
 from .trajectories import Reference
-from .waypoint import MAX_STEPS, TERMINAL_TOLERANCE, TerminalProblem, reach, terminal_problem
+from .waypoint import (
+    MAX_STEPS,
+    POSITION_STATE_NAMES,
+    TERMINAL_TOLERANCE,
+    TerminalProblem,
+    reach,
+    terminal_problem,
+)
 
 __all__ = ["COMPARE_HORIZON", "TERMINAL_COSTS", "BoundedSolution", "saturated", "optimal", "mpc",
            "compare", "checked_box"]
@@ -523,7 +530,7 @@ def compare(design: TrackingDesign, reference: Reference, dt=0.05, limits=None,
 # The concluding remarks' first criterion: minimum time to a waypoint (eqs. 45-48).
 # ---------------------------------------------------------------------------------
 
-__all__ += ["MinimumTime", "minimum_time"]
+__all__ += ["MinimumTime", "minimum_time", "to_waypoint"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -595,6 +602,39 @@ class MinimumTime:
         gap = margin * 0.5 * (tp.upper - tp.lower)
         inside = (self.u > tp.lower + gap) & (self.u < tp.upper - gap)
         return inside.sum(axis=0)
+
+    def reference(self, hold: float = 0.0) -> Reference:
+        """The optimal path as a reference for the truth model's trackers, then ``hold`` s of hover.
+
+        Only for the R-50 plant of :func:`r50lib.waypoint.with_position`: north, east and
+        altitude are ``x_pos``, ``y_pos`` and ``-z_pos`` (the linear model's heading stays
+        near zero, so its body-integrated position is the local one of eq. 58 to first
+        order), the velocities ``u``, ``v``, ``-w`` (their derivatives in this model).
+
+        Parameters
+        ----------
+        hold : float
+            Hover at the waypoint after ``t_min``, s, >= 0.
+
+        Returns
+        -------
+        Reference
+        """
+        hold = as_finite_float(hold, "hold", nonnegative=True)
+        names = self.problem.state_names
+        if names[:3] != POSITION_STATE_NAMES or self.t is None:
+            raise ValueError("reference needs a feasible minimum-time flight of an R-50 model "
+                             "(r50lib.waypoint.with_position)")
+        up = np.array([1.0, 1.0, -1.0])
+        position = self.x[:, :3] * up
+        velocity = self.x[:, [names.index(s) for s in ("u", "v", "w")]] * up
+        t = self.t
+        if hold > 0:
+            extra = self.problem.dt * np.arange(1, int(np.ceil(hold / self.problem.dt)) + 1)
+            t = np.concatenate([t, t[-1] + extra])
+            position = np.vstack([position, np.repeat(position[-1:], extra.size, axis=0)])
+            velocity = np.vstack([velocity, np.zeros((extra.size, 3))])
+        return Reference(t=t, position=position, velocity=velocity)
 
     def to_frame(self) -> pd.DataFrame:
         """States and inputs against time (the inputs held from each sample; NaN at the end)."""
@@ -733,3 +773,40 @@ def minimum_time(plant, target, x0=None, dt=0.05, limits=None, max_time=60.0, *,
     return MinimumTime(feasible=True, t_min=high * tp.dt, t=tp.dt * np.arange(high + 1), x=x, u=u,
                        miss=tp.scaled_miss(x[-1]), problem=tp, searched=searched,
                        converged=failed == 0, solve_time=time.perf_counter() - start)
+
+
+def to_waypoint(design: TrackingDesign, waypoint, duration=30.0, dt=0.05, limits=None,
+                tol=1e-6) -> BoundedSolution:
+    """A tracking design's bounded optimum (:func:`optimal`) from hover to a fixed waypoint.
+
+    The paper's designs track a moving reference; held at one point (north, east,
+    altitude in ft) from ``t = 0`` the reference becomes a waypoint, and the finite-
+    horizon bounded optimum of eq. (44) over ``duration`` flies there from hover at the
+    origin: the paper's answer to the question the three criteria of its concluding
+    remarks ask, to set beside :func:`minimum_time` and :mod:`r50lib.waypoint`
+    (:func:`r50lib.waypoint.arrival_time` reads when it gets there).
+
+    Parameters
+    ----------
+    design : TrackingDesign
+        E.g. the paper's Case 3 weights on the hover model.
+    waypoint : (3,) array_like
+        North, east, altitude, ft.
+    duration : float
+        s, ``dt <= duration``.
+    dt, limits, tol
+        As in :func:`optimal`.
+
+    Returns
+    -------
+    BoundedSolution
+    """
+    waypoint = as_finite_array(waypoint, "waypoint", shape=(3,))
+    duration = as_finite_float(duration, "duration", positive=True)
+    dt = as_finite_float(dt, "dt", positive=True)
+    if duration < dt:
+        raise ValueError(f"duration must be at least dt = {dt:g} s, got {duration:g}")
+    t = dt * np.arange(int(round(duration / dt)) + 1)
+    ref = Reference(t=t, position=np.tile(waypoint, (t.size, 1)), velocity=np.zeros((t.size, 3)))
+    return optimal(design, ref, dt=dt, limits=limits, tol=tol)
+

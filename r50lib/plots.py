@@ -1039,3 +1039,158 @@ def sensitivity_ranking(ranking, *, measure: str = "the RMS error", title: str |
     if title:
         fig.suptitle(title)
     return fig
+
+
+# ---------------------------------------------------------------------------------
+# The concluding remarks' design criteria: minimum time, minimum effort, terminal control.
+# ---------------------------------------------------------------------------------
+
+__all__ += ["minimum_time", "effort_tradeoff", "terminal_miss"]
+
+_AXES_NEA = ("north (ft)", "east (ft)", "altitude (ft)")
+
+
+def minimum_time(solution, flights=None, *, title: str | None = None) -> Figure:
+    """The minimum-time flight (:func:`r50lib.bounded.minimum_time`): path and inputs.
+
+    Left, north, east and altitude against time; right, the four inputs in degrees with
+    the limits of eqs. (45)-(48). The linear optimum (body-integrated position, which
+    near hover with zero heading is the local frame to first order) is drawn with each
+    flight on the truth model (inertial N, E, altitude) that followed it.
+
+    Parameters
+    ----------
+    solution : MinimumTime
+        A feasible solution on an R-50 plant (:func:`r50lib.waypoint.with_position`).
+    flights : mapping of str to Flight, optional
+        Flights on the truth model (:func:`r50lib.flight.fly`), by label.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if solution.t is None:
+        raise ValueError("solution must be feasible (an infeasible search has no trajectory)")
+    flights = dict(flights or {})
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    axes = fig.subplots(4, 2, sharex=True)
+    up = np.array([1.0, 1.0, -1.0])
+    optimum = solution.x[:, :3] * up
+    tp = solution.problem
+    lower, upper = np.rad2deg(tp.lower), np.rad2deg(tp.upper)
+    for k in range(3):
+        ax = axes[k, 0]
+        ax.plot(solution.t, optimum[:, k], color="k", lw=1.4, label="minimum-time optimum (linear model)")
+        for j, (label, flown) in enumerate(flights.items()):
+            ax.plot(flown.t, flown.states[:, 14 + k] * up[k], color=f"C{j}", lw=1.0, ls="--",
+                    label=f"{label} (truth model, inertial)")
+        ax.axvline(solution.t_min, color="0.5", lw=0.8, ls=":")
+        ax.set_ylabel(_AXES_NEA[k])
+        ax.grid(True, alpha=0.3)
+    axes[3, 0].axis("off")
+    for k, name in enumerate(INPUT_NAMES):
+        ax = axes[k, 1]
+        ax.step(solution.t[:-1], np.rad2deg(solution.u[:, k]), where="post", color="k", lw=1.2)
+        for j, flown in enumerate(flights.values()):
+            held = min(flown.u.shape[0], flown.t.size - 1)
+            ax.step(flown.t[:held], np.rad2deg(flown.u[:held, k]), where="post", color=f"C{j}",
+                    lw=0.8, ls="--")
+        for bound in (lower[k], upper[k]):
+            ax.axhline(bound, color="C3", ls=":", lw=1.0)
+        ax.axvline(solution.t_min, color="0.5", lw=0.8, ls=":")
+        ax.set_ylabel(f"{name} (deg)")
+        ax.grid(True, alpha=0.3)
+    axes[3, 1].set_xlabel("t (s)")
+    axes[2, 0].set_xlabel("t (s)")
+    axes[2, 0].xaxis.set_tick_params(labelbottom=True)
+    axes[0, 1].plot([], [], color="C3", ls=":", label="limit (eqs. 45-48)")
+    axes[0, 1].plot([], [], color="0.5", ls=":", label=f"t_min = {solution.t_min:.4g} s")
+    handles, labels = [], []
+    for ax in (axes[0, 0], axes[0, 1]):
+        h, lab = ax.get_legend_handles_labels()
+        handles += h
+        labels += lab
+    axes[3, 0].legend(handles, labels, loc="center", fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def effort_tradeoff(curve, *, t_min: float | None = None, others=None,
+                    title: str | None = None) -> Figure:
+    """The least effort against the time allowed (:func:`r50lib.waypoint.effort_curve`).
+
+    Parameters
+    ----------
+    curve : pandas.DataFrame
+        Indexed by ``t_f`` (s), with ``effort`` and ``feasible``.
+    t_min : float, optional
+        The minimum time (s), drawn as the curve's left end.
+    others : mapping of str to (float, float), optional
+        Other designs' (arrival time s, effort) points, e.g. the paper's Case 3.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(7, 4.2), layout="constrained")
+    ax = fig.subplots()
+    ok = curve[curve["feasible"]]
+    ax.plot(ok.index, ok["effort"], "o-", color="C0", lw=1.4, ms=4,
+            label="least effort meeting the terminal condition")
+    if t_min is not None:
+        ax.axvline(t_min, color="C3", ls=":", lw=1.0, label=f"minimum time {t_min:.4g} s")
+    for j, (label, (t_arrive, effort)) in enumerate(dict(others or {}).items()):
+        ax.plot([t_arrive], [effort], marker="s^dv"[j % 4], ls="none", color=f"C{j + 1}", ms=7,
+                label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("time allowed t_f (s)")
+    ax.set_ylabel("input energy sum u'u dt (rad$^2$ s)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def terminal_miss(table, *, tolerance: float | None = None, unit: str = "ft",
+                  title: str | None = None) -> Figure:
+    """The final miss against the terminal weight (:func:`r50lib.waypoint.terminal_sweep`).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Indexed by ``h``, with ``<method>_miss`` columns (a zero weight is left out of
+        the logarithmic axis).
+    tolerance : float, optional
+        Drawn as a horizontal line (the terminal condition of the other criteria).
+    unit : str
+        Of the miss.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(7, 4.2), layout="constrained")
+    ax = fig.subplots()
+    shown = table[table.index > 0]
+    styles = {"riccati": ("o-", "unbounded: Riccati ODE, K(t_f) = H (eq. 31)"),
+              "bounded": ("s-", "bounded: eqs. (45)-(48), structured solver")}
+    for j, column in enumerate(c for c in shown.columns if c.endswith("_miss")):
+        method = column.removesuffix("_miss")
+        marker, label = styles.get(method, ("o-", method))
+        ax.plot(shown.index, shown[column], marker, color=f"C{j}", lw=1.3, ms=4, label=label)
+    if tolerance is not None:
+        ax.axhline(tolerance, color="C3", ls=":", lw=1.0, label=f"tolerance {tolerance:g} {unit}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("terminal weight h (H = h I)")
+    ax.set_ylabel(f"final miss ({unit})")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -48,7 +48,7 @@ from .tracking import check_weights, position_augmented
 __all__ = ["POSITION_STATE_NAMES", "TERMINAL_TOLERANCE", "DECISION_BAND", "MAX_STEPS",
            "TerminalProblem", "with_position", "terminal_problem", "reach", "MinimumEffort",
            "minimum_effort", "effort_curve", "paper_weights", "TerminalControl",
-           "TERMINAL_METHODS", "terminal_control", "terminal_sweep"]
+           "TERMINAL_METHODS", "terminal_control", "terminal_sweep", "arrival_time"]
 
 #: The position states :func:`with_position` puts before the 14 R-50 states (ft, z down):
 #: the integrals of u, v, w of eq. (39), the ``z`` of :func:`r50lib.tracking.position_augmented`.
@@ -784,3 +784,37 @@ def terminal_sweep(plant, target, t_f, Q, R, weights, x0=None, dt=0.05, limits=N
                         f"{method}_peak": float(run.peak.max())})
         rows.append(row)
     return pd.DataFrame(rows).set_index("h")
+
+
+def arrival_time(t, position, waypoint, within) -> float:
+    """The first time after which a path stays within ``within`` of a waypoint.
+
+    Parameters
+    ----------
+    t : (k,) array_like
+        s.
+    position : (k, 3) array_like
+        ft, in the waypoint's frame.
+    waypoint : (3,) array_like
+        ft.
+    within : float
+        ft, > 0.
+
+    Returns
+    -------
+    float
+        s; NaN when the path is not within ``within`` at its end.
+
+    Examples
+    --------
+    >>> arrival_time([0, 1, 2, 3], [[0, 0, 0], [2, 0, 0], [0.9, 0, 0], [1.0, 0, 0]], [1, 0, 0], 0.5)
+    2.0
+    """
+    t = as_finite_array(t, "t", ndim=1)
+    position = as_finite_array(position, "position", shape=(t.size, 3), finite=False)
+    waypoint = as_finite_array(waypoint, "waypoint", shape=(3,))
+    within = as_finite_float(within, "within", positive=True)
+    far = ~(np.linalg.norm(position - waypoint, axis=1) <= within)
+    if far[-1]:
+        return float("nan")
+    return float(t[0] if not far.any() else t[np.nonzero(far)[0].max() + 1])

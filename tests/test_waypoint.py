@@ -63,7 +63,7 @@ def test_minimum_effort_falls_as_the_time_allowed_grows(north):
     assert curve["feasible"].all()
     assert np.all(np.diff(curve["effort"].to_numpy()) < 0)
     assert (curve["miss"] <= 1.0).all()
-    lower, upper = waypoint.terminal_problem(r50("hover"), north).lower, None
+    lower = waypoint.terminal_problem(r50("hover"), north).lower
     assert np.all(curve[[f"peak_{n}" for n in ("delta_lat", "delta_lon")]].to_numpy() <= -lower[0] + 1e-12)
 
 
@@ -141,3 +141,23 @@ def test_paper_weights_are_the_augmented_weights_of_eq_44():
 def test_bad_input_is_refused_naming_the_argument(di, call, match):
     with pytest.raises(ValueError, match=match):
         call(di)
+
+
+def test_arrival_time_is_the_last_entry_into_the_ball():
+    t = [0.0, 1.0, 2.0, 3.0, 4.0]
+    path = [[0, 0, 0], [0.95, 0, 0], [1.5, 0, 0], [1.05, 0, 0], [1.0, 0, 0]]
+    assert waypoint.arrival_time(t, path, [1, 0, 0], 0.1) == 3.0
+    assert np.isnan(waypoint.arrival_time(t, path, [5, 0, 0], 0.1))
+    with pytest.raises(ValueError, match="within"):
+        waypoint.arrival_time(t, path, [1, 0, 0], 0.0)
+
+
+def test_case3_to_the_waypoint_arrives_after_the_minimum_time(north):
+    """The paper's Case 3 bounded optimum to the same waypoint is no faster than the minimum
+    time, and its input energy is more than the least effort in the time it takes."""
+    from r50lib.tracking import design
+    case3 = bounded.to_waypoint(design(r50("hover"), eta=5, Q=1, R=1), [100.0, 0.0, 0.0], duration=24.0)
+    arrive = waypoint.arrival_time(case3.t, case3.position, [100.0, 0.0, 0.0], 0.01)
+    assert 11.1 < arrive < 24.0
+    least = waypoint.minimum_effort(r50("hover"), north, float(np.ceil(arrive / DT) * DT))
+    assert least.effort < np.sum(case3.u ** 2) * DT
