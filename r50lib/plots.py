@@ -1155,15 +1155,20 @@ def effort_tradeoff(curve, *, t_min: float | None = None, others=None,
     return fig
 
 
-def terminal_miss(table, *, tolerance: float | None = None, unit: str = "ft",
-                  title: str | None = None) -> Figure:
+def terminal_miss(tables, *, column: str = "bounded_scaled", floors=None, tolerance: float | None = None,
+                  unit: str = "tolerances", title: str | None = None) -> Figure:
     """The final miss against the terminal weight (:func:`r50lib.waypoint.terminal_sweep`).
 
     Parameters
     ----------
-    table : pandas.DataFrame
-        Indexed by ``h``, with ``<method>_miss`` columns (a zero weight is left out of
-        the logarithmic axis).
+    tables : mapping of str to pandas.DataFrame
+        Sweeps by label (e.g. by final time), each indexed by ``h`` (a zero weight is left
+        out of the logarithmic axis).
+    column : str
+        The miss drawn, e.g. ``"bounded_scaled"`` or ``"riccati_miss"``.
+    floors : mapping of str to float, optional
+        Horizontal lines by label, e.g. the best miss any input reaches in that time
+        (:func:`r50lib.waypoint.reach`).
     tolerance : float, optional
         Drawn as a horizontal line (the terminal condition of the other criteria).
     unit : str
@@ -1176,15 +1181,13 @@ def terminal_miss(table, *, tolerance: float | None = None, unit: str = "ft",
     """
     fig = Figure(figsize=(7, 4.2), layout="constrained")
     ax = fig.subplots()
-    shown = table[table.index > 0]
-    styles = {"riccati": ("o-", "unbounded: Riccati ODE, K(t_f) = H (eq. 31)"),
-              "bounded": ("s-", "bounded: eqs. (45)-(48), structured solver")}
-    for j, column in enumerate(c for c in shown.columns if c.endswith("_miss")):
-        method = column.removesuffix("_miss")
-        marker, label = styles.get(method, ("o-", method))
-        ax.plot(shown.index, shown[column], marker, color=f"C{j}", lw=1.3, ms=4, label=label)
+    for j, (label, table) in enumerate(dict(tables).items()):
+        shown = table[table.index > 0]
+        ax.plot(shown.index, shown[column], "os^v"[j % 4] + "-", color=f"C{j}", lw=1.3, ms=4, label=label)
+    for j, (label, value) in enumerate(dict(floors or {}).items()):
+        ax.axhline(value, color=f"C{j}", ls="--", lw=0.9, label=label)
     if tolerance is not None:
-        ax.axhline(tolerance, color="C3", ls=":", lw=1.0, label=f"tolerance {tolerance:g} {unit}")
+        ax.axhline(tolerance, color="C3", ls=":", lw=1.0, label=f"tolerance ({tolerance:g} {unit})")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("terminal weight h (H = h I)")

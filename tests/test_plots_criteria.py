@@ -45,9 +45,10 @@ def test_effort_tradeoff_draws_the_feasible_points_only():
 
 
 def test_terminal_miss_leaves_out_the_zero_weight():
-    table = pd.DataFrame({"riccati_miss": [1.0, 0.1, 0.01], "bounded_miss": [1.0, 0.2, 0.02]},
-                         index=pd.Index([0.0, 1.0, 10.0], name="h"))
-    fig = plots.terminal_miss(table, tolerance=0.01)
+    table = pd.DataFrame({"bounded_scaled": [1.0, 0.1, 0.01]}, index=pd.Index([0.0, 1.0, 10.0], name="h"))
+    fig = plots.terminal_miss({"15 s": table, "8 s": 2 * table}, floors={"best in 8 s": 0.5},
+                              tolerance=1.0)
     ax = fig.axes[0]
     np.testing.assert_allclose(ax.lines[0].get_xdata(), [1.0, 10.0])
-    assert len(ax.lines) == 3
+    np.testing.assert_allclose(ax.lines[1].get_ydata(), [0.2, 0.02])
+    assert len(ax.lines) == 4
