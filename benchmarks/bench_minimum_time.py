@@ -114,7 +114,8 @@ def main():
         n_lp, count = _search(highs_decides(tp, box), longest)
         print(f"3. HiGHS, {label}: N_min {n_lp} ({n_lp - sol.steps:+d} samples), "
               f"{time.perf_counter() - start:.3g} s")
-    print(f"   interior samples per input at the optimum: {dict(zip(tp.input_names, sol.interior().tolist()))}")
+    inside = dict(zip(tp.input_names, sol.interior().tolist(), strict=True))
+    print(f"   interior samples per input at the optimum: {inside}")
 
 
 if __name__ == "__main__":

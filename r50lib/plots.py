@@ -1184,8 +1184,8 @@ def terminal_miss(tables, *, column: str = "bounded_scaled", floors=None, tolera
     for j, (label, table) in enumerate(dict(tables).items()):
         shown = table[table.index > 0]
         ax.plot(shown.index, shown[column], "os^v"[j % 4] + "-", color=f"C{j}", lw=1.3, ms=4, label=label)
-    for j, (label, value) in enumerate(dict(floors or {}).items()):
-        ax.axhline(value, color=f"C{j}", ls="--", lw=0.9, label=label)
+    for label, value in dict(floors or {}).items():
+        ax.axhline(value, color="0.3", ls="--", lw=0.9, label=label)
     if tolerance is not None:
         ax.axhline(tolerance, color="C3", ls=":", lw=1.0, label=f"tolerance ({tolerance:g} {unit})")
     ax.set_xscale("log")
