@@ -17,6 +17,12 @@ module computes three things so the difference can be measured:
 * :func:`mpc` -- receding horizon: the bounded optimum over a sliding preview window,
   re-solved at every sample from the current state, first input applied.
 
+Beyond them, the first design criterion of the paper's concluding remarks under the same
+limits: :func:`minimum_time`, the least horizon in which the bounded problem meets a
+terminal condition (its building blocks and the other two criteria are in
+:mod:`r50lib.waypoint`), and :func:`to_waypoint`, a tracking design's bounded optimum to
+a fixed waypoint, to set beside it.
+
 The discrete problem (eq. 44 sampled, under eqs. 45-48)
 --------------------------------------------------------------------
 With ``z = [position; x]`` (:func:`r50lib.tracking.position_augmented`), ZOH matrices

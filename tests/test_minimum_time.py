@@ -226,3 +226,50 @@ def test_with_position_adds_the_integrators_of_eq_39():
     assert plant.nstates == 17
     assert A[0, 3] == 1 and A[1, 4] == 1 and A[2, 11] == 1
     assert np.count_nonzero(A[:3]) == 3
+
+
+def test_the_reference_is_the_optimal_path_then_hover(hover_north):
+    ref = hover_north.reference(hold=2.0)
+    k = hover_north.steps
+    np.testing.assert_allclose(ref.position[:k + 1, 0], hover_north.x[:, 0])
+    np.testing.assert_allclose(ref.position[:k + 1, 2], -hover_north.x[:, 2])
+    np.testing.assert_allclose(ref.velocity[:k + 1, 0], hover_north.x[:, 3])
+    assert ref.duration == pytest.approx(hover_north.t_min + 2.0)
+    np.testing.assert_allclose(ref.position[k:], np.repeat(ref.position[k:k + 1], ref.t.size - k, axis=0))
+    with pytest.raises(ValueError, match="hold"):
+        hover_north.reference(hold=-1.0)
+
+
+def test_the_reference_needs_an_r50_plant(double_integrator):
+    sol = bounded.minimum_time(double_integrator, [1.0, 0.0], dt=DT, limits=(-1, 1))
+    with pytest.raises(ValueError, match="R-50"):
+        sol.reference()
+
+
+def test_the_receding_horizon_tracker_flies_it_on_the_truth_model(hover_north):
+    """Inertial frame: within 2 ft of the waypoint at t_min, within 0.1 ft after 3 s of
+    hover, the inputs within eqs. (45)-(48)."""
+    import r50lib
+    from r50lib import frames, mpc_tracker, nonlinear
+
+    heli = r50lib.R50()
+    ref = hover_north.reference(hold=3.0)
+    flown = r50lib.fly(heli, mpc_tracker.mpc_tracker(heli, ref, DT), ref, dt=DT)
+    ned = flown.states[:, nonlinear.POSITION_INDEX] * frames.UP
+    at = int(round(hover_north.t_min / DT))
+    assert np.linalg.norm(ned[at] - [100.0, 0.0, 0.0]) < 2.0
+    assert np.linalg.norm(ned[-1] - [100.0, 0.0, 0.0]) < 0.1
+    lower, upper = hover_north.problem.lower, hover_north.problem.upper
+    assert np.all(flown.u[:-1] >= lower - 1e-12) and np.all(flown.u[:-1] <= upper + 1e-12)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"waypoint": [100.0, np.nan, 0.0]}, "waypoint"),
+    ({"duration": -1.0}, "duration"),
+    ({"duration": 0.01}, "duration"),
+])
+def test_to_waypoint_refuses_bad_input(kwargs, match):
+    from r50lib.tracking import design
+    args = {"waypoint": [100.0, 0.0, 0.0], "duration": 5.0} | kwargs
+    with pytest.raises(ValueError, match=match):
+        bounded.to_waypoint(design(r50("hover"), eta=5, Q=1, R=1), **args)
