@@ -273,3 +273,23 @@ def test_to_waypoint_refuses_bad_input(kwargs, match):
     args = {"waypoint": [100.0, 0.0, 0.0], "duration": 5.0} | kwargs
     with pytest.raises(ValueError, match=match):
         bounded.to_waypoint(design(r50("hover"), eta=5, Q=1, R=1), **args)
+
+
+@pytest.mark.parametrize("x0, target", [([0.0, 1.0], [2.0, 0.0]), ([0.0, 2.0], [1.0, 0.0]),
+                                        ([3.0, -1.0], [0.0, 0.0])])
+def test_double_integrator_from_any_state_matches_the_switching_curve(double_integrator, x0, target):
+    """Closed form to the origin of (x, v) = x0 - target: T = v + 2 sqrt(v^2/2 + x) above the
+    switching curve x = -v|v|/2, T = -v + 2 sqrt(v^2/2 - x) below it."""
+    x, v = np.subtract(x0, target)
+    above = x > -v * abs(v) / 2
+    expected = v + 2 * np.sqrt(v ** 2 / 2 + x) if above else -v + 2 * np.sqrt(v ** 2 / 2 - x)
+    sol = bounded.minimum_time(double_integrator, target, x0=x0, dt=DT, limits=(-1, 1))
+    assert expected - DT <= sol.t_min <= expected + DT
+    assert sol.x[0] == pytest.approx(x0)
+
+
+def test_double_integrator_with_an_asymmetric_box(double_integrator):
+    """-1 <= u <= 2, rest to rest over d: 2 for t1, then -1 for 2 t1, d = 3 t1^2, T = sqrt(3 d)."""
+    sol = bounded.minimum_time(double_integrator, [3.0, 0.0], dt=DT, limits=(-1, 2))
+    assert sol.t_min == pytest.approx(3.0, abs=DT + 1e-9)
+    assert sol.u.max() == pytest.approx(2.0) and sol.u.min() == pytest.approx(-1.0)
