@@ -672,12 +672,18 @@ def minimum_time(plant, target, x0=None, dt=0.05, limits=None, max_time=60.0, *,
     so monotonicity holds up to that margin; the tests check the horizons just below
     ``N_min`` on the examples.
 
-    The answer is a Pontryagin bang-bang control: by the minimum principle the inputs of
-    the minimum-time problem sit on their bounds (eq. 56 with the costate of the
-    terminal condition, ``R -> 0``) except at the switches, or along singular arcs
-    (:meth:`MinimumTime.interior` counts them). On a double integrator with ``|u| <= 1``
-    from rest to rest over ``d`` it is ``u = +1`` then ``-1``, ``t_min = 2 sqrt(d)`` in
-    continuous time; on the R-50 see chapter 11.
+    The answer has Pontryagin's structure: by the minimum principle the inputs of the
+    minimum-time problem sit on their bounds (eq. 56 with the costate of the terminal
+    condition, ``R -> 0``) except at the switches, or along singular arcs where the
+    switching function vanishes (:meth:`MinimumTime.interior` counts the samples off the
+    bounds). On a double integrator with ``|u| <= 1`` from rest to rest over ``d`` it is
+    ``u = +1`` then ``-1``, ``t_min = 2 sqrt(d)`` in continuous time. In discrete time
+    the minimum-time input is unique only when the continuous minimum falls on the grid;
+    otherwise ``N_min dt`` exceeds it by a fraction of a sample, many inputs reach the
+    target in ``N_min`` samples, and the one returned, the least regularized of
+    :func:`r50lib.waypoint.reach`, spends that spare fraction on a few more samples just
+    inside the bounds. On the R-50 the cyclics are bang-bang and pedal and collective
+    singular (chapter 11).
 
     Parameters
     ----------
