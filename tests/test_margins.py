@@ -363,3 +363,12 @@ def test_recovery_is_partial_when_the_sensors_see_zeros_on_the_imaginary_axis(ho
            for q in (0.0, 10.0, 1000.0, 1e4)]
     assert np.all(np.diff(lat) > 0) and lat[0] < 0.25 * lqr
     assert lat[-1] < 0.95 * lqr                      # still short of the LQR's at q = 1e4
+
+
+def test_an_lqg_loop_breaks_the_inequality_and_recovery_mends_it(hover3):
+    suite = sensors.load("rtk")
+    C = margins.measurement_on_augmented(suite.matrix(), hover3.eta)
+    V = np.diag(suite.noise ** 2 / suite.rate_hz)
+    worst = [margins.return_difference(margins.lqg_loop(hover3, C, 1e-2, V, q), hover3.R)[0]
+             for q in (0.0, 10.0, 1000.0)]
+    assert worst[0] < -0.1 and np.all(np.diff(worst) > 0) and -0.01 < worst[-1] < 0
