@@ -824,29 +824,38 @@ def disk_margins(loop: Loop, omega=None, *, refine: bool = True) -> pd.DataFrame
                         index=pd.Index(loop.names, name="input"))
 
 
-def _mu_upper(M: np.ndarray) -> float:
+def _perron_scaling(M: np.ndarray) -> np.ndarray:
+    """Log scalings ``x`` (..., m - 1) from the Perron vectors of ``|M|`` and ``|M|'``:
+    ``D = diag(exp([0, x]))`` makes ``sigma_max(D M D^-1)`` a close upper bound of mu (Safonov)."""
+    absM = np.abs(M) + 1e-300
+    w, V = np.linalg.eig(absM)
+    right = np.abs(np.take_along_axis(V, np.argmax(w.real, axis=-1)[..., None, None], -1))[..., 0]
+    w, V = np.linalg.eig(np.swapaxes(absM, -1, -2))
+    left = np.abs(np.take_along_axis(V, np.argmax(w.real, axis=-1)[..., None, None], -1))[..., 0]
+    x = 0.5 * (np.log(left + 1e-300) - np.log(right + 1e-300))
+    return x[..., 1:] - x[..., :1]
+
+
+def _scaled_norm(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``sigma_max(D M D^-1)`` with ``D = diag(exp([0, x]))`` (batched)."""
+    d = np.exp(np.concatenate([np.zeros(x.shape[:-1] + (1,)), x], axis=-1))
+    return np.linalg.norm(d[..., :, None] * M / d[..., None, :], 2, axis=(-2, -1))
+
+
+def _mu_upper(M: np.ndarray, x0: np.ndarray | None = None) -> float:
     """The D-scaling upper bound of the structured singular value of ``M`` for a diagonal
     complex perturbation: ``min_D sigma_max(D M D^-1)``, D positive diagonal (convex in
     log D); a direct search from the Perron scaling of ``|M|``."""
     m = M.shape[0]
     if m == 1:
         return float(abs(M[0, 0]))
+    x0 = _perron_scaling(M) if x0 is None else x0
 
     def fun(x):
-        d = np.exp(np.concatenate([[0.0], x]))
-        return np.linalg.norm(d[:, None] * M / d[None, :], 2)
-    absM = np.abs(M) + 1e-300
-    w, V = np.linalg.eig(absM)
-    right = np.abs(V[:, np.argmax(w.real)]) + 1e-300
-    w, V = np.linalg.eig(absM.T)
-    left = np.abs(V[:, np.argmax(w.real)]) + 1e-300
-    x0 = 0.5 * np.log(left / right)
-    x0 = x0[1:] - x0[0]
-    best = minimize(fun, x0, method="Nelder-Mead",
-                    options={"xatol": 1e-9, "fatol": 1e-13, "maxiter": 4000})
-    res = minimize(fun, best.x, method="Nelder-Mead",
+        return float(_scaled_norm(M, x))
+    res = minimize(fun, x0, method="Nelder-Mead",
                    options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 4000})
-    return float(min(res.fun, best.fun, fun(np.zeros(m - 1))))
+    return float(min(res.fun, fun(x0), fun(np.zeros(m - 1))))
 
 
 def multiloop_disk_margin(loop: Loop, omega=None, *, refine: bool = True) -> tuple[float, float]:
@@ -881,12 +890,17 @@ def multiloop_disk_margin(loop: Loop, omega=None, *, refine: bool = True) -> tup
     def balanced(L):
         return np.linalg.inv(eye + L) - 0.5 * eye
     M = balanced(loop.response(omega))
-    upper = np.linalg.norm(M, 2, axis=(1, 2))
-    best, k_best = -np.inf, 0
+    # prune the frequencies: mu is at least the spectral radius of M and at most its norm
+    # with the Perron scaling, so only frequencies whose Perron bound exceeds both the
+    # largest spectral radius and the best bound found so far need the search
+    x0 = _perron_scaling(M)
+    upper = np.minimum(_scaled_norm(M, x0), np.linalg.norm(M, 2, axis=(1, 2)))
+    lower = float(np.abs(np.linalg.eigvals(M)).max())
+    best, k_best = -np.inf, int(np.argmax(upper))
     for k in np.argsort(-upper):
-        if upper[k] <= best:
+        if upper[k] <= max(best, lower):
             break
-        mu = _mu_upper(M[k])
+        mu = _mu_upper(M[k], x0[k])
         if mu > best:
             best, k_best = mu, int(k)
     if not refine:
