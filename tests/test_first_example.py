@@ -33,7 +33,11 @@ def test_the_closed_form_is_what_care_and_control_lqr_compute(form, eta, q, r):
     np.testing.assert_allclose(at["P"], P_care, rtol=1e-9)
     np.testing.assert_allclose(at["P"], P_lqr, rtol=1e-9)
     np.testing.assert_allclose(at["K"], K_lqr, rtol=1e-9)
-    np.testing.assert_allclose(at["poles"], np.sort_complex(poles_lqr), rtol=1e-9)
+    # with slycot installed control.lqr takes its poles from SLICOT's Riccati solver (the
+    # eigenvalues of the Hamiltonian's Schur form), about 2e-8 from the closed form
+    np.testing.assert_allclose(at["poles"], np.sort_complex(poles_lqr), rtol=1e-6)
+    np.testing.assert_allclose(at["poles"], np.sort_complex(np.linalg.eigvals(A - B @ K_lqr)),
+                               rtol=1e-9)
     # the hand-derived forms of the module docstring
     rho = np.sqrt(q / r)
     np.testing.assert_allclose(at["K"], [[-rho, np.sqrt(rho**2 + 2 * eta * rho)]], rtol=1e-12)
