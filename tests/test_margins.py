@@ -1,11 +1,14 @@
 """Tests of r50lib.margins: margins at the plant input against theorems, closed forms and
 python-control."""
 
+import dataclasses
 import importlib.util
+import warnings
 
 import control
 import numpy as np
 import pytest
+import scipy.signal
 
 from r50lib import InputTypeError, controller, lq, margins, riccati, sensors, tracker, trajectories
 from r50lib.discretize import zoh
@@ -372,3 +375,25 @@ def test_an_lqg_loop_breaks_the_inequality_and_recovery_mends_it(hover3):
     worst = [margins.return_difference(margins.lqg_loop(hover3, C, 1e-2, V, q), hover3.R)[0]
              for q in (0.0, 10.0, 1000.0)]
     assert worst[0] < -0.1 and np.all(np.diff(worst) > 0) and -0.01 < worst[-1] < 0
+
+
+def test_at_input_takes_any_tracking_design_such_as_a_placed_gain(hover3):
+    # a gain placed elsewhere (not an LQR: no guarantee), in the same TrackingDesign
+    poles = 1.3 * hover3.closed_loop_poles
+    with warnings.catch_warnings():     # its robustness search need not converge; the poles do
+        warnings.simplefilter("ignore", UserWarning)
+        K = scipy.signal.place_poles(hover3.A, hover3.B, poles).gain_matrix
+    placed_poles = np.linalg.eigvals(hover3.A - hover3.B @ K)
+    np.testing.assert_allclose(np.sort_complex(placed_poles), np.sort_complex(poles), rtol=1e-6)
+    placed = dataclasses.replace(hover3, K=K, closed_loop_poles=placed_poles)
+    m = margins.at_input(placed)
+    assert m.notna().all().all()
+    loop = margins.design_loop(placed)
+    for i, name in enumerate(margins.INPUTS):
+        single = loop.channel(i)
+        for db, side in ((m.loc[name, "gm_up_db"], 1), (-m.loc[name, "gm_down_db"], -1)):
+            if np.isfinite(db):
+                k = 10 ** (db / 20)
+                inside = np.linalg.eigvals(single.A - k * (1 - side * 1e-6) * single.B @ single.C)
+                outside = np.linalg.eigvals(single.A - k * (1 + side * 1e-6) * single.B @ single.C)
+                assert inside.real.max() < 0 < outside.real.max(), (name, side)
