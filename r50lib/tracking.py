@@ -18,6 +18,13 @@ The weights of eq. (44) are the designer's choice; besides the paper's ``q I_17`
 ``r I_4``, :func:`bryson` gives Bryson's rule ``Q_ii = 1 / x_i,max^2``,
 ``R_jj = 1 / u_j,max^2``. :func:`check_weights` says which weights :func:`design`
 accepts (:data:`WEIGHT_RANGE`).
+
+Beyond the paper, :func:`design` also gives a prescribed degree of stability ``alpha``
+(Anderson and Moore, *Optimal Control: Linear Quadratic Methods*, 1990, Section 3.5):
+the ARE of the shifted pair ``(A_aug + alpha I, B_aug)`` with the same ``Q`` and ``R``
+gives the gain that minimizes ``1/2 int e^{2 alpha t} (x_aug' Q x_aug + u' R u) dt``,
+and since ``A_aug + alpha I - B_aug K`` is stable, every pole of ``A_aug - B_aug K``
+lies left of ``-alpha``. ``alpha = 0`` is the paper's design.
 """
 
 from __future__ import annotations
@@ -38,9 +45,11 @@ __all__ = [
     "AUG_STATE_NAMES",
     "ERROR_NAMES",
     "WEIGHT_RANGE",
+    "ALPHA_RANGE",
     "MAX_RESIDUAL",
     "TrackingDesign",
     "check_weights",
+    "check_alpha",
     "design",
     "augment",
     "position_augmented",
@@ -64,6 +73,9 @@ WEIGHT_RANGE = (1e-8, 1e8)
 #: combinations of weights at opposite ends of :data:`WEIGHT_RANGE` can exceed it, and
 #: are refused naming the weights.
 MAX_RESIDUAL = riccati.MAX_RESIDUAL
+#: Range of the prescribed degree of stability ``alpha`` (1/s) that :func:`design`
+#: accepts. 0 is the paper's design; the upper end is ALPHA_MAX_TEXT.
+ALPHA_RANGE = (0.0, 10.0)
 
 
 def _plant_matrices(plant) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +151,11 @@ class TrackingDesign:
     closed_loop_poles : (17,) numpy.ndarray
         Eigenvalues of ``A - B K``, sorted by real part (slowest first).
     riccati_residual : float
-        :func:`r50lib.riccati.residual` of ``P``.
+        :func:`r50lib.riccati.residual` of ``P`` (for the shifted pair
+        ``(A + alpha I, B)`` when ``alpha > 0``).
+    alpha : float
+        The prescribed degree of stability (1/s): every closed-loop pole has a real
+        part below ``-alpha``; 0 for the paper's design.
     """
 
     plant: control.StateSpace
@@ -152,21 +168,27 @@ class TrackingDesign:
     P: np.ndarray
     closed_loop_poles: np.ndarray
     riccati_residual: float
+    alpha: float = 0.0
 
     def __repr__(self) -> str:
         """One line: the plant, the weights of eq. (44) and the slowest closed-loop pole.
 
         A weight ``q I`` shows as ``I`` or ``q I``, a diagonal one by the range of its
-        diagonal, any other as ``full``.
+        diagonal, any other as ``full``; a prescribed degree of stability shows when it
+        is not 0.
 
         Examples
         --------
         >>> from r50lib.model import r50
         >>> design(r50("cruise"), eta=0.01, Q=1, R=2)
         TrackingDesign(R-50 cruise, eta=0.01, Q=I, R=2 I; max Re(pole) = -0.009999)
+        >>> design(r50("cruise"), eta=0.01, Q=1, R=2, alpha=0.5)
+        TrackingDesign(R-50 cruise, eta=0.01, Q=I, R=2 I, alpha=0.5; max Re(pole) = -1)
         """
+        shift = f", alpha={self.alpha:g}" if self.alpha else ""
         return (f"TrackingDesign({self.plant.name}, eta={self.eta:g}, Q={_weight_text(self.Q)}, "
-                f"R={_weight_text(self.R)}; max Re(pole) = {number(self.closed_loop_poles.real.max())})")
+                f"R={_weight_text(self.R)}{shift}; max Re(pole) = "
+                f"{number(self.closed_loop_poles.real.max())})")
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -249,11 +271,16 @@ def check_weights(eta, Q, R) -> tuple[float, np.ndarray, np.ndarray]:
     return eta, Qm, Rm
 
 
-def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
+def design(plant, eta, Q, R, method: str = "scipy", alpha=0.0) -> TrackingDesign:
     """Design the augmented LQR tracking controller of eqs. (40)-(44).
 
     Minimizes ``J = 1/2 int (x_aug' Q x_aug + u' R u) dt`` (eq. 44, infinite horizon)
-    for the augmented system of :func:`augment`.
+    for the augmented system of :func:`augment`. With ``alpha > 0`` it minimizes
+    ``1/2 int e^{2 alpha t} (x_aug' Q x_aug + u' R u) dt`` instead, whose gain
+    ``K = R^-1 B_aug' P`` comes from the ARE of ``(A_aug + alpha I, B_aug, Q, R)``
+    (the prescribed degree of stability of Anderson and Moore, 1990, Section 3.5):
+    every closed-loop pole of ``A_aug - B_aug K`` then has a real part below
+    ``-alpha``.
 
     Parameters
     ----------
@@ -270,6 +297,10 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
         Largest entry in :data:`WEIGHT_RANGE`.
     method : {"scipy", "schur"}
         ARE solver, see :func:`r50lib.riccati.care`.
+    alpha : float, optional
+        Prescribed degree of stability in 1/s, in :data:`ALPHA_RANGE`; default 0 (the
+        paper's design, unchanged). Every mode of the augmented system with a real
+        part at or above ``-alpha`` must be controllable (and seen by ``Q``).
 
     Returns
     -------
@@ -280,9 +311,11 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
     TypeError
         For a plant that is not a control.StateSpace.
     ValueError
-        For invalid weights (:func:`check_weights`), when the augmented system is not
-        stabilizable or the weighted system not detectable (no stabilizing solution
-        exists), or when the weights together are too far apart for eq. (32) to be
+        For invalid weights (:func:`check_weights`), an ``alpha`` outside
+        :data:`ALPHA_RANGE`, when the augmented system is not stabilizable or the
+        weighted system not detectable (no stabilizing solution exists; with
+        ``alpha > 0``: a mode at or right of ``-alpha`` that the inputs cannot move or
+        ``Q`` does not see), or when the weights together are too far apart for eq. (32) to be
         solved to :data:`MAX_RESIDUAL` with a stable closed loop (the message names
         the weights).
 
@@ -292,16 +325,26 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
     >>> d = design(r50("cruise"), eta=5, Q=1, R=1)
     >>> d.K.shape, d.is_stable
     ((4, 17), True)
+    >>> bool(design(r50("cruise"), eta=5, Q=1, R=1, alpha=1).closed_loop_poles.real.max() < -1)
+    True
     """
     _plant_matrices(plant)
     eta, Qm, Rm = check_weights(eta, Q, R)
+    alpha = check_alpha(alpha)
     A, B = augment(plant, eta)
     as_choice(method, "method", riccati.METHODS)
     # Stabilizability does not depend on eta > 0 (e = -eta position + const is a change
     # of coordinates), so test the eta-free position-augmented pair: for a tiny eta the
-    # -eta entries would otherwise fall below the PBH tolerance.
-    bad = uncontrollable_modes(*position_augmented(plant))
+    # -eta entries would otherwise fall below the PBH tolerance. With alpha > 0 the
+    # shifted pair must be stabilizable: every mode with Re >= -alpha controllable.
+    bad = uncontrollable_modes(*position_augmented(plant), margin=alpha)
     if bad.size:
+        if alpha:
+            shown = [float(v.real) if v.imag == 0 else complex(v) for v in np.round(bad, 6)]
+            raise ValueError(f"alpha = {alpha:g} is beyond what the augmented system allows: "
+                             f"eigenvalue(s) {shown}, at or right of "
+                             f"-alpha, cannot be moved by the inputs; alpha must be below "
+                             f"{-float(np.max(bad.real)):g}")
         raise ValueError(f"the augmented system is not stabilizable: eigenvalue(s) "
                          f"{np.round(bad, 6).tolist()} cannot be moved by the inputs")
     # Detectability of (Q^1/2, A): the unstable/marginal modes must be seen by Q. A
@@ -311,26 +354,60 @@ def design(plant, eta, Q, R, method: str = "scipy") -> TrackingDesign:
     w, V = np.linalg.eigh(Qm)
     if not w.min() > 1e-12 * max(1.0, w.max()):
         Qhalf = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
-        bad = uncontrollable_modes(A.T, Qhalf.T / max(np.linalg.norm(Qhalf, 2), 1e-300))
+        bad = uncontrollable_modes(A.T, Qhalf.T / max(np.linalg.norm(Qhalf, 2), 1e-300),
+                                   margin=alpha)
         if bad.size:
-            raise ValueError(f"Q must weight every unstable or marginal mode (detectability): "
+            which = (f"every mode at or right of -alpha = {-alpha:g}" if alpha
+                     else "every unstable or marginal mode")
+            raise ValueError(f"Q must weight {which} (detectability): "
                              f"eigenvalue(s) {np.round(bad, 6).tolist()} are not seen by Q")
     weights = (f"eta = {eta:g}, Q (largest entry {np.abs(Qm).max():g}) and R (largest entry "
-               f"{np.abs(Rm).max():g})")
+               f"{np.abs(Rm).max():g})" + (f" with alpha = {alpha:g}" if alpha else ""))
+    As = A + alpha * np.eye(A.shape[0])
     # care checks its answer: closed loop stable by riccati.MARGIN, residual at most
     # MAX_RESIDUAL; stabilizability and detectability were tested above, so a refusal
     # here is the weights' doing
     try:
-        P = riccati.care(A, B, Qm, Rm, method=method)
+        P = riccati.care(As, B, Qm, Rm, method=method)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise ValueError(f"the weights {weights} are too far apart: eq. (32) has no computable "
-                         f"stabilizing solution for them ({exc}); bring them closer") from None
+                         f"stabilizing solution for them ({exc}); bring them closer"
+                         + (" or lower alpha" if alpha else "")) from None
     K = np.linalg.solve(Rm, B.T @ P)
     poles = np.linalg.eigvals(A - B @ K)
     poles = poles[np.lexsort((poles.imag, -poles.real))]
-    res = riccati.residual(A, B, Qm, Rm, P)
+    res = riccati.residual(As, B, Qm, Rm, P)
     return TrackingDesign(plant=plant, eta=eta, Q=Qm, R=Rm, A=A, B=B, K=K, P=P,
-                          closed_loop_poles=poles, riccati_residual=res)
+                          closed_loop_poles=poles, riccati_residual=res, alpha=alpha)
+
+
+def check_alpha(alpha) -> float:
+    """The prescribed degree of stability as :func:`design` uses it, or ValueError.
+
+    Parameters
+    ----------
+    alpha : float
+        In 1/s, finite and in :data:`ALPHA_RANGE` (0 is the paper's design).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> check_alpha(0.5)
+    0.5
+    >>> check_alpha(-0.1)
+    Traceback (most recent call last):
+    ...
+    ValueError: alpha must be in [0, 10] 1/s (0: the paper's design), got -0.1
+    """
+    low, high = ALPHA_RANGE
+    value = as_finite_float(alpha, "alpha")
+    if not low <= value <= high:
+        raise ValueError(f"alpha must be in [{low:g}, {high:g}] 1/s (0: the paper's design), "
+                         f"got {value:g}")
+    return value + 0.0      # -0.0 is 0
 
 
 def acceptable_maxima(value, names: tuple[str, ...], name: str) -> np.ndarray:

@@ -3,8 +3,10 @@
 import control
 import numpy as np
 import pytest
+import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import linear_sum_assignment
 
 from r50lib import limits, model, riccati, tracking
 
@@ -213,3 +215,105 @@ def test_repr_names_the_plant_the_weights_and_the_slowest_pole(plant, case1, cas
     other = tracking.design(plant, eta=5, Q=np.arange(1.0, 18.0), R=R)
     assert repr(other) == "TrackingDesign(R-50 cruise, eta=5, Q=diag 1 to 17, R=full; max Re(pole) = -1.096)"
     assert case3 == case3                   # the fields still compare as before
+
+
+# ---------------------------------------------------------------- prescribed degree of stability
+
+
+@pytest.mark.parametrize("condition", ["cruise", "hover"])
+@pytest.mark.parametrize("weights", ["case1", "case3"])
+@pytest.mark.parametrize("alpha", [0.1, 0.5, 1.0])
+def test_alpha_puts_every_pole_left_of_minus_alpha(condition, weights, alpha):
+    eta, q, r = PAPER_WEIGHTS[weights]
+    d = tracking.design(model.r50(condition), eta, q, r, alpha=alpha)
+    assert d.alpha == alpha
+    assert d.closed_loop_poles.real.max() <= -alpha + 1e-9
+    assert np.linalg.eigvals(d.A - d.B @ d.K).real.max() <= -alpha + 1e-9
+    assert d.riccati_residual <= tracking.MAX_RESIDUAL
+
+
+@pytest.mark.parametrize("alpha", [0.5, 2.0])
+def test_alpha_design_is_the_discounted_cost_of_its_own_gain(plant, alpha):
+    # Independent of the ARE: the cost int e^{2 alpha t} (x'Qx + u'Ru) dt of u = -K x is
+    # x0' X x0 with X from the Lyapunov equation of the shifted closed loop; the optimum's
+    # P is that X (Anderson and Moore, Section 3.5).
+    d = tracking.design(plant, 5.0, 1.0, 1.0, alpha=alpha)
+    shifted = d.A - d.B @ d.K + alpha * np.eye(17)
+    X = sla.solve_continuous_lyapunov(shifted.T, -(d.Q + d.K.T @ d.R @ d.K))
+    np.testing.assert_allclose(X, d.P, rtol=1e-6, atol=1e-8 * np.abs(d.P).max())
+    # and an independent ARE solver on the shifted pair gives the same gain
+    P = riccati.care_schur(d.A + alpha * np.eye(17), d.B, d.Q, d.R)
+    np.testing.assert_allclose(np.linalg.solve(d.R, d.B.T @ P), d.K, rtol=1e-6,
+                               atol=1e-8 * np.abs(d.K).max())
+    schur = tracking.design(plant, 5.0, 1.0, 1.0, alpha=alpha, method="schur")
+    np.testing.assert_allclose(schur.K, d.K, rtol=1e-6, atol=1e-8 * np.abs(d.K).max())
+
+
+def test_alpha_with_almost_no_state_weight_mirrors_the_shifted_open_loop():
+    # Limit case Q -> 0: the poles of the shifted loop are the open-loop eigenvalues of
+    # A_aug + alpha I, those right of the axis mirrored into the left half-plane; the
+    # poles of A_aug - B K are those minus alpha. Here 0 (4x), 0.36 +/- 0.11j and -0.45
+    # are all right of -alpha = -0.5 and end at -1, -1.36 +/- 0.11j and -0.55.
+    plant, alpha = model.r50("cruise"), 0.5
+    d = tracking.design(plant, 5.0, 1e-8, 1.0, alpha=alpha)
+    shifted = np.concatenate([np.zeros(3), np.linalg.eigvals(plant.A)]) + alpha
+    expected = np.where(shifted.real > 0, -shifted.conj(), shifted) - alpha
+    cost = np.abs(expected[:, None] - d.closed_loop_poles[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    assert cost[rows, cols].max() < 0.03     # 4 poles at -1 split by about Q^(1/8)
+    unshifted = tracking.design(plant, 5.0, 1e-8, 1.0)
+    assert unshifted.closed_loop_poles.real.max() > -0.05   # without alpha they stay near 0
+
+
+def test_alpha_zero_is_the_paper_design(plant, case3):
+    d = tracking.design(plant, 5.0, 1.0, 1.0, alpha=0.0)
+    np.testing.assert_array_equal(d.K, case3.K)
+    assert d.alpha == 0.0 and repr(d) == repr(case3)
+
+
+def test_repr_shows_alpha_only_when_set(plant, case3):
+    d = tracking.design(plant, 5.0, 1.0, 1.0, alpha=0.5)
+    assert repr(d).startswith("TrackingDesign(R-50 cruise, eta=5, Q=I, R=I, alpha=0.5; max Re(pole) = -")
+    assert "alpha" not in repr(case3)
+
+
+@pytest.mark.parametrize("alpha", [-0.1, -1e-300, 10.5, np.inf, np.nan, "fast", 1j])
+def test_alpha_out_of_range_is_refused_naming_it(plant, alpha):
+    with pytest.raises(ValueError, match="^alpha"):
+        tracking.design(plant, 5.0, 1.0, 1.0, alpha=alpha)
+
+
+def test_alpha_beyond_an_uncontrollable_mode_is_refused(plant):
+    # Decouple the stabilizer-bar state d into a mode at -0.3 that no input moves: alpha
+    # below 0.3 is allowed, alpha above it is refused before the ARE is solved.
+    A, B = np.array(plant.A), np.array(plant.B)
+    k = model.STATE_NAMES.index("d")
+    A[k, :], A[:, k], B[k, :] = 0.0, 0.0, 0.0
+    A[k, k] = -0.3
+    odd = control.ss(A, B, np.eye(14), np.zeros((14, 4)), name="R-50 decoupled d")
+    assert tracking.design(odd, 5.0, 1.0, 1.0, alpha=0.2).closed_loop_poles.real.max() <= -0.2
+    with pytest.raises(ValueError, match=r"^alpha = 0.5 is beyond .* \[-0.3\].* below 0.3"):
+        tracking.design(odd, 5.0, 1.0, 1.0, alpha=0.5)
+    with pytest.raises(ValueError, match="^the augmented system is not stabilizable"):
+        A[k, k] = 0.2
+        tracking.design(control.ss(A, B, np.eye(14), np.zeros((14, 4))), 5.0, 1.0, 1.0)
+
+
+def test_alpha_detectability_is_checked_on_the_shifted_pair(plant):
+    # A mode at -0.3 that the lateral cyclic moves but that Q does not see and that
+    # drives nothing: it costs nothing, so the shifted optimum leaves it where it is,
+    # fine for alpha = 0.2, no stabilizing solution for alpha = 0.5 (refused).
+    A, B = np.array(plant.A), np.array(plant.B)
+    k = model.STATE_NAMES.index("d")
+    A[k, :], A[:, k], B[k, :] = 0.0, 0.0, 0.0
+    A[k, k], B[k, 0] = -0.3, 1.0
+    odd = control.ss(A, B, np.eye(14), np.zeros((14, 4)), name="R-50 unseen d")
+    Q = np.ones(17)
+    Q[3 + k] = 0.0
+    d = tracking.design(odd, 5.0, Q, 1.0, alpha=0.2)
+    assert d.closed_loop_poles.real.max() <= -0.2
+    assert np.min(np.abs(d.closed_loop_poles + 0.3)) < 1e-9     # left where it was
+    with pytest.raises(ValueError, match=r"^Q must weight every mode at or right of -alpha = -0.5 "
+                                         r"\(detectability\)"):
+        tracking.design(odd, 5.0, Q, 1.0, alpha=0.5)
+    assert tracking.design(odd, 5.0, 1.0, 1.0, alpha=0.5).closed_loop_poles.real.max() <= -0.5
