@@ -59,8 +59,10 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   eqs. 34-44 in closed form (the book's
                                                   first example); exercises on eqs. 15-56
                                                   whose checks give hints
- 7    ``cases``, ``mpc_tracker``\*                Section 4's four cases and methods; the
-                                                  receding-horizon tracker
+ 7    ``cases``, ``mpc_tracker``\*,               Section 4's four cases and methods; the
+      ``pole_weights``\*                          receding-horizon tracker; the weights
+                                                  and gains from target poles (Section
+                                                  5's proposal), flown side by side
  8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
       ``truth_cases``\*                           paper's claims, judged in every frame;
                                                   Monte Carlo over the model's

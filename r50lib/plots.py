@@ -1039,3 +1039,121 @@ def sensitivity_ranking(ranking, *, measure: str = "the RMS error", title: str |
     if title:
         fig.suptitle(title)
     return fig
+
+
+# ---------------------------------------------------------------------------------
+# Weights from poles: a prescribed degree of stability, assigned poles, placement.
+# ---------------------------------------------------------------------------------
+
+__all__ += ["target_poles", "design_comparison"]
+
+
+def target_poles(poles, targets=None, *, alpha: float | None = None, title: str | None = None,
+                 linthresh: float = 1.0) -> Figure:
+    """Closed-loop poles of several designs against target poles and a degree of stability.
+
+    Parameters
+    ----------
+    poles : mapping of label -> array_like of complex
+        Each design's closed-loop poles (1/s).
+    targets : array_like of complex, optional
+        Target poles, drawn as black stars.
+    alpha : float, optional
+        A prescribed degree of stability (1/s): the half-plane right of ``-alpha`` is
+        shaded, and every pole of a design with that ``alpha`` lies left of it.
+    title : str, optional
+    linthresh : float
+        The real axis is symmetric-logarithmic beyond ``+/- linthresh`` (1/s).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    as_instance(poles, "poles", Mapping, "a mapping of label to poles")
+    fig = Figure(figsize=(9, 4.4), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    markers = ("x", "+", "o", "s", "^", "v", "D")
+    for k, (label, p) in enumerate(poles.items()):
+        p = np.asarray(p, complex)
+        style = {"facecolors": "none", "edgecolors": f"C{k}"} if markers[k % 7] in "osD^v" \
+            else {"color": f"C{k}"}
+        ax.scatter(p.real, p.imag, marker=markers[k % 7], s=44, label=label, zorder=3, **style)
+    if targets is not None:
+        t = np.asarray(targets, complex)
+        ax.scatter(t.real, t.imag, marker="*", s=70, color="k", label="targets", zorder=2)
+    if alpha is not None:
+        ax.axvspan(-float(alpha), 0.0, color="C3", alpha=0.12, lw=0,
+                   label=f"right of -alpha = {-float(alpha):g} 1/s")
+        ax.axvline(-float(alpha), color="C3", lw=1.0, ls="--")
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_xscale("symlog", linthresh=linthresh)
+    ax.set_xlabel("real part (1/s), symlog scale")
+    ax.set_ylabel("imaginary part (rad/s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def design_comparison(table, *, limits_deg=(5.0, 5.0, 22.0, 10.0), title: str | None = None) -> Figure:
+    """Designs side by side: the inputs they ask for and how well they track.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per design with the columns of :func:`r50lib.pole_weights.compare`
+        (``linear_peak_*_deg``, ``linear_rms_error_ft``, ``truth_rms_error_ft``,
+        ``truth_saturated_fraction``).
+    limits_deg : four floats
+        The input limits of eqs. (45)-(48) in degrees (lat, lon, ped, col), drawn on the
+        peaks.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: the peak of each input on the linear model, unbounded, against its limit;
+        middle: the 3-D RMS position error (ft, inertial frame, log scale) on the linear
+        model and on the truth model (saturated by eq. 56); right: the fraction of
+        samples of the truth flight with an input on its limit.
+    """
+    as_instance(table, "table", pd.DataFrame, "a DataFrame (r50lib.pole_weights.compare)")
+    inputs = [n.removeprefix("delta_") for n in INPUT_NAMES]
+    labels = list(table.index)
+    fig = Figure(figsize=(12, 4.2), layout="constrained")
+    ax_peak, ax_err, ax_sat = fig.subplots(1, 3, width_ratios=(2.2, 1.4, 1.0))
+    x = np.arange(len(inputs))
+    width = 0.8 / max(len(labels), 1)
+    for k, label in enumerate(labels):
+        peaks = [float(table.loc[label, f"linear_peak_{n}_deg"]) for n in inputs]
+        ax_peak.bar(x + (k - (len(labels) - 1) / 2) * width, peaks, width, color=f"C{k}",
+                    label=label)
+    for j, limit in enumerate(limits_deg):
+        ax_peak.hlines(limit, j - 0.45, j + 0.45, color="k", lw=1.2,
+                       label="limit, eqs. (45)-(48)" if j == 0 else None)
+    ax_peak.set_xticks(x, inputs)
+    ax_peak.set_ylabel("peak |input| on the linear model, unbounded (deg)")
+    ax_peak.legend(loc="upper left", fontsize=8)
+    rows = np.arange(len(labels))
+    for k, (column, name) in enumerate((("linear_rms_error_ft", "linear model"),
+                                        ("truth_rms_error_ft", "truth model, saturated"))):
+        values = table[column].to_numpy(float)
+        ax_err.barh(rows + (k - 0.5) * 0.38, values, 0.38, color=("0.35", "C1")[k], label=name)
+    ax_err.set_xscale("log")
+    ax_err.set_yticks(rows, labels, fontsize=8)
+    ax_err.invert_yaxis()
+    ax_err.set_xlabel("3-D RMS position error (ft, inertial)")
+    ax_err.legend(loc="lower right", fontsize=7)
+    ax_sat.barh(rows, table["truth_saturated_fraction"].to_numpy(float),
+                color=[f"C{k}" for k in range(len(labels))])
+    ax_sat.set_yticks(rows, [""] * len(labels))
+    ax_sat.invert_yaxis()
+    ax_sat.set_xlim(0.0, 1.0)
+    ax_sat.set_xlabel("fraction of samples on a limit\n(truth model)")
+    for ax in (ax_peak, ax_err, ax_sat):
+        ax.grid(True, axis="y" if ax is ax_peak else "x", alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -22,7 +22,7 @@ LAYERS = (
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq"),
     ("bounded", "sweep", "tracker", "flight", "first_example", "exercises"),
-    ("cases", "mpc_tracker"),
+    ("cases", "mpc_tracker", "pole_weights"),
     ("plots", "claims", "robustness", "truth_cases"),
     ("reproduce", "sweep_job", "robustness_job"),
     ("cli",),
