@@ -1116,7 +1116,8 @@ def design_comparison(table, *, limits_deg=(5.0, 5.0, 22.0, 10.0), title: str | 
     matplotlib.figure.Figure
         Left: the peak of each input on the linear model, unbounded, against its limit;
         middle: the 3-D RMS position error (ft, inertial frame, log scale) on the linear
-        model and on the truth model (saturated by eq. 56); right: the fraction of
+        model and on the truth model (saturated by eq. 56; a lost truth flight, with a
+        ``truth_lost_at_s``, is marked by when it was lost); right: the fraction of
         samples of the truth flight with an input on its limit.
     """
     as_instance(table, "table", pd.DataFrame, "a DataFrame (r50lib.pole_weights.compare)")
@@ -1142,6 +1143,12 @@ def design_comparison(table, *, limits_deg=(5.0, 5.0, 22.0, 10.0), title: str | 
         values = table[column].to_numpy(float)
         ax_err.barh(rows + (k - 0.5) * 0.38, values, 0.38, color=("0.35", "C1")[k], label=name)
     ax_err.set_xscale("log")
+    if "truth_lost_at_s" in table:
+        for row, when in zip(rows, table["truth_lost_at_s"].to_numpy(float), strict=True):
+            if np.isfinite(when):
+                ax_err.annotate(f"truth model: lost after {when:.0f} s", (0.02, row + 0.19),
+                                xycoords=("axes fraction", "data"), va="center", fontsize=7,
+                                color="C1")
     ax_err.set_yticks(rows, labels, fontsize=8)
     ax_err.invert_yaxis()
     ax_err.set_xlabel("3-D RMS position error (ft, inertial)")

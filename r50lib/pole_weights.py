@@ -20,7 +20,7 @@ which gives it its margins; an arbitrary gain does not), and with ``Q`` restrict
 diagonal not every set of poles is reachable. So the formulation here is a nearest-point
 problem in the poles:
 
-    minimize over theta   sum_j |p_sigma(j)(theta) - t_j|^2 / |t_j|^2,
+    minimize over theta   sum_j d_j(theta)^2 + rho^2 |theta - theta_0|^2,
 
 - ``theta`` = the base-10 logarithms of the diagonal of ``Q`` and of ``R`` except its
   first entry: a logarithm keeps ``Q >= 0`` and ``R > 0`` without constraints and treats
@@ -33,6 +33,12 @@ problem in the poles:
   distance (:func:`scipy.optimize.linear_sum_assignment`), redone at every iterate: the
   order of eigenvalues means nothing, and fewer targets than states leaves the other poles
   free;
+- ``d_j`` = for a real target the relative distance ``(p_sigma(j) - t_j) / |t_j|``; for
+  a conjugate pair ``t, t*`` the relative misfit of its quadratic factor
+  ``s^2 - (t + t*) s + |t|^2``, i.e. of the sum (over ``|t|``) and the product (over
+  ``|t|^2``) of the two poles matched to it: these are smooth where an LQR pair splits
+  into two real poles, while the poles themselves are not (their derivatives are
+  infinite there, and a fit that meets such a split creeps without converging);
 - distances relative to ``|t_j|``: the R-50's poles span 1 to 60 1/s, and an absolute
   distance would let the fastest decide;
 - solved by :func:`scipy.optimize.least_squares` (trust region, bounds
@@ -42,9 +48,13 @@ problem in the poles:
   ``Q = I``, ``R = I``); further starts, if asked, are drawn from a seeded generator, so
   the answer is deterministic.
 
-The answer is then checked as every design is: the weights found are solved by
-:func:`r50lib.riccati.care` (or :func:`r50lib.tracking.design`) and the distances are
-those of the checked design's poles. A distance that stays large says the targets are
+Repeated real targets (or real targets closer together than the fit can resolve) are
+still compared one by one, which is not smooth where two LQR poles meet: the fit may
+then stop at its budget of evaluations (``converged`` is False) and its answer depends
+on that budget. Give distinct targets. The answer is then checked as every design is:
+the weights found are solved by :func:`r50lib.riccati.care` (or
+:func:`r50lib.tracking.design`) and the distances are those of the checked design's
+poles. A distance that stays large says the targets are
 not reachable by any diagonal ``Q`` from that start; for the double integrator this is
 known in closed form (Butterworth: damping below ``1/sqrt(2)`` cannot be reached).
 
@@ -76,7 +86,7 @@ import scipy.linalg as sla
 from scipy.optimize import least_squares, linear_sum_assignment
 
 from . import metrics, riccati, tracking
-from ._validation import as_finite_array, as_instance, as_system, as_weight
+from ._validation import as_finite_array, as_finite_float, as_instance, as_system, as_weight
 from .controller import paper_law
 from .digits import number
 from .flight import fly
@@ -90,6 +100,7 @@ __all__ = [
     "CONJUGATE_TOLERANCE",
     "PLACE_TOLERANCE",
     "COMPARE_COLUMNS",
+    "LOST_DISTANCE",
     "check_poles",
     "lqr_poles",
     "match",
@@ -114,14 +125,20 @@ PLACE_TOLERANCE = 1e-6
 #: the largest heading ``|psi|`` (deg) and the spectral radius of the sampled loop; on the
 #: truth model (saturated by eq. 56) the RMS and largest 3-D position error (ft,
 #: inertial frame), the largest heading error (deg), the fraction of samples with an
-#: input on its limit and whether the flight stayed bounded.
+#: input on its limit (these four NaN for a lost flight, :data:`LOST_DISTANCE`), whether
+#: the flight stayed bounded and the time in s at which it was lost (NaN if never).
 COMPARE_COLUMNS = (
     "slowest_pole", "fastest_pole", "max_gain",
     "linear_peak_lat_deg", "linear_peak_lon_deg", "linear_peak_ped_deg", "linear_peak_col_deg",
     "linear_rms_error_ft", "linear_max_heading_deg", "sampled_radius",
     "truth_rms_error_ft", "truth_max_error_ft", "truth_max_heading_deg",
-    "truth_saturated_fraction", "truth_stable",
+    "truth_saturated_fraction", "truth_stable", "truth_lost_at_s",
 )
+#: A flight on the truth model more than this far (ft, 3-D, inertial) from its
+#: reference point is lost: from then on where it goes is decided by the last bits of its
+#: numbers (another CPU or BLAS kernel flies other loops), so :func:`compare` gives the
+#: time it was lost and no error measures for it.
+LOST_DISTANCE = 100.0
 
 
 def check_poles(poles, n: int, name: str = "poles", *, exactly: bool = False) -> np.ndarray:
@@ -344,6 +361,9 @@ class InverseLQR:
         Pole evaluations the optimizer made (over all starts).
     starts : int
         Starting points tried.
+    converged : bool
+        Whether the fit stopped at its tolerances rather than at
+        its budget of evaluations.
     """
 
     Q: np.ndarray
@@ -354,13 +374,14 @@ class InverseLQR:
     distance: np.ndarray
     evaluations: int
     starts: int
+    converged: bool
 
     def __repr__(self) -> str:
         """One line: how many targets and how near the poles came.
 
         Examples
         --------
-        >>> inverse_lqr([[0, 1], [0, 0]], [[0], [1]], [-1 + 1j, -1 - 1j])
+        >>> inverse_lqr([[0, 1], [0, 0]], [[0], [1]], [-1 + 1j, -1 - 1j], regularization=0)
         InverseLQR(2 targets, 2 states; largest relative distance < 1e-06)
         """
         worst = self.max_distance
@@ -405,8 +426,9 @@ def _start_weights(value, size: int, name: str) -> np.ndarray:
     return np.array(arr, dtype=float)
 
 
-def _fit(A, B, targets, q0, r0, free_R, max_evaluations):
-    """One least-squares fit from ``(q0, r0)``; returns ``(q, r, cost, evaluations)``."""
+def _fit(A, B, targets, q0, r0, free_R, max_evaluations, regularization, prior):
+    """One least-squares fit from ``(q0, r0)``, pulled towards the log-weights ``prior``;
+    returns ``(q, r, cost, evaluations, converged)``."""
     n, m = B.shape
     scale = np.abs(targets)
     ln10 = np.log(10.0)
@@ -436,10 +458,23 @@ def _fit(A, B, targets, q0, r0, free_R, max_evaluations):
             cache[key] = (q, r, lam[chosen], yl[:, chosen], xr[:, chosen])
         return cache[key]
 
+    # A conjugate pair of targets is compared through its quadratic factor
+    # s^2 - (t + t*) s + |t|^2: the sum and the product of the two poles matched to it are
+    # smooth where an LQR pair splits into two real poles (the poles themselves are not).
+    single = np.flatnonzero(targets.imag == 0)
+    up = np.flatnonzero(targets.imag > 0)
+    down = np.array([np.flatnonzero(targets == t.conjugate())[0] for t in targets[up]],
+                    dtype=int)
+    up_scale = scale[up]
+
     def residuals(theta):
         _, _, lam, _, _ = evaluate(theta)
-        e = (lam - targets) / scale
-        return np.concatenate([e.real, e.imag])
+        e = (lam[single] - targets[single]) / scale[single]
+        a, b = lam[up], lam[down]
+        total = (a + b - 2.0 * targets[up].real) / up_scale
+        product = (a * b - up_scale ** 2) / up_scale ** 2
+        return np.concatenate([e.real, e.imag, total.real, total.imag, product.real,
+                               product.imag, regularization * (theta - prior)])
 
     def jacobian(theta):
         q, r, lam, y, x = evaluate(theta)
@@ -452,20 +487,24 @@ def _fit(A, B, targets, q0, r0, free_R, max_evaluations):
             yb = B[:, free].T @ y[:n].conj()                    # (f, k)
             bx = B[:, free].T @ x[n:]
             cols.append((ln10 / r[free])[:, None] * yb * bx)
-        d = np.vstack(cols).T / denom[:, None] / scale[:, None]  # (k, p)
-        return np.vstack([d.real, d.imag])
+        d = np.vstack(cols).T / denom[:, None]                  # (k, p): dlambda/dtheta
+        e = d[single] / scale[single, None]
+        a, b = lam[up, None], lam[down, None]
+        total = (d[up] + d[down]) / up_scale[:, None]
+        product = (b * d[up] + a * d[down]) / up_scale[:, None] ** 2
+        return np.vstack([e.real, e.imag, total.real, total.imag, product.real, product.imag,
+                          regularization * np.eye(theta.size)])
 
-    theta0 = np.concatenate([np.log10(q0), np.log10(r0[free])])
-    theta0 = np.clip(theta0, low, high)
+    theta0 = np.clip(np.concatenate([np.log10(q0), np.log10(r0[free])]), low, high)
     sol = least_squares(residuals, theta0, jac=jacobian, bounds=(low, high), method="trf",
                         x_scale=1.0, max_nfev=max_evaluations, xtol=1e-12, ftol=1e-12,
                         gtol=1e-12)
     q, r = weights(sol.x)
-    return q, r, float(np.sum(sol.fun ** 2)), int(sol.nfev)
+    return q, r, float(np.sum(sol.fun ** 2)), int(sol.nfev), sol.status > 0
 
 
-def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, starts: int = 1,
-                seed: int = 0, max_evaluations: int = 400) -> InverseLQR:
+def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, regularization=1e-3,
+                starts: int = 1, seed: int = 0, max_evaluations: int = 2000) -> InverseLQR:
     """The diagonal ``Q`` (and ``R``) whose LQR poles come nearest to target poles.
 
     The formulation is the module's (log-diagonal weights, poles from the Hamiltonian,
@@ -485,6 +524,16 @@ def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, starts: int =
         ``I``. ``R[0, 0]`` is kept (it fixes the scale, which the gain ignores).
     free_R : bool
         Fit the other diagonal entries of ``R`` too (default); False keeps ``R``.
+    regularization : float
+        Weight ``rho >= 0`` of the term ``rho^2 |theta - theta_0|^2`` added to the
+        distances, ``theta_0`` the logarithms of the starting ``Q`` and ``R``. Many
+        weights move the poles hardly at all; without the term they drift along those
+        flat directions towards the bounds of :data:`r50lib.tracking.WEIGHT_RANGE` and
+        the fit creeps on for thousands of evaluations, its answer set by the budget.
+        With it, of weights that come equally near the targets the fit keeps those
+        nearest the start, in decades, and converges. The default ``1e-3`` costs a
+        relative distance of about ``1e-3`` times the decades moved; 0 leaves the
+        distances alone.
     starts : int
         Starting points: the given weights, then ``starts - 1`` more drawn
         log-uniformly within two decades of them by ``numpy.random.default_rng(seed)``;
@@ -514,9 +563,9 @@ def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, starts: int =
     ``s^2 + sqrt(q2 + 2 sqrt(q1)) s + sqrt(q1)``: the poles -1 and -2
     (``s^2 + 3 s + 2``) need ``Q = diag(4, 5)``.
 
-    >>> fit = inverse_lqr([[0, 1], [0, 0]], [[0], [1]], [-1, -2])
-    >>> np.round(np.diag(fit.Q), 6).tolist(), fit.max_distance < 1e-9
-    ([4.0, 5.0], True)
+    >>> fit = inverse_lqr([[0, 1], [0, 0]], [[0], [1]], [-1, -2], regularization=0)
+    >>> np.round(np.diag(fit.Q), 6).tolist(), fit.max_distance < 1e-9, fit.converged
+    ([4.0, 5.0], True, True)
     """
     A, B = as_system(A, B)
     n, m = B.shape
@@ -529,6 +578,8 @@ def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, starts: int =
         if value < 1:
             raise ValueError(f"{label} must be >= 1, got {value}")
     as_instance(seed, "seed", int, "an integer")
+    regularization = as_finite_float(regularization, "regularization", nonnegative=True)
+    prior = np.log10(np.concatenate([q0, r0[1:] if free_R else []]))
     bad = uncontrollable_modes(A, B)
     if bad.size:
         raise ValueError(f"(A, B) is not stabilizable: the eigenvalue(s) "
@@ -544,11 +595,12 @@ def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, starts: int =
             rs = r0.copy()
             if free_R:
                 rs[1:] = r0[1:] * 10.0 ** rng.uniform(-2.0, 2.0, m - 1)
-        q, r, cost, nfev = _fit(A, B, targets, qs, rs, free_R, max_evaluations)
+        q, r, cost, nfev, done = _fit(A, B, targets, qs, rs, free_R, max_evaluations,
+                                      regularization, prior)
         evaluations += nfev
         if best is None or cost < best[2]:
-            best = (q, r, cost)
-    q, r, _ = best
+            best = (q, r, cost, done)
+    q, r, _, converged = best
     Qm, Rm = np.diag(q), np.diag(r)
     P = riccati.care(A, B, Qm, Rm)
     K = np.linalg.solve(Rm, B.T @ P)
@@ -556,7 +608,8 @@ def inverse_lqr(A, B, poles, *, Q=1.0, R=1.0, free_R: bool = True, starts: int =
     lam = lam[np.lexsort((lam.imag, -lam.real))]
     matched, distance = match(lam, targets)
     return InverseLQR(Q=Qm, R=Rm, poles=lam, targets=targets, matched=matched,
-                      distance=distance, evaluations=evaluations, starts=starts)
+                      distance=distance, evaluations=evaluations, starts=starts,
+                      converged=converged)
 
 
 def weights_from_poles(plant, eta, poles, **options) -> tuple[tracking.TrackingDesign, InverseLQR]:
@@ -590,7 +643,7 @@ def weights_from_poles(plant, eta, poles, **options) -> tuple[tracking.TrackingD
     matched, distance = match(d.closed_loop_poles, fit.targets)
     fit = InverseLQR(Q=fit.Q, R=fit.R, poles=d.closed_loop_poles, targets=fit.targets,
                      matched=matched, distance=distance, evaluations=fit.evaluations,
-                     starts=fit.starts)
+                     starts=fit.starts, converged=fit.converged)
     return d, fit
 
 
@@ -718,7 +771,9 @@ def compare(designs: Mapping[str, tracking.TrackingDesign], reference: Reference
     Returns
     -------
     pandas.DataFrame
-        One row per design, columns :data:`COMPARE_COLUMNS`.
+        One row per design, columns :data:`COMPARE_COLUMNS`; a truth flight that parts
+        from its reference by more than :data:`LOST_DISTANCE` has the time it did and no
+        error measures.
     """
     if not isinstance(designs, Mapping) or not designs:
         raise ValueError("designs must be a non-empty mapping of labels to TrackingDesign")
@@ -744,10 +799,15 @@ def compare(designs: Mapping[str, tracking.TrackingDesign], reference: Reference
         row["linear_max_heading_deg"] = float(np.rad2deg(np.abs(wrap_angle(
             sim.x[:, STATE_NAMES.index("psi")])).max()))
         row["sampled_radius"] = spectral_radius(d, dt)
-        row["truth_rms_error_ft"] = float(np.sqrt(truth[["N", "E", "A"]].sum()))
-        row["truth_max_error_ft"] = float(np.max(np.linalg.norm(flown.inertial_error, axis=1)))
-        row["truth_max_heading_deg"] = float(np.rad2deg(np.abs(flown.heading_error).max()))
-        row["truth_saturated_fraction"] = metrics.saturated_fraction(flown)
+        distance = np.linalg.norm(flown.inertial_error, axis=1)
+        lost = distance > LOST_DISTANCE
+        measures = {"truth_rms_error_ft": float(np.sqrt(truth[["N", "E", "A"]].sum())),
+                    "truth_max_error_ft": float(np.max(distance)),
+                    "truth_max_heading_deg": float(np.rad2deg(np.abs(flown.heading_error).max())),
+                    "truth_saturated_fraction": metrics.saturated_fraction(flown)}
+        row.update({k: np.nan if lost.any() else v for k, v in measures.items()})
         row["truth_stable"] = flown.stable
+        row["truth_lost_at_s"] = float(flown.t[np.argmax(lost)] - flown.t[0]) if lost.any() \
+            else np.nan
         rows[label] = row
     return pd.DataFrame.from_dict(rows, orient="index", columns=list(COMPARE_COLUMNS))

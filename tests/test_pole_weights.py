@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 import scipy.linalg as sla
 from matplotlib.figure import Figure
+from scipy.optimize import minimize_scalar
 
 from r50lib import controller, flight, model, plots, pole_weights, simulation, tracking, trajectories
 
@@ -28,9 +29,9 @@ def hover3(hover):
 
 @pytest.fixture(scope="module")
 def targets(hover3):
-    """Case 3's poles on hover, damped to at least 0.7, between 1 and 30 rad/s."""
+    """Case 3's poles on hover, damped to at least 0.7, between 1 and 35 rad/s (distinct)."""
     return pole_weights.project(hover3.closed_loop_poles, min_damping=0.7, min_frequency=1.0,
-                                max_frequency=30.0)
+                                max_frequency=35.0)
 
 
 # ------------------------------------------------------------------------- the targets
@@ -95,27 +96,41 @@ def test_lqr_poles_from_the_hamiltonian_are_those_of_the_riccati_gain(hover3):
 def test_inverse_lqr_recovers_the_double_integrator_weights(wn, zeta, r):
     # s^2 + sqrt(q2/r + 2 sqrt(q1/r)) s + sqrt(q1/r): wn^2 = sqrt(q1/r) and
     # (2 zeta wn)^2 = q2/r + 2 wn^2, reachable for zeta >= 1/sqrt(2).
-    fit = pole_weights.inverse_lqr(*DOUBLE, _second_order(wn, zeta), R=r)
+    fit = pole_weights.inverse_lqr(*DOUBLE, _second_order(wn, zeta), R=r, regularization=0.0)
     q1, q2 = r * wn ** 4, r * wn ** 2 * (4.0 * zeta ** 2 - 2.0)
     np.testing.assert_allclose(np.diag(fit.Q), [q1, q2], rtol=1e-7)
     assert fit.R[0, 0] == r
-    assert fit.max_distance < 1e-9
+    assert fit.max_distance < 1e-9 and fit.converged
+    # the default regularization keeps the answer within a small bias of it
+    near = pole_weights.inverse_lqr(*DOUBLE, _second_order(wn, zeta), R=r)
+    np.testing.assert_allclose(np.diag(near.Q), [q1, q2], rtol=1e-3)
+    assert near.max_distance < 1e-4
 
 
 def test_inverse_lqr_reports_the_distance_to_an_unreachable_target():
-    # zeta = 0.3 < 1/sqrt(2): no diagonal Q reaches it. The reachable set is the sector
-    # of damping >= 1/sqrt(2), so the nearest pole (relative to |t|) lies on its edge,
-    # at sin(angle between t and the edge) of |t|.
+    # zeta = 0.3 < 1/sqrt(2): no diagonal Q reaches it. The reachable poles are
+    # wn (-zeta' +/- j sqrt(1 - zeta'^2)) with zeta' >= 1/sqrt(2); the pair is fitted by
+    # its sum -2 zeta' wn and product wn^2, whose misfit falls as zeta' falls, so the fit
+    # ends on the edge zeta' = 1/sqrt(2) (q2 on its lower bound), at the wn that a scalar
+    # minimization of that misfit over the closed-form family gives.
     wn, zeta = 2.0, 0.3
-    fit = pole_weights.inverse_lqr(*DOUBLE, _second_order(wn, zeta))
-    gap = np.arccos(zeta) - np.pi / 4
-    np.testing.assert_allclose(fit.distance, np.sin(gap), rtol=1e-4)
-    assert fit.Q[1, 1] <= 1.1 * tracking.WEIGHT_RANGE[0]      # q2 on its lower bound
-    np.testing.assert_allclose(np.abs(fit.matched), wn * np.cos(gap), rtol=1e-4)
+    fit = pole_weights.inverse_lqr(*DOUBLE, _second_order(wn, zeta), regularization=0.0)
+    assert fit.Q[1, 1] <= 1.1 * tracking.WEIGHT_RANGE[0]
+
+    def misfit(w):
+        return ((2 ** 0.5 * w - 2 * zeta * wn) / wn) ** 2 + ((w ** 2 - wn ** 2) / wn ** 2) ** 2
+
+    best = minimize_scalar(misfit, bounds=(0.1, 10.0), method="bounded",
+                           options={"xatol": 1e-12}).x
+    np.testing.assert_allclose(np.abs(fit.matched), best, rtol=1e-5)
+    edge = best * np.exp(1j * 3 * np.pi / 4)
+    t = _second_order(wn, zeta)
+    np.testing.assert_allclose(fit.max_distance, abs(edge - t[np.argmax(t.imag)]) / wn, rtol=1e-5)
+    assert fit.max_distance > 0.4
 
 
 def test_inverse_lqr_with_fewer_targets_leaves_the_other_poles_free():
-    fit = pole_weights.inverse_lqr(*DOUBLE, [-1.5])
+    fit = pole_weights.inverse_lqr(*DOUBLE, [-1.5], regularization=0.0)
     assert fit.targets.size == 1 and fit.poles.size == 2
     assert fit.max_distance < 1e-9
     assert fit.to_frame().shape == (1, 5)
@@ -131,7 +146,7 @@ def test_inverse_lqr_recovers_r50_weights_from_a_nearby_start(hover):
     start_Q = Q0 * 10.0 ** rng.uniform(-0.3, 0.3, 17)
     start_R = R0 * 10.0 ** np.r_[0.0, rng.uniform(-0.3, 0.3, 3)]
     d, fit = pole_weights.weights_from_poles(hover, 5.0, goal.closed_loop_poles, Q=start_Q,
-                                             R=start_R)
+                                             R=start_R, regularization=0.0)
     assert fit.max_distance < 1e-8
     np.testing.assert_allclose(np.sort_complex(d.closed_loop_poles),
                                np.sort_complex(goal.closed_loop_poles), rtol=1e-7)
@@ -150,6 +165,7 @@ def test_inverse_lqr_is_deterministic_for_a_seed(hover, targets):
 
 def test_weights_from_poles_beats_the_paper_weights_on_projected_targets(hover3, targets):
     d, fit = pole_weights.weights_from_poles(hover3.plant, 5.0, targets)
+    assert fit.converged
     _, paper = pole_weights.match(hover3.closed_loop_poles, fit.targets)
     assert fit.max_distance < 0.5 * paper.max()       # the fit moves the poles a long way
     matched, distance = pole_weights.match(d.closed_loop_poles, fit.targets)
@@ -159,7 +175,7 @@ def test_weights_from_poles_beats_the_paper_weights_on_projected_targets(hover3,
 
 @pytest.mark.parametrize("kwargs, name", [
     ({"Q": 0.0}, "Q"), ({"Q": np.ones(3)}, "Q"), ({"R": -1.0}, "R"), ({"starts": 0}, "starts"),
-    ({"max_evaluations": 0}, "max_evaluations"),
+    ({"max_evaluations": 0}, "max_evaluations"), ({"regularization": -1.0}, "regularization"),
 ])
 def test_inverse_lqr_refuses_bad_options_naming_them(kwargs, name):
     with pytest.raises(ValueError, match=f"^{name}"):
@@ -251,6 +267,23 @@ def test_compare_tabulates_the_designs_on_both_models(hover3, leg):
     assert table.loc["Case 3", "linear_peak_lon_deg"] == pytest.approx(
         np.rad2deg(np.abs(sim.u[:, 1]).max()))
     assert bool(table.loc["Case 3", "truth_stable"])
+    assert np.isnan(table.loc["Case 3", "truth_lost_at_s"])      # within 100 ft throughout
+
+
+def test_compare_gives_a_lost_flight_its_time_and_no_error_measures(leg):
+    # the paper's Case 3 law designed on cruise swings its heading on the truth model
+    published = tracking.design(model.r50("cruise"), 5.0, 1.0, 1.0)
+    long_leg = trajectories.from_waypoints([(400.0, 0.0, 0.0)], 10.0, 0.01, hold=3.0,
+                                           max_accel=1.0)
+    table = pole_weights.compare({"published": published}, long_leg)
+    alone = flight.fly(pole_weights.R50(), controller.paper_law(published, long_leg, 0.01,
+                                                                bounds="saturate"), long_leg)
+    distance = np.linalg.norm(alone.inertial_error, axis=1)
+    assert distance.max() > pole_weights.LOST_DISTANCE
+    first = np.argmax(distance > pole_weights.LOST_DISTANCE)
+    assert table.loc["published", "truth_lost_at_s"] == pytest.approx(alone.t[first] - alone.t[0])
+    assert table.loc["published", ["truth_rms_error_ft", "truth_max_error_ft",
+                                   "truth_max_heading_deg", "truth_saturated_fraction"]].isna().all()
 
 
 def test_compare_refuses_what_is_not_a_design(hover3, leg):
@@ -284,6 +317,9 @@ def test_design_comparison_figure_draws_every_design():
     peaks, errors, saturated = fig.axes
     assert len(peaks.patches) == 8 and len(errors.patches) == 4
     assert [p.get_width() for p in saturated.patches] == [0.0, 0.5]
+    table["truth_lost_at_s"] = [np.nan, 12.0]
+    marked = plots.design_comparison(table).axes[1]
+    assert [t.get_text() for t in marked.texts] == ["truth model: lost after 12 s"]
     with pytest.raises(TypeError, match="^table"):
         plots.design_comparison({"a": 1})
 
