@@ -1297,20 +1297,28 @@ def design_comparison(table, *, limits_deg=(5.0, 5.0, 22.0, 10.0), title: str | 
         values = table[column].to_numpy(float)
         ax_err.barh(rows + (k - 0.5) * 0.38, values, 0.38, color=("0.35", "C1")[k], label=name)
     ax_err.set_xscale("log")
-    if "truth_lost_at_s" in table:
-        for row, when in zip(rows, table["truth_lost_at_s"].to_numpy(float), strict=True):
-            if np.isfinite(when):
-                ax_err.annotate(f"truth model: lost after {when:.0f} s", (0.02, row + 0.19),
-                                xycoords=("axes fraction", "data"), va="center", fontsize=7,
-                                color="C1")
+    errors = table[["linear_rms_error_ft", "truth_rms_error_ft"]].to_numpy(float)
+    positive = errors[np.isfinite(errors) & (errors > 0)]
+    if positive.size:
+        ax_err.set_xlim(10.0 ** np.floor(np.log10(positive.min())), 3.0 * positive.max())
+    ax_err.tick_params(axis="x", which="minor", labelbottom=False)
+    lost = (table["truth_lost_at_s"].to_numpy(float) if "truth_lost_at_s" in table
+            else np.full(len(labels), np.nan))
+    for row, when in zip(rows, lost, strict=True):
+        if np.isfinite(when):
+            ax_err.annotate(f"truth model: lost after {when:.0f} s", (0.02, row + 0.19),
+                            xycoords=("axes fraction", "data"), va="center", fontsize=7,
+                            color="C1")
+            ax_sat.annotate("lost", (0.02, row), xycoords=("axes fraction", "data"),
+                            va="center", fontsize=7, color="C1")
     ax_err.set_yticks(rows, labels, fontsize=8)
-    ax_err.invert_yaxis()
+    ax_err.set_ylim(len(labels) - 0.5, -0.5)
     ax_err.set_xlabel("3-D RMS position error (ft, inertial)")
-    ax_err.legend(loc="lower right", fontsize=7)
+    ax_err.legend(loc="upper right", fontsize=7)
     ax_sat.barh(rows, table["truth_saturated_fraction"].to_numpy(float),
                 color=[f"C{k}" for k in range(len(labels))])
     ax_sat.set_yticks(rows, [""] * len(labels))
-    ax_sat.invert_yaxis()
+    ax_sat.set_ylim(len(labels) - 0.5, -0.5)
     ax_sat.set_xlim(0.0, 1.0)
     ax_sat.set_xlabel("fraction of samples on a limit\n(truth model)")
     for ax in (ax_peak, ax_err, ax_sat):

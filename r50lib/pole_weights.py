@@ -10,7 +10,8 @@ offered here, each beside the paper's own weights:
 - **weights from assigned poles** (:func:`inverse_lqr`, :func:`weights_from_poles`): given
   target closed-loop poles, the diagonal ``Q`` and ``R`` whose LQR gain comes nearest to
   placing them, compared with the gain that places them exactly (:func:`placed`, by
-  ``control.place``) in :func:`compare`.
+  ``control.place``) in :func:`compare`, with their stability margins at the plant input
+  (:mod:`r50lib.margins`).
 
 The inverse problem
 -------------------
@@ -85,7 +86,7 @@ import pandas as pd
 import scipy.linalg as sla
 from scipy.optimize import least_squares, linear_sum_assignment
 
-from . import metrics, riccati, tracking
+from . import margins, metrics, riccati, tracking
 from ._validation import as_finite_array, as_finite_float, as_instance, as_system, as_weight
 from .controller import paper_law
 from .digits import number
@@ -122,7 +123,9 @@ PLACE_TOLERANCE = 1e-6
 #: Columns of :func:`compare`: the design's slowest pole (its largest real part, 1/s),
 #: fastest pole (the largest modulus, 1/s) and largest gain entry; on the linear design model
 #: (unbounded) the input peaks (deg), the 3-D RMS position error (ft, inertial frame),
-#: the largest heading ``|psi|`` (deg) and the spectral radius of the sampled loop; on the
+#: the largest heading ``|psi|`` (deg) and the spectral radius of the sampled loop; the
+#: stability margins at the plant input of that sampled loop (the gain held over ``dt``,
+#: :func:`r50lib.margins.at_input`), each the smallest over the four inputs; on the
 #: truth model (saturated by eq. 56) the RMS and largest 3-D position error (ft,
 #: inertial frame), the largest heading error (deg), the fraction of samples with an
 #: input on its limit (these four NaN for a lost flight, :data:`LOST_DISTANCE`), whether
@@ -131,6 +134,7 @@ COMPARE_COLUMNS = (
     "slowest_pole", "fastest_pole", "max_gain",
     "linear_peak_lat_deg", "linear_peak_lon_deg", "linear_peak_ped_deg", "linear_peak_col_deg",
     "linear_rms_error_ft", "linear_max_heading_deg", "sampled_radius",
+    "gm_down_db", "gm_up_db", "pm_deg", "disk_gm_db", "disk_pm_deg",
     "truth_rms_error_ft", "truth_max_error_ft", "truth_max_heading_deg",
     "truth_saturated_fraction", "truth_stable", "truth_lost_at_s",
 )
@@ -749,7 +753,9 @@ def compare(designs: Mapping[str, tracking.TrackingDesign], reference: Reference
             heli: R50 | None = None, dt: float = 0.01) -> pd.DataFrame:
     """Designs side by side: poles, input peaks and tracking error, linear and truth model.
 
-    Each design is flown along ``reference`` twice: on its own linear design model by
+    Each design's sampled loop is measured by :func:`r50lib.margins.at_input` (gain,
+    phase and disk margins at the plant input, the smallest over the inputs), and it is
+    flown along ``reference`` twice: on its own linear design model by
     :func:`r50lib.simulation.simulate` (unbounded: the inputs the gain asks for) and on
     the quasi-nonlinear truth model by :func:`r50lib.controller.paper_law` (saturated by
     eq. 56, as the paper flies Case 3) and :func:`r50lib.flight.fly`, from hover at the
@@ -799,6 +805,7 @@ def compare(designs: Mapping[str, tracking.TrackingDesign], reference: Reference
         row["linear_max_heading_deg"] = float(np.rad2deg(np.abs(wrap_angle(
             sim.x[:, STATE_NAMES.index("psi")])).max()))
         row["sampled_radius"] = spectral_radius(d, dt)
+        row.update(margins.at_input(d, dt).min().to_dict())
         distance = np.linalg.norm(flown.inertial_error, axis=1)
         lost = distance > LOST_DISTANCE
         measures = {"truth_rms_error_ft": float(np.sqrt(truth[["N", "E", "A"]].sum())),

@@ -7,7 +7,7 @@ import scipy.linalg as sla
 from matplotlib.figure import Figure
 from scipy.optimize import minimize_scalar
 
-from r50lib import controller, flight, model, plots, pole_weights, simulation, tracking, trajectories
+from r50lib import controller, flight, margins, model, plots, pole_weights, simulation, tracking, trajectories
 
 DOUBLE = (np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]))
 
@@ -268,6 +268,10 @@ def test_compare_tabulates_the_designs_on_both_models(hover3, leg):
         np.rad2deg(np.abs(sim.u[:, 1]).max()))
     assert bool(table.loc["Case 3", "truth_stable"])
     assert np.isnan(table.loc["Case 3", "truth_lost_at_s"])      # within 100 ft throughout
+    worst = margins.at_input(hover3, 0.01).min()
+    for name in ("gm_down_db", "gm_up_db", "pm_deg", "disk_gm_db", "disk_pm_deg"):
+        assert table.loc["Case 3", name] == worst[name]
+    assert table.loc["Case 3", "pm_deg"] > 45.0     # the sampled LQR keeps most of its 60 deg
 
 
 def test_compare_gives_a_lost_flight_its_time_and_no_error_measures(leg):
