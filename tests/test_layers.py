@@ -21,7 +21,7 @@ LAYERS = (
     ("trajectories", "limits", "disturbance", "_store", "generic_qp"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq",
-     "sensors", "margins"),
+     "sensors", "margins", "waypoint"),
     ("bounded", "sweep", "tracker", "flight", "first_example", "exercises"),
     ("cases", "mpc_tracker", "pole_weights"),
     ("plots", "claims", "robustness", "truth_cases"),
