@@ -5,9 +5,8 @@ waypoint in minimum time, bring the helicopter to a waypoint with minimum contro
 effort, and minimize the deviation of the final state from the waypoint (terminal
 control). Each is a finite-horizon problem of the bounded kind of eqs. (45)-(56) with a
 condition on the final state. The module holds one concept, the final state at a
-waypoint -- the final state at a
-waypoint, sampled by zero-order hold -- and the two criteria that are not a search
-over the horizon; the first, :func:`r50lib.bounded.minimum_time`, searches with
+waypoint (the plant sampled by zero-order hold), and the two criteria that are not a
+search over the horizon; the first, :func:`r50lib.bounded.minimum_time`, searches with
 :func:`reach` from here.
 
 * :func:`terminal_problem` checks a plant, a target, a box and a tolerance once;
