@@ -65,11 +65,13 @@ from __future__ import annotations
 
 import time
 import warnings
+import weakref
 from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.linalg import blas, lapack
 
+from . import _qp_kernel
 from ._validation import as_finite_array, as_weight, as_weight_stack
 from .digits import bound, number
 
@@ -256,7 +258,7 @@ class BoxLQ:
             raise ValueError(f"the window must satisfy 0 <= first < last <= {N}, "
                              f"got first={first!r}, last={last!r}")
         cut = slice(first, last)
-        return BoxLQ._trusted(
+        window = BoxLQ._trusted(
             Phi=self.Phi[cut] if self.Phi.ndim == 3 else self.Phi,
             Gamma=self.Gamma[cut] if self.Gamma.ndim == 3 else self.Gamma,
             z0=as_finite_array(z0, "z0", shape=(n,)),
@@ -267,6 +269,11 @@ class BoxLQ:
             upper=self.upper[cut] if self.upper.ndim == 2 else self.upper,
             terminal=None if terminal is None else _checked_terminal(terminal, n),
             offset=None if self.offset is None else self.offset[cut])
+        # The windows of one problem share its condensed blocks (see _BlockStore).
+        parent, offset = _WINDOWS.get(id(self), (self, 0))
+        _WINDOWS[id(window)] = (parent, offset + int(first))
+        weakref.finalize(window, _WINDOWS.pop, id(window), None)
+        return window
 
     def objective(self, z, u) -> float:
         """``f`` of the module docstring for states ``z`` (N + 1, n) and inputs ``u``."""
@@ -348,10 +355,30 @@ class _Group:
         # LAPACK (column-major) copies of T for the Riccati products.
         self._T_fortran = (np.asfortranarray(T) if T.ndim == 2
                            else np.ascontiguousarray(np.swapaxes(T, 1, 2)))
+        self._kernel = None
 
     def T_fortran(self, i):
         """``T`` of block ``i`` as a column-major array."""
         return self._T_fortran if self.T.ndim == 2 else self._T_fortran[i].T
+
+    def kernel_data(self):
+        """The group's arrays as the compiled kernels take them (:mod:`r50lib._qp_kernel`).
+
+        ``(Phi, Gamma, Hz, tvs, T, C0, tvT)``: C-ordered stage arrays (count, length, ...)
+        or (1, 1, ...) when shared, with ``tvs`` saying which vary, and ``T``, ``C0`` per
+        block (count, ...) or (1, ...) when shared (``tvT``).
+        """
+        if self._kernel is None:
+            def stages(a):
+                return np.ascontiguousarray(a if a.ndim == 4 else a[None, None], dtype=float)
+
+            def blocks(a):
+                return np.ascontiguousarray(a if a.ndim == 3 else a[None], dtype=float)
+
+            self._kernel = (stages(self.Phi), stages(self.Gamma), stages(self.Hz),
+                            (self.Phi.ndim == 4, self.Gamma.ndim == 4, self.Hz.ndim == 4),
+                            blocks(self.T), blocks(self.C0), self.T.ndim == 3)
+        return self._kernel
 
     def rows(self, x, width):
         """Stage rows of ``x`` (N, width) for this group, shaped (count, length, width)."""
@@ -429,6 +456,7 @@ class Condenser:
         #: Number of stages of a time-varying condenser (None: time-invariant, any N).
         self.stages = stacked.pop() if stacked else None
         self._cache: dict[int, list[_Group]] = {}
+        self._store = None                  # (whole problem, _BlockStore, first stage) of a window
 
     @classmethod
     def for_problem(cls, problem: BoxLQ, block: int | None = None) -> Condenser:
@@ -440,7 +468,11 @@ class Condenser:
         """
         if block is None:
             block = BLOCK_VARYING if problem.time_varying else BLOCK_INVARIANT
-        return cls(problem.Phi, problem.Gamma, problem.Hz, problem.Hu, block)
+        condenser = cls(problem.Phi, problem.Gamma, problem.Hz, problem.Hu, block)
+        if problem.time_varying and id(problem) in _WINDOWS:
+            parent, offset = _WINDOWS[id(problem)]
+            condenser._store = (parent, _BlockStore.of(parent, condenser.block), offset)
+        return condenser
 
     def check(self, problem: BoxLQ) -> None:
         """ValueError unless this condenser was built for ``problem``'s stage structure."""
@@ -484,17 +516,88 @@ class Condenser:
             return full[start:stop].reshape(count, length, *a.shape[-2:])
 
         Phi, Gamma, Hz, Hu = (rows(a) for a in (self.Phi, self.Gamma, self.Hz, self.Hu))
-        T, C0 = _condense(Phi, Gamma, Hz, Hu)
+        if self._store is not None and length == self.block:
+            parent, store, offset = self._store
+            T, C0 = store.blocks(parent, offset + start + length * np.arange(count))
+        else:
+            T, C0 = _condense(Phi, Gamma, Hz, Hu)
         return _Group(start, length, count, Phi if self.Phi.ndim == 3 else self.Phi,
                       Gamma if self.Gamma.ndim == 3 else self.Gamma,
                       Hz if self.Hz.ndim == 3 else self.Hz, T, C0)
 
-    def factor(self, sigma: np.ndarray, terminal: np.ndarray | None = None) -> Factorization:
+    def factor(self, sigma: np.ndarray, terminal: np.ndarray | None = None, *,
+               compiled: bool | None = None) -> Factorization:
         """Riccati factorization for the barrier diagonal ``sigma`` (N, m).
 
-        ``terminal`` is the extra terminal Hessian ``H_N`` (the cost-to-go after z_N).
+        ``terminal`` is the extra terminal Hessian ``H_N`` (the cost-to-go after z_N);
+        ``compiled`` as in :func:`solve`.
         """
-        return Factorization(self._groups(sigma.shape[0]), sigma, terminal)
+        return Factorization(self._groups(sigma.shape[0]), sigma, terminal, compiled=compiled)
+
+
+class _BlockStore:
+    """The condensed blocks of a time-varying problem that start at any stage, made once.
+
+    The receding-horizon windows of one problem (:meth:`BoxLQ.window`) cut their blocks
+    at other stages every step: a block starting at stage ``s`` of the whole problem is
+    condensed the first time a window needs it and reused by every later window, instead
+    of condensing each window anew (``_condense`` gives the same numbers either way).
+    Kept beside the whole problem (``_STORES``, one per block length, dropped with the
+    problem), which it does not keep alive.
+    """
+
+    def __init__(self, problem: BoxLQ, length: int):
+        self.length = length
+        S, (n, m) = problem.steps, problem.Gamma.shape[-2:]
+        M = length * m + n
+        self.T = np.empty((S, n, M))
+        self.C0 = np.empty((S, M, M))
+        self.done = np.zeros(S, bool)
+
+    @classmethod
+    def of(cls, problem: BoxLQ, length: int) -> _BlockStore:
+        if id(problem) not in _STORES:
+            _STORES[id(problem)] = {}
+            weakref.finalize(problem, _STORES.pop, id(problem), None)
+        stores = _STORES[id(problem)]
+        if length not in stores:
+            stores[length] = cls(problem, length)
+        return stores[length]
+
+    def blocks(self, p: BoxLQ, starts: np.ndarray):
+        """``T`` and ``C0`` of the blocks starting at the stages ``starts`` of ``p``."""
+        need = starts[~self.done[starts]]
+        if need.size:
+            rows = need[:, None] + np.arange(self.length)
+            S = p.steps
+
+            def stages(a):
+                return (a if a.ndim == 3 else np.broadcast_to(a, (S, *a.shape)))[rows]
+
+            T, C0 = _condense(stages(p.Phi), stages(p.Gamma), stages(p.Hz), stages(p.Hu))
+            self.T[need], self.C0[need] = T, C0
+            self.done[need] = True
+        return self.T[starts], self.C0[starts]
+
+
+#: The whole problem and first stage of every live window (``BoxLQ.window``), and the
+#: block stores of every whole problem whose windows were solved, by ``id``.
+_WINDOWS: dict[int, tuple[BoxLQ, int]] = {}
+_STORES: dict[int, dict[int, _BlockStore]] = {}
+
+
+def _compiled(compiled: bool | None) -> bool:
+    """Whether a factorization runs in the compiled kernels: ``compiled`` of :func:`solve`."""
+    if compiled is None:
+        if not _qp_kernel.AVAILABLE:
+            _qp_kernel.warn_slow()
+        return _qp_kernel.AVAILABLE
+    if not isinstance(compiled, bool | np.bool_):
+        raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
+    if compiled and not _qp_kernel.AVAILABLE:
+        raise ValueError(f"compiled=True needs the compiled kernels, which are not available: "
+                         f"{_qp_kernel.REASON}")
+    return bool(compiled)
 
 
 def _inv_upper(U: np.ndarray) -> np.ndarray:
@@ -549,25 +652,75 @@ class Factorization:
     and ``P[b]``, the cost-to-go Hessian at the block start.
     """
 
-    def __init__(self, groups: list[_Group], sigma: np.ndarray, terminal=None):
+    def __init__(self, groups: list[_Group], sigma: np.ndarray, terminal=None, *,
+                 compiled: bool | None = None, terminal_root: np.ndarray | None = None):
         self.groups = groups
         steps, m = sigma.shape
         n = groups[0].T.shape[-2]
         self.steps, self.n, self.m = steps, n, m
+        #: True when the compiled kernels (:mod:`r50lib._qp_kernel`) factored and solve.
+        self.compiled = _compiled(compiled)
+        self._K = None
+        if terminal is not None and terminal_root is None:
+            terminal_root = _psd_root(terminal)
+        if self.compiled:
+            self._factor_compiled(sigma, terminal_root)
+        else:
+            self._factor_reference(sigma, terminal_root)
+
+    @property
+    def K(self) -> list[np.ndarray]:
+        """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group."""
+        if self._K is None:
+            self._K = [_qp_kernel.gains(F, self.n) for F in self.F]
+        return self._K
+
+    def _factor_compiled(self, sigma, terminal_root):
+        """The recursion of :meth:`_factor_reference` in the compiled kernel."""
+        n, groups = self.n, self.groups
+        nb = sum(grp.count for grp in groups)
+        self.F = [np.empty((grp.count, grp.mu + n, grp.mu + n)) for grp in groups]
+        self.P = np.zeros((nb + 1, n, n))
+        root = np.zeros((n, n))
+        if terminal_root is not None:
+            self.P[nb] = terminal_root.T @ terminal_root
+            root[...] = terminal_root
+        sigma = np.ascontiguousarray(sigma, dtype=float)
+        end = nb
+        for grp, F in zip(reversed(groups), reversed(self.F), strict=True):
+            Phi, Gamma, Hz, tvs, T, C0, tvT = grp.kernel_data()
+            sig = sigma[grp.start:grp.stop].reshape(grp.count, grp.mu)
+            P = self.P[end - grp.count:end]
+            first = grp.count - 1
+            while first >= 0:
+                out = _qp_kernel.factor(T, C0, tvT, sig, root, first, F, P)
+                if out == -1:
+                    break
+                if out < -1:
+                    raise np.linalg.LinAlgError("the condensed Newton matrix is not positive definite")
+                k0 = grp.start + out * grp.length
+                R = self._semidefinite(F[out], grp, out, root.T, True, sigma[k0:k0 + grp.length])
+                P[out] = R.T @ R
+                root[...], first = R, out - 1
+            end -= grp.count
+
+    def _factor_reference(self, sigma, terminal_root):
+        """The recursion with numpy, scipy's BLAS and LAPACK: the reference."""
+        groups, n = self.groups, self.n
         order = [(g, i) for g, grp in enumerate(groups) for i in range(grp.count)]
         nb = len(order)
-        self.factors = [np.empty((grp.count, grp.mu + n, grp.mu + n)) for grp in groups]
+        self.F = [np.empty((grp.count, grp.mu + n, grp.mu + n)) for grp in groups]
         roots = np.zeros((nb + 1, n, n))                 # R_b' R_b = P[b] (upper part of R_b)
         general = {}                                      # blocks whose root is not triangular
         root = None                                       # lower: P[b + 1] = root root'
-        if terminal is not None:
-            general[nb] = _psd_root(terminal)
+        if terminal_root is not None:
+            general[nb] = terminal_root
             root = general[nb].T
         for b in range(nb - 1, -1, -1):
             g, i = order[b]
             grp = groups[g]
             mu, k0 = grp.mu, grp.start + i * grp.length
-            W = self.factors[g][i]                         # C order; W.T is LAPACK's matrix
+            W = self.F[g][i]                         # C order; W.T is LAPACK's matrix
             W[...] = grp.C0 if grp.C0.ndim == 2 else grp.C0[i]
             if root is not None:
                 T = grp.T_fortran(i)
@@ -591,15 +744,15 @@ class Factorization:
         for b, R in general.items():
             roots[b] = R
         self.P = np.swapaxes(roots, 1, 2) @ roots
-        self.K, self.Xu = [], []
+        self._K, self.Xu = [], []
         self.Acl = np.empty((nb, n, n))
         b0 = 0
-        for grp, F in zip(groups, self.factors, strict=True):
+        for grp, F in zip(groups, self.F, strict=True):
             mu = grp.mu
             Xu = _inv_upper(np.triu(F[:, :mu, :mu]))      # (L_UU')^-1
             K = Xu @ F[:, :mu, mu:]                       # (L_UU')^-1 L_sU' = W_UU^-1 W_Us
             self.Acl[b0:b0 + grp.count] = grp.AL - grp.GL @ K
-            self.K.append(K)
+            self._K.append(K)
             self.Xu.append(Xu)
             b0 += grp.count
         # Per-block views for the two sequential recurrences of solve().
@@ -647,6 +800,49 @@ class Factorization:
         -------
         dz : (N + 1, n), du : (N, m), dlam : (N + 1, n)
         """
+        if self.compiled:
+            return self._solve_compiled(rz, ru, rp)
+        return self._solve_reference(rz, ru, rp)
+
+    def _solve_compiled(self, rz, ru, rp):
+        """The two passes of :meth:`_solve_reference` in the compiled kernels."""
+        n, m, steps = self.n, self.m, self.steps
+        rz, ru, rp = (np.ascontiguousarray(a, dtype=float) for a in (rz, ru, rp))
+        nb = self.P.shape[0] - 1
+        p = np.zeros((nb + 1, n))
+        Ys, ends, firsts = [None] * len(self.groups), [None] * len(self.groups), []
+        b0 = nb
+        for g in range(len(self.groups) - 1, -1, -1):
+            grp = self.groups[g]
+            b0 -= grp.count
+            Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
+            Ys[g], ends[g] = np.empty((grp.count, grp.mu)), np.empty((grp.count, n))
+            if any(tvs) or tvT:
+                _qp_kernel.backward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
+                                    rz, ru, rp, self.P, p, b0, Ys[g], ends[g])
+            else:
+                _qp_kernel.backward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
+                                           grp.length, rz, ru, rp, self.P, p, b0, Ys[g], ends[g])
+            firsts.append(b0)
+        s = np.zeros((nb + 1, n))
+        dz = np.zeros((steps + 1, n))
+        du = np.empty((steps, m))
+        dlam = np.zeros((steps + 1, n))
+        for g, b0 in zip(range(len(self.groups)), reversed(firsts), strict=True):
+            grp = self.groups[g]
+            Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
+            if any(tvs) or tvT:
+                _qp_kernel.forward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
+                                   rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz, du, dlam)
+            else:
+                _qp_kernel.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
+                                          grp.length, rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz,
+                                          du, dlam)
+        dlam[0] = p[0]
+        return dz, du, dlam
+
+    def _solve_reference(self, rz, ru, rp):
+        """:meth:`solve` with numpy: the reference."""
         n, m, steps = self.n, self.m, self.steps
         nb = self.Acl.shape[0]
         # Batched over blocks: the propagated residuals rho, the block's linear terms and
@@ -888,7 +1084,7 @@ def _classify(problem: BoxLQ, u, wl, wu):
 
 
 def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, budget: int,
-                      cautious: bool = False):
+                      cautious: bool = False, compiled: bool = False, root=None):
     """Primal-dual active-set steps from the active set ``(low, up)``.
 
     Each step pins the active inputs at their bounds, solves the remaining
@@ -908,7 +1104,8 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         pinned = np.where(low, lo, np.where(up, hi, u))
         r_u, r_z, r_p = _residuals(problem, pinned, z, lam, 0.0, 0.0)
         r_u[fixed] = 0.0
-        dz, du, dlam = Factorization(groups, np.where(fixed, _PINNED, 0.0), HN).solve(r_z, r_u, r_p)
+        dz, du, dlam = Factorization(groups, np.where(fixed, _PINNED, 0.0), HN, compiled=compiled,
+                                     terminal_root=root).solve(r_z, r_u, r_p)
         u = np.where(fixed, pinned, pinned + du)
         z, lam = z + dz, lam + dlam
         inside = np.clip(u, lo, hi)
@@ -938,7 +1135,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
 
 def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int | None = None,
           warm: BoxLQSolution | None = None, condenser: Condenser | None = None,
-          warn: bool = True) -> BoxLQSolution:
+          warn: bool = True, compiled: bool | None = None) -> BoxLQSolution:
     """Solve a :class:`BoxLQ` by Mehrotra's predictor-corrector interior point method.
 
     Parameters
@@ -963,6 +1160,11 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         (``Phi, Gamma, Hz, Hu``; for a time-invariant model, any N).
     warn : bool
         Warn (:class:`ConvergenceWarning`) when the tolerance is not reached.
+    compiled : bool, optional
+        Run the block recursion in the compiled kernels (:mod:`r50lib._qp_kernel`, numba)
+        or, False, in the NumPy reference implementation; both give the same answer to
+        rounding. By default the kernels when numba is available (else the reference
+        path, with a warning once per process that it is slower).
 
     Returns
     -------
@@ -973,9 +1175,11 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
     Raises
     ------
     ValueError
-        For a bad ``tol``, ``max_iter``, ``warm`` or ``condenser`` (before any work).
+        For a bad ``tol``, ``max_iter``, ``warm``, ``condenser`` or ``compiled`` (before any
+        work).
     """
     start = time.perf_counter()
+    compiled = _compiled(compiled)
     if not (isinstance(tol, float | int) and np.isfinite(tol) and tol > 0):
         raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
@@ -990,6 +1194,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
                          f"got inputs of shape {warm.u.shape}")
     groups = condenser._groups(N)
     HN = _terminal_hessian(problem)
+    root = None if HN is None else _psd_root(HN)         # the terminal cost-to-go, once
     lo, hi = problem.lower, problem.upper
     it, converged, found = 0, False, None
     if warm is not None:
@@ -998,11 +1203,12 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         found, it = _active_set_steps(problem, groups, *_classify(problem, warm.u, warm.w_lower,
                                                                      warm.w_upper),
                                       warm.u, z, warm.lam, tol, min(_WARM_STEPS, max_iter),
-                                      cautious=True)
+                                      cautious=True, compiled=compiled, root=root)
         if found is None:
             u, z, lam, wl, wu = _warm_point(problem, warm)
     else:
-        u, z, lam, wl, wu = _starting_point(problem, Factorization(groups, np.zeros((N, m)), HN))
+        u, z, lam, wl, wu = _starting_point(problem, Factorization(groups, np.zeros((N, m)), HN,
+                                                                   compiled=compiled, terminal_root=root))
     if found is None:
         n_c = 2 * u.size
         # The slacks are carried (not recomputed from u): near a bound u - lower loses
@@ -1024,14 +1230,15 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
             if settled and not np.array_equal(key, tried):
                 tried = key
                 found, used = _active_set_steps(problem, groups, low, up, u, z, lam, tol,
-                                                min(_ACTIVE_SET_STEPS, max_iter - it))
+                                                min(_ACTIVE_SET_STEPS, max_iter - it),
+                                                compiled=compiled, root=root)
                 it += used
                 if found is not None or it >= max_iter:
                     break
             previous = key
             it += 1
             mu = (np.sum(sl * wl) + np.sum(su * wu)) / n_c
-            fac = Factorization(groups, wl / sl + wu / su, HN)
+            fac = Factorization(groups, wl / sl + wu / su, HN, compiled=compiled, terminal_root=root)
             point = (sl, su, wl, wu)
             # Predictor (affine scaling) ...
             _, du, _, dwl, dwu = _direction(fac, residuals, point, (sl * wl, su * wu))

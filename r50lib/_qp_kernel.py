@@ -1,0 +1,490 @@
+"""Compiled block recursion of the structured QP solver (:mod:`r50lib.qp`), with numba.
+
+The square-root Riccati recursion over condensed blocks and its two sequential passes
+(:class:`r50lib.qp.Factorization`) run here as plain loops compiled by numba, so a block
+costs its arithmetic and no Python-level call. The NumPy implementation in :mod:`r50lib.qp`
+stays the reference: the tests require the two to agree to 1e-12 relative.
+
+Every kernel works on one group of equal-length blocks (``qp._Group``) with the
+conventions of the reference: a block's Newton matrix ``W = C0 + T' P T + diag(Sigma, 0)``
+is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, read in
+C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
+is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
+(``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the
+passes apply it by triangular solves.
+
+When numba cannot be imported (or the environment variable ``R50LIB_NO_NUMBA`` is set to
+a non-empty value other than ``0``), :data:`AVAILABLE` is False, :func:`warn_slow` says
+once that the solver runs on the slower reference path, and nothing here is called.
+Compiled code is cached on disk next to this file, or in numba's user-wide cache (or
+``NUMBA_CACHE_DIR``) when the package folder is read-only; with no writable place, the
+kernels are compiled in memory at the first call of each process.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+
+__all__ = ["AVAILABLE", "REASON", "warn_slow", "factor", "gains", "backward", "forward",
+           "backward_shared", "forward_shared"]
+
+
+def _load():
+    flag = os.environ.get("R50LIB_NO_NUMBA", "")
+    if flag not in ("", "0"):
+        return None, "R50LIB_NO_NUMBA is set"
+    try:
+        import numba
+        from numba.np.linalg import _BLAS, _LAPACK
+
+        # BLAS and LAPACK as numba's own np.dot and np.linalg.cholesky call them (scipy's
+        # libraries), without their copies and exceptions.
+        gemm = _BLAS().numba_xxgemm(numba.float64)
+        potrf = _LAPACK().numba_xxpotrf(numba.float64)
+    except Exception as exc:            # also a numba that does not load with this numpy
+        return None, None, None, f"numba cannot be imported ({exc})"
+    return numba, gemm, potrf, ""
+
+
+_numba, _gemm, _potrf, REASON = _load()
+_KIND = ord("d")
+_N, _T, _LOWER = ord("n"), ord("t"), ord("L")
+#: True when the compiled kernels are used by :mod:`r50lib.qp`.
+AVAILABLE = _numba is not None
+_warned = False
+
+
+def warn_slow() -> None:
+    """Say once per process that the QP solver runs on its NumPy reference path."""
+    global _warned
+    if not _warned:
+        _warned = True
+        warnings.warn(f"r50lib.qp runs on its slower NumPy reference path: {REASON}; install "
+                      f"numba for the compiled block recursion", RuntimeWarning, stacklevel=3)
+
+
+#: Compiler options: no Python-style division checks (a zero pivot is caught before any
+#: division), and sums that may be reordered and fused (the rounding of any order is
+#: as good; NaN and infinity keep their meaning).
+_OPTIONS = {"nogil": True, "error_model": "numpy", "fastmath": {"reassoc", "contract", "nsz"}}
+
+
+def _jit(fn):
+    """``numba.njit`` with an on-disk cache where one can be written (else in memory)."""
+    if _numba is None:
+        return fn
+    try:
+        return _numba.njit(cache=True, **_OPTIONS)(fn)
+    except RuntimeError:                # no writable cache location for this file
+        return _numba.njit(cache=False, **_OPTIONS)(fn)
+
+
+@_jit
+def factor(T, C0, tv, sigma, root, first, F, P):
+    """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
+
+    Parameters
+    ----------
+    T : (cT, n, mu + n) numpy.ndarray
+        ``[G_l, A_l]`` of every block (``cT`` = count when ``tv``, else 1).
+    C0 : (cT, mu + n, mu + n) numpy.ndarray
+        Block Hessians.
+    tv : bool
+        True when ``T`` and ``C0`` have one entry per block.
+    sigma : (count, mu) numpy.ndarray
+        Barrier diagonal of the block inputs.
+    root : (n, n) numpy.ndarray
+        On entry ``R`` with ``R' R`` the cost-to-go Hessian after block ``first`` (any
+        square root; all zero for none); on exit the root at block 0's start (upper
+        triangular).
+    first : int
+        The block to start from.
+    F : (count, mu + n, mu + n) numpy.ndarray
+        Out: the upper factors (only their upper triangles are meaningful).
+    P : (count, n, n) numpy.ndarray
+        Out: the cost-to-go Hessians at the block starts.
+
+    Returns
+    -------
+    int
+        -1 when every block was factored; ``i >= 0`` when the trailing part of block
+        ``i``'s factorization broke down (its ``P`` is only semi-definite: the caller
+        refactors it and resumes at ``i - 1``); ``-2 - i`` when its input part is not
+        positive definite.
+    """
+    n = T.shape[1]
+    M = T.shape[2]
+    mu = M - n
+    Y = np.empty((n, M))
+    one = np.ones(1)
+    zero = np.zeros(1)
+    for i in range(first, -1, -1):
+        ti = i if tv else 0
+        W = F[i]
+        W[:, :] = C0[ti]
+        # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
+        # its transpose: Y^T = T^T R^T and W^T += Y^T Y.
+        _gemm(_KIND, _N, _N, M, n, n, one.ctypes, T[ti].ctypes, M, root.ctypes, n, zero.ctypes,
+              Y.ctypes, M)
+        _gemm(_KIND, _N, _T, M, M, n, one.ctypes, Y.ctypes, M, Y.ctypes, M, one.ctypes,
+              W.ctypes, M)
+        for c in range(mu):
+            W[c, c] += sigma[i, c]
+        # W = F' F: LAPACK's lower factor of W^T is F^T, i.e. F in the upper triangle.
+        info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
+        if info != 0:
+            return i if info > mu else -2 - i
+        # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
+        for a in range(n):
+            for c in range(n):
+                P[i, a, c] = 0.0
+        for b in range(n):
+            for a in range(b, n):
+                f = W[mu + b, mu + a]
+                for c in range(b, n):
+                    P[i, a, c] += f * W[mu + b, mu + c]
+        for a in range(n):
+            for c in range(n):
+                root[a, c] = W[mu + a, mu + c] if c >= a else 0.0
+    return -1
+
+
+@_jit
+def gains(F, n):
+    """The feedback ``K = F_UU^-1 F_Us`` of every block (count, mu, n), by back substitution."""
+    count, M = F.shape[0], F.shape[1]
+    mu = M - n
+    K = np.empty((count, mu, n))
+    for i in range(count):
+        for r in range(mu - 1, -1, -1):
+            for a in range(n):
+                K[i, r, a] = F[i, r, mu + a]
+            for c in range(r + 1, mu):
+                f = F[i, r, c]
+                for a in range(n):
+                    K[i, r, a] -= f * K[i, c, a]
+            d = F[i, r, r]
+            for a in range(n):
+                K[i, r, a] /= d
+    return K
+
+
+@_jit
+def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pall, b0, Yk, rho_end):
+    """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
+
+    Per block (last first), with ``rho`` the primal residuals propagated from a zero
+    block start: the block gradient ``qU`` and ``qs`` (adjoint recursion inside the
+    block), ``v = P_{b+1} rho_end + p_{b+1}``, ``y = F_UU^-T (qU + G_l' v)`` (stored in
+    ``Yk``) and the cost-to-go gradient ``p_b = A_l' v + qs - F_Us' y``.
+    ``Phi, Gamma, Hz`` are (c, l, ...) stage arrays, per block and stage where
+    ``tvs[0..2]``, else (1, 1, ...); ``pall[b0 + count]`` is given on entry.
+    """
+    count = F.shape[0]
+    n = Phi.shape[2]
+    m = Gamma.shape[3]
+    M = F.shape[1]
+    mu = M - n
+    rho = np.empty((length, n))
+    adj = np.empty((length, n))
+    g = np.empty(n)
+    qU = np.empty(mu)
+    qs = np.empty(n)
+    v = np.empty(n)
+    for i in range(count - 1, -1, -1):
+        b = b0 + i
+        k0 = start + i * length
+        ti = i if tvT else 0
+        # rho_0 = r_0, rho_j = Phi_j rho_{j-1} + r_j
+        for a in range(n):
+            rho[0, a] = rp[k0, a]
+        for j in range(1, length):
+            Pj = Phi[i if tvs[0] else 0, j if tvs[0] else 0]
+            for a in range(n):
+                acc = rp[k0 + j, a]
+                for c in range(n):
+                    acc += Pj[a, c] * rho[j - 1, c]
+                rho[j, a] = acc
+        # adjoint: a_j = Hz_j rho_j + rz_j + Phi_{j+1}' a_{j+1}; qs = Phi_0' a_0
+        for j in range(length - 1, -1, -1):
+            Hj = Hz[i if tvs[2] else 0, j if tvs[2] else 0]
+            for a in range(n):
+                acc = rz[k0 + j, a]
+                for c in range(n):
+                    acc += Hj[a, c] * rho[j, c]
+                g[a] = acc
+            if j < length - 1:
+                Pn = Phi[i if tvs[0] else 0, j + 1 if tvs[0] else 0]
+                for c in range(n):
+                    x = adj[j + 1, c]
+                    for a in range(n):
+                        g[a] += Pn[c, a] * x
+            for a in range(n):
+                adj[j, a] = g[a]
+        P0 = Phi[i if tvs[0] else 0, 0]
+        for a in range(n):
+            qs[a] = 0.0
+        for c in range(n):
+            x = adj[0, c]
+            for a in range(n):
+                qs[a] += P0[c, a] * x
+        for j in range(length):
+            Gj = Gamma[i if tvs[1] else 0, j if tvs[1] else 0]
+            for q in range(m):
+                qU[j * m + q] = ru[k0 + j, q]
+            for c in range(n):
+                x = adj[j, c]
+                for q in range(m):
+                    qU[j * m + q] += Gj[c, q] * x
+        # v = P_{b+1} rho_end + p_{b+1}
+        for a in range(n):
+            rho_end[i, a] = rho[length - 1, a]
+        for a in range(n):
+            acc = pall[b + 1, a]
+            for c in range(n):
+                acc += Pall[b + 1, a, c] * rho[length - 1, c]
+            v[a] = acc
+        # rhs = qU + G_l' v, then y = F_UU^-T rhs (forward substitution)
+        for c in range(n):
+            x = v[c]
+            for q in range(mu):
+                qU[q] += T[ti, c, q] * x
+        Fi = F[i]
+        for r in range(mu):
+            acc = qU[r]
+            for c in range(r):
+                acc -= Fi[c, r] * Yk[i, c]
+            Yk[i, r] = acc / Fi[r, r]
+        # p_b = A_l' v + qs - F_Us' y
+        for a in range(n):
+            pall[b, a] = qs[a]
+        for c in range(n):
+            x = v[c]
+            for a in range(n):
+                pall[b, a] += T[ti, c, mu + a] * x
+        for r in range(mu):
+            x = Yk[i, r]
+            for a in range(n):
+                pall[b, a] -= Fi[r, mu + a] * x
+
+
+@_jit
+def forward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+            sall, dz, du, dlam):
+    """Forward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
+
+    Per block, from its start ``s = sall[b]``: the inputs ``U = -F_UU^-1 (F_Us s + y)``,
+    the states inside the block, the next start ``s_{b+1} = A_l s + G_l U + rho_end`` and
+    the costates (adjoint recursion from ``P_{b+1} s_{b+1} + p_{b+1}``). Writes the
+    stages ``start .. start + count * length`` of ``dz``, ``du`` and ``dlam`` (whose row
+    ``k + 1`` is stage ``k``'s next state and costate).
+    """
+    count = F.shape[0]
+    n = Phi.shape[2]
+    m = Gamma.shape[3]
+    M = F.shape[1]
+    mu = M - n
+    U = np.empty(mu)
+    x = np.empty(n)
+    nxt = np.empty(n)
+    g = np.empty(n)
+    for i in range(count):
+        b = b0 + i
+        k0 = start + i * length
+        ti = i if tvT else 0
+        Fi = F[i]
+        # U = -F_UU^-1 (F_Us s + y), back substitution
+        for r in range(mu - 1, -1, -1):
+            acc = Yk[i, r]
+            for a in range(n):
+                acc += Fi[r, mu + a] * sall[b, a]
+            for c in range(r + 1, mu):
+                acc -= Fi[r, c] * U[c]
+            U[r] = acc / Fi[r, r]
+        for r in range(mu):
+            U[r] = -U[r]
+        for j in range(length):
+            for q in range(m):
+                du[k0 + j, q] = U[j * m + q]
+        # states inside the block
+        for a in range(n):
+            x[a] = sall[b, a]
+        for j in range(length):
+            Pj = Phi[i if tvs[0] else 0, j if tvs[0] else 0]
+            Gj = Gamma[i if tvs[1] else 0, j if tvs[1] else 0]
+            for a in range(n):
+                acc = rp[k0 + j, a]
+                for c in range(n):
+                    acc += Pj[a, c] * x[c]
+                for q in range(m):
+                    acc += Gj[a, q] * U[j * m + q]
+                dz[k0 + j + 1, a] = acc
+            for a in range(n):
+                x[a] = dz[k0 + j + 1, a]
+        # s_{b+1} = A_l s + G_l U + rho_end
+        for a in range(n):
+            acc = rho_end[i, a]
+            for c in range(mu):
+                acc += T[ti, a, c] * U[c]
+            for c in range(n):
+                acc += T[ti, a, mu + c] * sall[b, c]
+            sall[b + 1, a] = acc
+        # costates: lam_{l-1} = g_{l-1} + P_{b+1} s_{b+1} + p_{b+1}; lam_j = g_j + Phi_{j+1}' lam_{j+1}
+        for a in range(n):
+            acc = pall[b + 1, a]
+            for c in range(n):
+                acc += Pall[b + 1, a, c] * sall[b + 1, c]
+            nxt[a] = acc
+        for j in range(length - 1, -1, -1):
+            Hj = Hz[i if tvs[2] else 0, j if tvs[2] else 0]
+            for a in range(n):
+                acc = rz[k0 + j, a]
+                for c in range(n):
+                    acc += Hj[a, c] * dz[k0 + j + 1, c]
+                g[a] = acc
+            if j == length - 1:
+                for a in range(n):
+                    g[a] += nxt[a]
+            else:
+                Pn = Phi[i if tvs[0] else 0, j + 1 if tvs[0] else 0]
+                for c in range(n):
+                    y = dlam[k0 + j + 2, c]
+                    for a in range(n):
+                        g[a] += Pn[c, a] * y
+            for a in range(n):
+                dlam[k0 + j + 1, a] = g[a]
+
+
+@_jit
+def backward_shared(Phi, Gamma, Hz, T, F, start, length, rz, ru, rp, Pall, pall, b0, Yk, rho_end):
+    """:func:`backward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
+
+    The within-block recursions run for all blocks of the group at once, one matrix
+    product per stage of a block (BLAS), and only the block recursion is a loop.
+    """
+    count = F.shape[0]
+    n = Phi.shape[0]
+    m = Gamma.shape[1]
+    M = F.shape[1]
+    mu = M - n
+    cl = count * length
+    ld = length * n
+    one = np.ones(1)
+    zero = np.zeros(1)
+    # Rows i * length + j are stage j of block i (column-major: n x count, leading dim ld).
+    rho = rp[start:start + cl].copy()
+    for j in range(1, length):
+        _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, rho[j - 1:].ctypes, ld,
+              one.ctypes, rho[j:].ctypes, ld)
+    adj = rz[start:start + cl].copy()
+    _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, rho.ctypes, n, one.ctypes,
+          adj.ctypes, n)
+    for j in range(length - 2, -1, -1):
+        _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj[j + 1:].ctypes, ld,
+              one.ctypes, adj[j:].ctypes, ld)
+    qs = np.empty((count, n))
+    _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj.ctypes, ld, zero.ctypes,
+          qs.ctypes, n)
+    qU = ru[start:start + cl].copy()
+    _gemm(_KIND, _N, _N, m, cl, n, one.ctypes, Gamma.ctypes, m, adj.ctypes, n, one.ctypes,
+          qU.ctypes, m)
+    qU = qU.reshape((count, mu))
+    v = np.empty(n)
+    for i in range(count - 1, -1, -1):
+        b = b0 + i
+        last = i * length + length - 1
+        for a in range(n):
+            rho_end[i, a] = rho[last, a]
+        for a in range(n):
+            acc = pall[b + 1, a]
+            for c in range(n):
+                acc += Pall[b + 1, a, c] * rho[last, c]
+            v[a] = acc
+        for c in range(n):
+            x = v[c]
+            for q in range(mu):
+                qU[i, q] += T[0, c, q] * x
+        Fi = F[i]
+        for r in range(mu):
+            acc = qU[i, r]
+            for c in range(r):
+                acc -= Fi[c, r] * Yk[i, c]
+            Yk[i, r] = acc / Fi[r, r]
+        for a in range(n):
+            pall[b, a] = qs[i, a]
+        for c in range(n):
+            x = v[c]
+            for a in range(n):
+                pall[b, a] += T[0, c, mu + a] * x
+        for r in range(mu):
+            x = Yk[i, r]
+            for a in range(n):
+                pall[b, a] -= Fi[r, mu + a] * x
+
+
+@_jit
+def forward_shared(Phi, Gamma, Hz, T, F, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+                   sall, dz, du, dlam):
+    """:func:`forward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
+
+    The block starts and inputs are a loop over the blocks; the states and costates
+    inside the blocks then run for all blocks at once (one matrix product per stage).
+    """
+    count = F.shape[0]
+    n = Phi.shape[0]
+    m = Gamma.shape[1]
+    M = F.shape[1]
+    mu = M - n
+    cl = count * length
+    ld = length * n
+    one = np.ones(1)
+    Us = np.empty((count, mu))
+    nxt = np.empty((count, n))
+    for i in range(count):
+        b = b0 + i
+        Fi = F[i]
+        for r in range(mu - 1, -1, -1):
+            acc = Yk[i, r]
+            for a in range(n):
+                acc += Fi[r, mu + a] * sall[b, a]
+            for c in range(r + 1, mu):
+                acc -= Fi[r, c] * Us[i, c]
+            Us[i, r] = acc / Fi[r, r]
+        for r in range(mu):
+            Us[i, r] = -Us[i, r]
+        for a in range(n):
+            acc = rho_end[i, a]
+            for c in range(mu):
+                acc += T[0, a, c] * Us[i, c]
+            for c in range(n):
+                acc += T[0, a, mu + c] * sall[b, c]
+            sall[b + 1, a] = acc
+        for a in range(n):
+            acc = pall[b + 1, a]
+            for c in range(n):
+                acc += Pall[b + 1, a, c] * sall[b + 1, c]
+            nxt[i, a] = acc
+    U = Us.reshape((cl, m))
+    du[start:start + cl] = U
+    Z = rp[start:start + cl].copy()
+    _gemm(_KIND, _T, _N, n, cl, m, one.ctypes, Gamma.ctypes, m, U.ctypes, m, one.ctypes,
+          Z.ctypes, n)
+    _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, sall[b0:].ctypes, n,
+          one.ctypes, Z.ctypes, ld)
+    for j in range(1, length):
+        _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, Z[j - 1:].ctypes, ld,
+              one.ctypes, Z[j:].ctypes, ld)
+    dz[start + 1:start + 1 + cl] = Z
+    lam = rz[start:start + cl].copy()
+    _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, Z.ctypes, n, one.ctypes,
+          lam.ctypes, n)
+    for i in range(count):
+        for a in range(n):
+            lam[i * length + length - 1, a] += nxt[i, a]
+    for j in range(length - 2, -1, -1):
+        _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, lam[j + 1:].ctypes, ld,
+              one.ctypes, lam[j:].ctypes, ld)
+    dlam[start + 1:start + 1 + cl] = lam
