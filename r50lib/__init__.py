@@ -34,7 +34,9 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
 
 ====  ==========================================  =======================================
  1    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
-      ``digits``                                  how many digits a shown number keeps
+      ``digits``, ``_qp_kernel``                  how many digits a shown number keeps;
+                                                  the QP solver's compiled block
+                                                  recursion (numba)
  2    ``model``, ``frames``, ``discretize``,      the R-50 model (eqs. 1-14, appendix),
       ``riccati``, ``qp``, ``_output``            eqs. 57-58, zero-order hold, eqs.
                                                   15-33, the box-constrained LQ solver,
