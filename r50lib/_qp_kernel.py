@@ -35,7 +35,7 @@ __all__ = ["AVAILABLE", "REASON", "warn_slow", "factor", "gains", "backward", "f
 def _load():
     flag = os.environ.get("R50LIB_NO_NUMBA", "")
     if flag not in ("", "0"):
-        return None, "R50LIB_NO_NUMBA is set"
+        return None, None, None, "R50LIB_NO_NUMBA is set"
     try:
         import numba
         from numba.np.linalg import _BLAS, _LAPACK

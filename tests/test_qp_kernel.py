@@ -1,0 +1,156 @@
+"""The compiled block recursion (r50lib._qp_kernel) against the NumPy reference of r50lib.qp.
+
+The two implementations of a Newton step must agree to 1e-12 relative on random
+time-invariant and time-varying problems (every branch: terminal cost or none, a
+singular cost-to-go, blocks of one stage, a shorter last block); whole solves must take
+the same iterations to the same answer; and without numba the package must still solve,
+on the reference path, saying so once.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from test_qp import random_ltv_problem, random_problem
+
+from r50lib import _qp_kernel, qp
+
+pytestmark = pytest.mark.skipif(not _qp_kernel.AVAILABLE,
+                                reason=f"the compiled kernels are not available: {_qp_kernel.REASON}")
+
+
+def _relative(a, b) -> float:
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def _step(problem, block, sigma, rhs, compiled):
+    cond = qp.Condenser.for_problem(problem, block)
+    HN = None if problem.terminal is None else problem.terminal[0]
+    return cond.factor(sigma, HN, compiled=compiled).solve(*rhs)
+
+
+def _draws(problem, seed):
+    N, (n, m) = problem.steps, problem.Gamma.shape[-2:]
+    rng = np.random.default_rng(seed)
+    sigma = rng.uniform(0, 5, size=(N, m))
+    return sigma, (rng.normal(size=(N, n)), rng.normal(size=(N, m)), rng.normal(size=(N, n)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("block, rtol", [(1, 1e-12), (3, 1e-12), (qp.BLOCK_VARYING, 1e-12),
+                                         (qp.BLOCK_INVARIANT, 1e-12), (37, 1e-10)])
+@pytest.mark.parametrize("kind", ["lti", "lti terminal", "lti zero Hz", "ltv", "ltv no terminal"])
+def test_newton_step_agrees_with_the_reference(kind, block, rtol, seed):
+    # The default block lengths and shorter ones agree to 1e-12 (measured: at most 2.2e-13
+    # over six seeds); longer blocks of these slightly unstable plants are worse
+    # conditioned and both implementations' rounding grows with it (measured: 1e-11 at 37).
+    N = 97                                          # every block length but 1 leaves a shorter last one
+    if kind.startswith("lti"):
+        problem = random_problem(seed, n=6, m=3, N=N, terminal="terminal" in kind)
+        if "zero Hz" in kind:                       # every cost-to-go singular: the fallback
+            problem = qp.BoxLQ(**{**problem.__dict__, "Hz": np.zeros_like(problem.Hz)})
+    else:
+        problem = random_ltv_problem(seed, n=6, m=3, N=N, terminal="no terminal" not in kind)
+    sigma, rhs = _draws(problem, 100 + seed)
+    fast = _step(problem, block, sigma, rhs, True)
+    reference = _step(problem, block, sigma, rhs, False)
+    for a, b, name in zip(fast, reference, ("dz", "du", "dlam"), strict=True):
+        assert _relative(a, b) <= rtol, name
+
+
+def test_the_pinned_inputs_of_an_active_set_step_agree():
+    # The active-set steps pin inputs with a 1e100 barrier diagonal.
+    problem = random_problem(3, n=6, m=3, N=60, terminal=True)
+    sigma, rhs = _draws(problem, 7)
+    sigma[np.random.default_rng(8).random(sigma.shape) < 0.4] = 1e100
+    fast = _step(problem, 10, sigma, rhs, True)
+    reference = _step(problem, 10, sigma, rhs, False)
+    for a, b in zip(fast, reference, strict=True):
+        assert _relative(a, b) <= 1e-12
+
+
+@pytest.mark.parametrize("kind", ["lti", "ltv"])
+def test_whole_solves_take_the_same_iterations_to_the_same_answer(kind):
+    if kind == "lti":
+        problem = random_problem(4, n=6, m=3, N=300, terminal=True)
+    else:
+        problem = random_ltv_problem(5, n=6, m=3, N=300)
+    fast = qp.solve(problem, tol=1e-10, compiled=True)
+    reference = qp.solve(problem, tol=1e-10, compiled=False)
+    assert fast.converged and reference.converged
+    # Same path of iterates (to rounding), so the same iteration count and inputs; the
+    # costates are only as unique as the dual residual at tol, and are compared per
+    # Newton step above.
+    assert fast.iterations == reference.iterations
+    assert _relative(fast.u, reference.u) <= 1e-9
+    f_fast, f_ref = problem.objective(fast.z, fast.u), problem.objective(reference.z, reference.u)
+    assert abs(f_fast - f_ref) <= 1e-12 * abs(f_ref)
+    assert max(fast.residual, reference.residual) <= 1e-10
+
+
+def test_windows_share_their_condensed_blocks_without_changing_them():
+    # A window condensed from the whole problem's block store equals one condensed anew.
+    full = random_ltv_problem(6, n=6, m=3, N=80, terminal=False)
+    sol = None
+    for k in range(0, 12):
+        window = full.window(k, k + 40, full.z0)
+        stored = qp.solve(window, tol=1e-10, warm=None if sol is None else qp.shift(sol, window))
+        fresh = qp.solve(window, tol=1e-10, warm=None if sol is None else qp.shift(sol, window),
+                         condenser=qp.Condenser(window.Phi, window.Gamma, window.Hz, window.Hu,
+                                                qp.BLOCK_VARYING))
+        np.testing.assert_array_equal(stored.u, fresh.u)
+        np.testing.assert_array_equal(stored.lam, fresh.lam)
+        sol = stored
+
+
+def test_a_bad_compiled_argument_is_refused():
+    problem = random_problem(9)
+    with pytest.raises(ValueError, match="compiled must be True, False or None"):
+        qp.solve(problem, compiled="yes")
+
+
+_WITHOUT = textwrap.dedent("""
+    import sys, warnings
+    {prelude}
+    import numpy as np
+    from r50lib import _qp_kernel, qp
+    problem = qp.BoxLQ(Phi=np.array([[1.0, 0.1], [0.0, 1.0]]), Gamma=np.array([[0.0], [0.1]]),
+                       z0=np.array([1.0, 0.0]), Hz=np.eye(2), hz=np.zeros((30, 2)), Hu=np.eye(1),
+                       lower=-np.ones(1), upper=np.ones(1))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        first = qp.solve(problem, tol=1e-10)
+        second = qp.solve(problem, tol=1e-10)
+    notes = [str(w.message) for w in caught if "reference path" in str(w.message)]
+    try:
+        qp.solve(problem, compiled=True)
+        refused = "no"
+    except ValueError as exc:
+        refused = str(exc)
+    print(_qp_kernel.AVAILABLE, first.converged and second.converged, len(notes))
+    print(notes[0] if notes else "")
+    print(refused)
+""")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["variable", "import fails"])
+def test_without_numba_the_reference_path_solves_and_says_so_once(how):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    env.pop("R50LIB_NO_NUMBA", None)
+    prelude = ""
+    if how == "variable":
+        env["R50LIB_NO_NUMBA"] = "1"
+    else:
+        prelude = "sys.modules['numba'] = None   # import numba now raises ImportError"
+    out = subprocess.run([sys.executable, "-c", _WITHOUT.format(prelude=prelude)], env=env,
+                         capture_output=True, text=True, timeout=300, check=True).stdout.splitlines()
+    assert out[0] == "False True 1"
+    assert "slower NumPy reference path" in out[1]
+    assert ("R50LIB_NO_NUMBA" if how == "variable" else "numba cannot be imported") in out[1]
+    assert "compiled=True needs the compiled kernels" in out[2]
