@@ -291,7 +291,21 @@ def _checked_terminal(terminal, n: int) -> tuple[np.ndarray, np.ndarray]:
         HN, hN = terminal
     except (TypeError, ValueError):
         raise ValueError("terminal must be a pair (HN, hN)") from None
-    return (as_weight(as_finite_array(HN, "terminal HN", ndim=2), n, "terminal HN", definite=False),
+    HN = as_finite_array(HN, "terminal HN", ndim=2)
+    if HN.shape == (n, n):
+        # The check of as_weight (symmetric, no eigenvalue below -1e-12 scale n) by one
+        # Cholesky factorization, which is cheaper than its eigenvalues: a receding-horizon
+        # window checks its terminal cost at every step. The full check decides otherwise.
+        scale = max(1.0, float(np.max(np.abs(HN))))
+        if float(np.max(np.abs(HN - HN.T))) <= 1e-12 * scale:
+            sym = 0.5 * (HN + HN.T)
+            try:
+                np.linalg.cholesky(sym + (1e-12 * scale * n) * np.eye(n))
+            except np.linalg.LinAlgError:
+                pass
+            else:
+                return sym, as_finite_array(hN, "terminal hN", shape=(n,))
+    return (as_weight(HN, n, "terminal HN", definite=False),
             as_finite_array(hN, "terminal hN", shape=(n,)))
 
 
@@ -638,6 +652,14 @@ def _recurrence(mats, offsets, n: int, *, backward: bool) -> np.ndarray:
     return out
 
 
+def _terminal_root(P: np.ndarray) -> np.ndarray:
+    """``R`` with ``R' R = P``: the Cholesky factor when ``P`` is definite, else :func:`_psd_root`."""
+    try:
+        return np.linalg.cholesky(P).T
+    except np.linalg.LinAlgError:
+        return _psd_root(P)
+
+
 def _psd_root(P: np.ndarray) -> np.ndarray:
     """``R`` with ``R' R = P`` for a symmetric positive semi-definite ``P``."""
     d, V = np.linalg.eigh(0.5 * (P + P.T))
@@ -662,7 +684,7 @@ class Factorization:
         self.compiled = _compiled(compiled)
         self._K = None
         if terminal is not None and terminal_root is None:
-            terminal_root = _psd_root(terminal)
+            terminal_root = _terminal_root(terminal)
         if self.compiled:
             self._factor_compiled(sigma, terminal_root)
         else:
@@ -1194,7 +1216,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
                          f"got inputs of shape {warm.u.shape}")
     groups = condenser._groups(N)
     HN = _terminal_hessian(problem)
-    root = None if HN is None else _psd_root(HN)         # the terminal cost-to-go, once
+    root = None if HN is None else _terminal_root(HN)    # the terminal cost-to-go, once
     lo, hi = problem.lower, problem.upper
     it, converged, found = 0, False, None
     if warm is not None:

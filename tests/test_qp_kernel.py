@@ -154,3 +154,16 @@ def test_without_numba_the_reference_path_solves_and_says_so_once(how):
     assert "slower NumPy reference path" in out[1]
     assert ("R50LIB_NO_NUMBA" if how == "variable" else "numba cannot be imported") in out[1]
     assert "compiled=True needs the compiled kernels" in out[2]
+
+
+def test_the_quick_terminal_check_accepts_and_refuses_as_the_full_one():
+    problem = random_problem(10, n=4, m=2, N=8)
+    rng = np.random.default_rng(11)
+    G = rng.normal(size=(4, 3))
+    for HN in (G @ G.T, np.zeros((4, 4)), np.diag([1.0, 0.0, 2.0, 1e-14])):   # PSD, also singular
+        got = problem.window(0, 8, problem.z0, (HN, np.zeros(4))).terminal[0]
+        np.testing.assert_array_equal(got, 0.5 * (HN + HN.T))
+    for HN, why in ((np.diag([1.0, -1e-3, 1.0, 1.0]), "positive semi-definite"),
+                    (np.triu(np.ones((4, 4))), "symmetric")):
+        with pytest.raises(ValueError, match=f"terminal HN must be {why}"):
+            problem.window(0, 8, problem.z0, (HN, np.zeros(4)))
