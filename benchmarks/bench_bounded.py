@@ -4,16 +4,19 @@ Run from the repository root (the machine is usually shared: compare the ratios,
 are measured side by side in one run, not the absolute times)::
 
     python benchmarks/bench_bounded.py [--repeat 3] [--skip-ltv] [--skip-mpc] [--skip-ocp]
+                                       [--skip-first]
 
 1. Full horizon, Case 3: the paper's Case 3 weights (eta 5, Q = I17, R = I4, cruise
    model), the limits of eqs. (45)-(48), our rectangle (``paper_trajectory("rectangle")``,
    125 s) at dt = 0.05 s: N = 2,500 held inputs, 17 states, 4 inputs, tol = 1e-6.
-   :func:`r50lib.bounded.optimal` (structured interior point, best of ``repeat``) against
+   :func:`r50lib.bounded.optimal` (structured interior point, ``repeat`` runs) against
    the same problem as one generic sparse QP (``r50lib.generic_qp``) solved by
    Clarabel (interior point, sparse LDL) and OSQP (ADMM, polishing on), each through its
    own API at the same tolerance, setup + solve wall time, all single-threaded. For each:
    time, iterations, the relative gap of the cost ``J`` to the lowest one, the largest
-   bound violation; and Clarabel at tol 1e-10 as the accurate optimum (not timed).
+   bound violation; and Clarabel at tol 1e-10 as the accurate optimum (not timed). Ours
+   and Clarabel alternate ``repeat`` times; the ratio reported is the median of the
+   pairs' ratios (OSQP, about 30x slower than ours, runs once).
    Goals: >= 10x faster than Clarabel, cost within 1e-6 of the better of the two, no
    bound violation above 1e-9.
 2. Receding horizon on time-varying models: the R-50 hover model with three inertial
@@ -31,6 +34,12 @@ are measured side by side in one run, not the absolute times)::
    the cost is the same quadratic): its time, whether it succeeds, and its cost against
    ours on the same window.
 
+0. The first call: ``bounded.optimal`` on the problem of 1 in a new process, once with
+   the compiled kernels (:mod:`r50lib._qp_kernel`) already in numba's disk cache (the
+   cost of loading them) and once with an empty cache (the one-time compilation), each
+   against the second call of the same process (the steady state). Goal: the first call
+   with a warm cache at most 2x the steady state. Skipped with ``--skip-first``.
+
 OSQP and Clarabel run single-threaded (Clarabel with ``max_threads = 1``); r50lib limits
 BLAS to one thread around its solves (``threadpoolctl``). The BLAS kernel that ran is
 printed first: on machines that set ``OPENBLAS_CORETYPE`` (see the environment notes),
@@ -41,6 +50,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -82,17 +94,27 @@ def violation(u, lower, upper) -> float:
 
 
 def bench_optimal(d, ref, repeat: int) -> None:
-    best, sol = np.inf, None
-    for _ in range(repeat):
-        sol = bounded.optimal(d, ref, dt=DT, tol=TOL)
-        best = min(best, sol.solve_time)
+    # Ours and Clarabel alternate, ``repeat`` times each: the ratio of every pair is
+    # measured side by side, and the median ratio is the one reported.
+    sol = bounded.optimal(d, ref, dt=DT, tol=TOL)
     grid = ref.resample(DT)
     setup = bounded._Setup(d, grid, DT, sol.lower, sol.upper)
     problem = setup.problem(np.zeros(17), 0, grid.t.size - 1)
+    walls, clarabel, ratios = [], [], []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        sol = bounded.optimal(d, ref, dt=DT, tol=TOL)
+        walls.append(time.perf_counter() - start)
+        clarabel.append(solve_clarabel(problem, tol=TOL)[2]["solve_time"])
+        ratios.append(clarabel[-1] / walls[-1])
+    best = float(np.median(walls))
     ours = "r50lib.bounded.optimal"
-    rows = {ours: (best, sol.iterations, sol.cost, violation(sol.u, sol.lower, sol.upper), "")}
+    rows = {ours: (best, sol.iterations, sol.cost, violation(sol.u, sol.lower, sol.upper),
+                   f"median of {repeat}: " + ", ".join(f"{w:.3f}" for w in walls))}
     for name, solver in (("Clarabel", solve_clarabel), ("OSQP", solve_osqp)):
         u, z, info = solver(problem, tol=TOL)
+        if name == "Clarabel":
+            info["solve_time"] = float(np.median(clarabel))
         cost = metrics.cost(Simulation.from_states(d, grid, z, u))
         note = info["status"] + (", polished" if info.get("polished") else "")
         rows[name] = (info["solve_time"], info["iterations"], cost,
@@ -111,13 +133,15 @@ def bench_optimal(d, ref, repeat: int) -> None:
     for name, (seconds, iters, cost, viol, note) in rows.items():
         print(f"   {name:24s} {seconds:8.3f} {iters:6d} {cost:16.6f} "
               f"{(cost - lowest) / abs(lowest):+14.1e} {viol:12.1e}  {note}")
-    ratio = rows["Clarabel"][0] / best
+    ratio = float(np.median(ratios))
     better = min(rows[ours][2], rows["Clarabel"][2])
     gap = (rows[ours][2] - better) / abs(better)
     print(f"   ours: pmp_residual {sol.pmp_residual:.1e} rad, {sol.iterations} iterations "
-          f"(best of {repeat} runs)")
-    print(f"   RATIO Clarabel / ours: {ratio:.1f}x  [goal >= 10x: {'met' if ratio >= 10 else 'NOT met'}]; "
-          f"OSQP / ours: {rows['OSQP'][0] / best:.1f}x")
+          f"(wall time of the whole call, setup included: median of {repeat} runs, each "
+          f"beside a Clarabel run)")
+    print(f"   RATIO Clarabel / ours: {ratio:.1f}x, median of " + ", ".join(f"{r:.1f}" for r in ratios)
+          + f"  [goal >= 10x: {'met' if ratio >= 10 else 'NOT met'}]; "
+          f"OSQP / ours: {rows['OSQP'][0] / best:.1f}x (one OSQP run)")
     exact = rows[f"Clarabel, tol {REFERENCE_TOL:g}"][2]
     inside = min(rows[k][2] for k in (ours, "Clarabel") if rows[k][3] <= 1e-9)
     inside_gap = (rows[ours][2] - inside) / abs(inside)
@@ -127,6 +151,43 @@ def bench_optimal(d, ref, repeat: int) -> None:
           f"to the tol {REFERENCE_TOL:g} reference: "
           f"{(rows[ours][2] - exact) / abs(exact):+.1e}; bound violation of ours "
           f"{rows[ours][3]:.1e} [goal <= 1e-9: {'met' if rows[ours][3] <= 1e-9 else 'NOT met'}]")
+
+
+_FIRST_CALL = """
+import time
+start = time.perf_counter()
+from r50lib import bounded, tracking, trajectories
+from r50lib.model import r50
+imported = time.perf_counter() - start
+d = tracking.design(r50("cruise"), eta=5, Q=1, R=1)
+ref = trajectories.paper_trajectory("rectangle")
+times = []
+for _ in range(2):
+    start = time.perf_counter()
+    bounded.optimal(d, ref, dt={dt}, tol={tol})
+    times.append(time.perf_counter() - start)
+print(imported, times[0], times[1])
+"""
+
+
+def bench_first_call() -> None:
+    """Section 0: the first call in a new process, warm and empty numba cache."""
+    print("0. the first call of bounded.optimal in a new process (problem of 1; wall time of the "
+          "call, the import of r50lib apart)")
+    code = _FIRST_CALL.format(dt=DT, tol=TOL)
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        runs = {}
+        for label in ("empty cache (compiles)", "warm cache (loads)"):
+            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                                 text=True, check=True).stdout.split()
+            runs[label] = [float(v) for v in out]
+    (_, cold, steady_cold), (imported, warm, steady) = runs.values()
+    print(f"   warm cache: first call {warm:.3f} s, steady state {steady:.3f} s: "
+          f"RATIO {warm / steady:.2f}x  [goal <= 2x: {'met' if warm <= 2 * steady else 'NOT met'}]; "
+          f"import of r50lib {imported:.2f} s (numba included)")
+    print(f"   one-time compilation (empty cache): first call {cold:.3f} s, i.e. "
+          f"{cold - steady_cold:.2f} s above that process's steady state {steady_cold:.3f} s")
 
 
 def ltv_reference(samples: int) -> np.ndarray:
@@ -272,10 +333,14 @@ def main(argv=None) -> None:
     parser.add_argument("--skip-ltv", action="store_true")
     parser.add_argument("--skip-mpc", action="store_true")
     parser.add_argument("--skip-ocp", action="store_true")
+    parser.add_argument("--skip-first", action="store_true")
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error("--repeat must be >= 1")
     print(kernel())
+    print(f"QP kernels: {'compiled (numba)' if qp._qp_kernel.AVAILABLE else 'NumPy reference'}")
+    if not args.skip_first:
+        bench_first_call()
     d = case3()
     ref = paper_trajectory("rectangle")
     bench_optimal(d, ref, args.repeat)

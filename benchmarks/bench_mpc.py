@@ -19,8 +19,8 @@ hardly excites those modes).
 
 1. :func:`r50lib.mpc_tracker.mpc_tracker` (dt 0.05 s, 3 s horizon, default Bryson weights) on
    the sharp rectangle and rectangle + circle. Targets: inertial RMS error <= 4 ft in N
-   and E, finite, inside the limits of eqs. (45)-(48); median solve <= 10 ms, worst
-   <= 50 ms (``ctl.solve_times``: ``time.perf_counter`` around each window's solve inside
+   and E, finite, inside the limits of eqs. (45)-(48); median solve <= 1 ms, worst
+   <= 10 ms (``ctl.solve_times``: ``time.perf_counter`` around each window's solve inside
    the controller, single-threaded BLAS).
 2. Peers on the same paths, in the same run: the paper's saturated LQR (eq. 56; Case 3
    weights on the rectangle, Case 4 on the rectangle + circle, designed on the cruise
@@ -49,7 +49,7 @@ import time
 import warnings
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from r50lib import controller, flight, mpc_tracker, qp, sampled, tracker, trajectories
 from r50lib.cases import load_cases
@@ -62,7 +62,7 @@ HORIZON = 3.0
 SUBSTEPS = 5
 FLIGHT_DT = 0.01          # the paper's law and the flight-worthy tracker, as in notebook 08
 TARGET_RMS = 4.0
-TARGET_MEDIAN_MS, TARGET_WORST_MS = 10.0, 50.0
+TARGET_MEDIAN_MS, TARGET_WORST_MS = 1.0, 10.0
 SCAN_GOAL = 2.0
 CASE_OF = {"rectangle": 3, "rectangle_circle": 4}
 
@@ -234,6 +234,10 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-scan", action="store_true", help="skip section 5")
     args = parser.parse_args(argv)
     print(f"load average at start: {_load()} ({os.cpu_count()} cores, shared with other work)")
+    blas = ", ".join(f"{i['internal_api']} {i.get('version')} ({i.get('architecture')} kernel)"
+                     for i in threadpool_info() if i["user_api"] == "blas")
+    print(f"BLAS: {blas}; OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}; QP "
+          f"kernels: {'compiled (numba)' if qp._qp_kernel.AVAILABLE else 'NumPy reference'}")
     heli = R50()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", qp.ConvergenceWarning)    # counted in the output
