@@ -35,7 +35,13 @@ square-root form: per block one product, one symmetric rank-n update and one Cho
 factorization of the block's Newton matrix, whose trailing factor is the square root of
 the next cost-to-go Hessian (so it stays symmetric positive semi-definite by
 construction). Everything else -- the within-block propagation, the feedback gains, the
-feedforward terms -- is batched over all blocks with numpy. The recursion is the
+feedforward terms -- is batched over all blocks with numpy. That is the reference
+implementation; by default the recursion and its two passes run instead as compiled
+kernels (:mod:`r50lib._qp_kernel`, numba, calling the same BLAS and LAPACK), which agree
+with it to rounding and leave no Python-level call per block (``solve(...,
+compiled=False)`` asks for the reference, which also runs, with a warning once, where
+numba is missing). The receding-horizon windows of one time-varying problem
+(:meth:`BoxLQ.window`) condense each block of stages once and share it. The recursion is the
 numerically stable way to handle an open-loop unstable plant over a long horizon:
 states and costates are always propagated in closed loop, never by simulating an input
 sequence open loop (which grows the plant's unstable mode by ``exp(0.36 t)`` and loses
