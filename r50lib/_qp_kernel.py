@@ -28,7 +28,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "REASON", "warn_slow", "factor", "gains", "backward", "forward",
+__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "gains", "backward", "forward",
            "backward_shared", "forward_shared"]
 
 
@@ -55,6 +55,50 @@ _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 #: True when the compiled kernels are used by :mod:`r50lib.qp`.
 AVAILABLE = _numba is not None
 _warned = False
+
+
+_checked = False
+
+
+def usable() -> bool:
+    """Whether the kernels run here: :data:`AVAILABLE`, and every kernel compiled (or
+    loaded from the cache) and run once on a tiny problem, at the first call.
+
+    A numba that imports but cannot compile them (an older release, a broken install)
+    turns :data:`AVAILABLE` off with its reason, so the solver takes the reference path.
+    """
+    global _checked, AVAILABLE, REASON
+    if AVAILABLE and not _checked:
+        _checked = True
+        try:
+            _probe()
+        except Exception as exc:        # any failure to compile or run: the reference path
+            AVAILABLE, REASON = False, f"its compiled kernels fail here ({type(exc).__name__}: {exc})"
+    return AVAILABLE
+
+
+def _probe() -> None:
+    """Every kernel on a problem of 2 states, 1 input, 2 blocks of 2 stages (see :func:`usable`)."""
+    n, m, length, count = 2, 1, 2, 2
+    mu, M, N = m * length, m * length + n, length * count
+    T = np.ones((1, n, M))
+    C0 = np.eye(M)[None]
+    F, P = np.empty((count, M, M)), np.zeros((count + 1, n, n))
+    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, F, P[:count]) != -1:
+        raise RuntimeError("the probe's factorization failed")
+    gains(F, n)
+    rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
+    Y, ends, p, sall = np.empty((count, mu)), np.empty((count, n)), np.zeros((count + 1, n)), \
+        np.zeros((count + 1, n))
+    dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
+    Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
+    backward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
+    forward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False), T, False)
+    backward(*stages, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
+    forward(*stages, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
+        raise RuntimeError("the probe's Newton step is not finite")
 
 
 def warn_slow() -> None:

@@ -609,12 +609,12 @@ _STORES: dict[int, dict[int, _BlockStore]] = {}
 def _compiled(compiled: bool | None) -> bool:
     """Whether a factorization runs in the compiled kernels: ``compiled`` of :func:`solve`."""
     if compiled is None:
-        if not _qp_kernel.AVAILABLE:
+        if not _qp_kernel.usable():
             _qp_kernel.warn_slow()
         return _qp_kernel.AVAILABLE
     if not isinstance(compiled, bool | np.bool_):
         raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
-    if compiled and not _qp_kernel.AVAILABLE:
+    if compiled and not _qp_kernel.usable():
         raise ValueError(f"compiled=True needs the compiled kernels, which are not available: "
                          f"{_qp_kernel.REASON}")
     return bool(compiled)

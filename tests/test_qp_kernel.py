@@ -167,3 +167,22 @@ def test_the_quick_terminal_check_accepts_and_refuses_as_the_full_one():
                     (np.triu(np.ones((4, 4))), "symmetric")):
         with pytest.raises(ValueError, match=f"terminal HN must be {why}"):
             problem.window(0, 8, problem.z0, (HN, np.zeros(4)))
+
+
+def test_kernels_that_fail_to_compile_leave_the_reference_path(monkeypatch):
+    # A numba that imports but cannot compile or run the kernels: probed once, then the
+    # reference path, said once.
+    def broken(*args):
+        raise TypeError("no such signature")
+
+    monkeypatch.setattr(_qp_kernel, "factor", broken)
+    for name, value in (("_checked", False), ("_warned", False), ("AVAILABLE", True),
+                        ("REASON", "")):
+        monkeypatch.setattr(_qp_kernel, name, value)
+    problem = random_problem(12)
+    with pytest.warns(RuntimeWarning, match=r"reference path: its compiled kernels fail here "
+                                           r"\(TypeError: no such signature\)"):
+        sol = qp.solve(problem, tol=1e-10)
+    assert sol.converged and not _qp_kernel.AVAILABLE
+    expected = qp.solve(problem, tol=1e-10, compiled=False)
+    np.testing.assert_array_equal(sol.u, expected.u)
