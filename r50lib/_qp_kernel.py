@@ -3,7 +3,8 @@
 The square-root Riccati recursion over condensed blocks and its two sequential passes
 (:class:`r50lib.qp.Factorization`) run here as plain loops compiled by numba, so a block
 costs its arithmetic and no Python-level call. The NumPy implementation in :mod:`r50lib.qp`
-stays the reference: the tests require the two to agree to 1e-12 relative.
+stays the reference: the tests require the two to agree to 1e-12 relative. The module
+holds one concept, that recursion compiled, and the probe that says whether it runs here.
 
 Every kernel works on one group of equal-length blocks (``qp._Group``) with the
 conventions of the reference: a block's Newton matrix ``W = C0 + T' P T + diag(Sigma, 0)``
