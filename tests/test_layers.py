@@ -16,14 +16,14 @@ import r50lib
 PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
-    ("_validation", "_paths", "digits"),
+    ("_validation", "_paths", "digits", "_qp_kernel"),
     ("model", "frames", "discretize", "riccati", "qp", "_output"),
     ("trajectories", "limits", "disturbance", "_store", "generic_qp"),
     ("tracking", "metrics", "nonlinear"),
     ("simulation", "derivation", "_engine", "tradeoff", "controller", "sampled", "lq",
      "sensors", "margins", "waypoint"),
     ("bounded", "sweep", "tracker", "flight", "first_example", "exercises"),
-    ("cases", "mpc_tracker"),
+    ("cases", "mpc_tracker", "pole_weights"),
     ("plots", "claims", "robustness", "truth_cases"),
     ("reproduce", "sweep_job", "robustness_job"),
     ("cli",),
