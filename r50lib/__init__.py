@@ -57,12 +57,14 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   and measurement
  6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
       ``flight``\*, ``first_example``,            flight-worthy tracker; flights on the
-      ``exercises``                               truth model; the double integrator of
+      ``exercises``, ``estimation``\*             truth model; the double integrator of
                                                   eqs. 34-44 in closed form (the book's
                                                   first example); exercises on eqs. 15-56
-                                                  whose checks give hints
- 7    ``cases``, ``mpc_tracker``\*                Section 4's four cases and methods; the
-                                                  receding-horizon tracker
+                                                  whose checks give hints; the Kalman
+                                                  filter of the 17 states
+ 7    ``cases``, ``mpc_tracker``\*, ``lqg``\*      Section 4's four cases and methods; the
+                                                  receding-horizon tracker; a controller
+                                                  fed the filter's estimate (LQG)
  8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
       ``truth_cases``\*                           paper's claims, judged in every frame;
                                                   Monte Carlo over the model's

@@ -76,6 +76,7 @@ KINDS = {
     "paper_law": "r50lib.controller:PaperLaw",
     "tracker": "r50lib.tracker:Tracker",
     "mpc_tracker": "r50lib.mpc_tracker:MPCTracker",
+    "lqg": "r50lib.lqg:LQG",
 }
 
 

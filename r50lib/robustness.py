@@ -111,6 +111,7 @@ from ._validation import (
 )
 from .controller import PaperLaw, hover_start, paper_law
 from .frames import UP
+from .lqg import LQG
 from .nonlinear import POSITION_INDEX, R50
 from .tracker import Tracker
 from .tracking import TrackingDesign
@@ -388,12 +389,14 @@ def _controller(controller, reference):
     """The flight controller and the reference resampled to its dt."""
     if isinstance(controller, TrackingDesign):
         controller = paper_law(controller, reference)
-    as_instance(controller, "controller", (PaperLaw, Tracker),
-                "an r50lib.controller.PaperLaw or Tracker, or a TrackingDesign")
+    as_instance(controller, "controller", (PaperLaw, Tracker, LQG),
+                "an r50lib.controller.PaperLaw, Tracker or r50lib.lqg.LQG, or a TrackingDesign")
     ref = flight.check_controller(controller, reference, controller.dt)
     shipped = copy.copy(controller)   # without its design (control.StateSpace does not pickle)
     if isinstance(shipped, PaperLaw):
         shipped.design = None
+    if isinstance(shipped, LQG) and isinstance(shipped.inner, PaperLaw):
+        shipped.inner.design = None
     shipped.reset()
     return shipped, ref
 
@@ -446,6 +449,11 @@ def _fingerprint(problem: _Problem, samples: int, sigma: float, chunk_size: int,
             "label": ctl.label, "bounds": getattr(ctl, "bounds", None), "wind": problem.intensity,
             "wind_shape": None if wind is None else list(wind.shape), "altitude": problem.altitude,
             "track_bound": problem.track_bound, "condition": problem.heli.condition}
+    if isinstance(ctl, LQG):
+        meta["sensors"] = {"grade": ctl.suite.grade, "seed": ctl.seed,
+                           "noise": ctl.suite.noise.tolist(), "bias": ctl.suite.bias.tolist(),
+                           "rate_hz": ctl.suite.rate_hz.tolist(), "inner": type(ctl.inner).__name__}
+        arrays += [v for _, v in sorted(vars(ctl.inner).items()) if isinstance(v, np.ndarray)]
     return _store.fingerprint(meta, arrays)
 
 
@@ -562,7 +570,10 @@ def _run_chunk(problem: _Problem, chunk: tuple) -> pd.DataFrame:
         elif wind is None:
             wind = problem.wind
         ctl = copy.copy(problem.controller)
-        ctl.reset()
+        if isinstance(ctl, LQG):
+            ctl.reset(first)        # the sensor noise of samples first, first + 1, ...
+        else:
+            ctl.reset()
         measures = _Measures(problem.position, ctl.lower, ctl.upper, rows)
         flight.integrate(model, ctl, problem.t, np.tile(problem.x0, (rows, 1)), wind=wind,
                          substeps=problem.substeps, observer=_observer(measures, problem.t.size))
@@ -586,10 +597,12 @@ def monte_carlo(heli, controller, reference, samples=1000, sigma=0.2, seed=0, wi
     ----------
     heli : R50
         The nominal quasi-nonlinear model (unscaled); its parameters are drawn.
-    controller : r50lib.tracker.Tracker, r50lib.controller.PaperLaw or TrackingDesign
+    controller : r50lib.tracker.Tracker, r50lib.controller.PaperLaw, r50lib.lqg.LQG or TrackingDesign
         Designed on the nominal model for ``reference``; a ``TrackingDesign`` is flown as
         :func:`r50lib.controller.paper_law` (unbounded, eq. 33, dt = 0.01 s): for the saturated
-        law of Cases 3-4 pass ``paper_law(design, reference, bounds="saturate")``.
+        law of Cases 3-4 pass ``paper_law(design, reference, bounds="saturate")``. An
+        :class:`r50lib.lqg.LQG` (the estimator in the loop) gives sample ``i`` the sensor
+        noise of its row ``i`` (:class:`r50lib.sensors.Measurement`), whatever the chunks.
     reference : Reference
         The path, resampled to the controller's ``dt`` (the one it was planned for).
     samples : int

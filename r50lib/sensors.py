@@ -130,8 +130,8 @@ class Suite:
         Sample rate of each channel, Hz.
     sensors, basis, notes : tuple of str
         Per channel: the instrument, the basis of its numbers and what they rest on.
-    path : pathlib.Path
-        The file read.
+    path : pathlib.Path or None
+        The file read (None for a suite read back from a controller's file).
     """
 
     grade: str
@@ -142,7 +142,7 @@ class Suite:
     sensors: tuple[str, ...]
     basis: tuple[str, ...]
     notes: tuple[str, ...]
-    path: Path
+    path: Path | None = None
 
     def __repr__(self) -> str:
         return f"Suite({self.grade}, {len(self.names)} channels: {', '.join(self.names)})"
