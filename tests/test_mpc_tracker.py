@@ -135,8 +135,8 @@ def test_exported_configuration_rebuilds_an_identical_controller(tmp_path):
         controller.load(tmp_path / "other.json")
     data["kind"] = "nope"
     (tmp_path / "nope.json").write_text(json.dumps(data))
-    with pytest.raises(ValueError, match=r"kind 'nope'; the kinds known are \['mpc_tracker', "
-                                         r"'paper_law', 'tracker'\]"):
+    with pytest.raises(ValueError, match=r"kind 'nope'; the kinds known are \['lqg', "
+                                         r"'mpc_tracker', 'paper_law', 'tracker'\]"):
         controller.load(tmp_path / "nope.json")
 
 
