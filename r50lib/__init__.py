@@ -62,15 +62,15 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   first example); exercises on eqs. 15-56
                                                   whose checks give hints; the Kalman
                                                   filter of the 17 states
- 7    ``cases``, ``mpc_tracker``\*, ``lqg``\*      Section 4's four cases and methods; the
+ 7    ``cases``, ``mpc_tracker``\*, ``lqg``\*     Section 4's four cases and methods; the
                                                   receding-horizon tracker; a controller
                                                   fed the filter's estimate (LQG)
  8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
       ``truth_cases``\*                           paper's claims, judged in every frame;
                                                   Monte Carlo over the model's
                                                   uncertainty; the cases on the truth model
- 9    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report
-      ``robustness_job``\*
+ 9    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report;
+      ``robustness_job``\*, ``authority``\*       the smallest cyclic limit a weather takes
 10    ``cli``                                     parse the command line, call a job
 11    ``__main__``                                ``python -m r50lib``
 ====  ==========================================  =======================================

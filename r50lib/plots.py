@@ -1039,3 +1039,177 @@ def sensitivity_ranking(ranking, *, measure: str = "the RMS error", title: str |
     if title:
         fig.suptitle(title)
     return fig
+
+
+# ---------------------------------------------------------------------------------
+# Output feedback: the Kalman filter's error and the cyclic authority in turbulence.
+# ---------------------------------------------------------------------------------
+
+__all__ += ["estimation_errors", "estimation_error_bars", "authority_search"]
+
+# Imported here, with the section, so that the sections of this module stay apart.
+from .frames import wrap_angle  # noqa: E402
+from .limits import to_bounds  # noqa: E402
+from .nonlinear import NL_STATE_NAMES  # noqa: E402
+
+#: The states :func:`estimation_errors` draws by default, and the angles among them (drawn in deg).
+_ESTIMATED = ("N", "E", "D", "u", "v", "w", "phi", "theta", "psi")
+_ANGLES = ("phi", "theta", "psi", "a", "b", "c", "d")
+_RATES = ("p", "q", "r", "r_fb")
+
+
+def _state_unit(name: str) -> tuple[float, str]:
+    """The factor to the unit a person reads, and the unit, of a state of the 17."""
+    if name in _ANGLES:
+        return float(np.rad2deg(1.0)), "deg"
+    if name in _RATES:
+        return float(np.rad2deg(1.0)), "deg/s"
+    return 1.0, "ft" if name in ("N", "E", "D") else "ft/s"
+
+
+def estimation_errors(t, states, estimates, posterior=None, *, names=_ESTIMATED,
+                      title: str | None = None) -> Figure:
+    """The Kalman filter's error against time, one panel per state, with its predicted band.
+
+    Parameters
+    ----------
+    t : (N + 1,) array_like
+        s.
+    states : (N + 1, 17) array_like
+        The truth (:attr:`r50lib.flight.Flight.states`).
+    estimates : (N + 1, 17 or 20) array_like
+        The estimate (:func:`r50lib.estimation.run`); heading errors are wrapped.
+    posterior : (period, 20, 20) or (N + 1, 20, 20) array_like, optional
+        The filter's posterior covariance per phase of its sampling pattern (sample ``k``
+        at phase ``k mod period``) or per sample: the band is +/- one predicted standard
+        deviation.
+    names : sequence of str
+        States of :data:`r50lib.nonlinear.NL_STATE_NAMES` to draw (angles in degrees).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    t = np.asarray(t, float)
+    states = np.asarray(states, float)
+    est = np.asarray(estimates, float)[:, :states.shape[1]]
+    error = est - states
+    psi = NL_STATE_NAMES.index("psi")
+    error[:, psi] = wrap_angle(error[:, psi])
+    sd = None
+    if posterior is not None:
+        P = np.asarray(posterior, float)
+        var = np.diagonal(P, axis1=-2, axis2=-1)[:, :states.shape[1]]
+        sd = np.sqrt(var[np.arange(t.size) % var.shape[0]] if var.shape[0] != t.size else var)
+    cols = 3
+    rows = int(np.ceil(len(names) / cols))
+    fig = Figure(figsize=(11, 2.3 * rows + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True)).ravel()
+    for ax, name in zip(axes, names, strict=False):
+        i = NL_STATE_NAMES.index(name)
+        scale, unit = _state_unit(name)
+        if sd is not None:
+            ax.fill_between(t, -scale * sd[:, i], scale * sd[:, i], color="C1", alpha=0.3, lw=0,
+                            label="filter's 1-sigma")
+        ax.plot(t, scale * error[:, i], color="C0", lw=0.7, label="estimate - truth")
+        ax.set_title(f"{name} ({unit})", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(names):]:
+        ax.set_visible(False)
+    for ax in axes[-cols:]:
+        ax.set_xlabel("t (s)")
+    axes[0].legend(loc="upper right", fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def estimation_error_bars(tables, *, names=_ESTIMATED, title: str | None = None) -> Figure:
+    """RMS estimation errors per state of several filters (or sensor grades), log scale.
+
+    Parameters
+    ----------
+    tables : mapping of label -> pandas.DataFrame
+        :func:`r50lib.estimation.error_table` of each; its ``predicted`` column, when
+        present, is drawn as a marker beside the bar.
+    names : sequence of str
+        The states (angles in degrees).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per unit (ft, ft/s, deg), a bar per state and table.
+    """
+    as_instance(tables, "tables", Mapping, "a mapping of label to error tables")
+    groups: dict[str, list[str]] = {}
+    for name in names:
+        groups.setdefault(_state_unit(name)[1], []).append(name)
+    fig = Figure(figsize=(11, 3.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(groups)))
+    width = 0.8 / max(len(tables), 1)
+    for ax, (unit, members) in zip(axes, groups.items(), strict=True):
+        x = np.arange(len(members))
+        for k, (label, table) in enumerate(tables.items()):
+            scale = np.array([_state_unit(n)[0] for n in members])
+            rms = scale * table.loc[members, "rms"].to_numpy(float)
+            at = x + (k - (len(tables) - 1) / 2) * width
+            ax.bar(at, rms, width, color=f"C{k}", label=label)
+            if "predicted" in table.columns:
+                ax.plot(at, scale * table.loc[members, "predicted"].to_numpy(float), "k_", ms=10,
+                        label="filter's prediction" if k == 0 else None)
+        ax.set_xticks(x, members)
+        ax.set_yscale("log")
+        ax.set_ylabel(f"RMS error ({unit})")
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def authority_search(result, *, title: str | None = None) -> Figure:
+    """The search of :func:`r50lib.authority.cyclic_authority`: the fraction of flights that
+    track and their 95th-percentile largest error against the cyclic limit tried.
+
+    Parameters
+    ----------
+    result : r50lib.authority.Authority
+        Its ``trials``, ``required``, ``samples`` and ``limit``.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: the fraction tracking at each limit tried (in order of the limit), the
+        required fraction and the paper's 5 deg; the limit found marked. Right: the 95th
+        percentile of the largest 3-D error (log; an infinite one, more than 5 % of the
+        flights diverged, drawn at the top edge).
+    """
+    paper = float(np.rad2deg(to_bounds()[1][0]))        # eq. (45)
+    trials = result.trials.sort_values("cyclic_deg")
+    limit = trials["cyclic_deg"].to_numpy(float)
+    fig = Figure(figsize=(11, 4.0), layout="constrained")
+    share_ax, err_ax = fig.subplots(1, 2)
+    share_ax.plot(limit, 100 * trials["tracks"].to_numpy(float), "-o", color="C0", ms=5)
+    share_ax.axhline(100 * result.required, color="k", ls="--", lw=1.0,
+                     label=f"required {100 * result.required:.0f} %")
+    q95 = trials["q95_max_error"].to_numpy(float)
+    finite = np.isfinite(q95)
+    top = 10 * np.nanmax(q95[finite]) if finite.any() else 1.0
+    err_ax.semilogy(limit, np.where(finite, q95, top), "-o", color="C1", ms=5)
+    for ax in (share_ax, err_ax):
+        ax.axvline(paper, color="C3", ls=":", lw=1.2, label=f"the paper's {paper:g} deg")
+        if np.isfinite(result.limit):
+            ax.axvline(result.limit, color="C2", lw=1.2, label=f"found: {result.limit:.3g} deg")
+        ax.set_xlabel("symmetric cyclic limit (deg)")
+        ax.grid(True, which="both", alpha=0.3)
+    share_ax.set_ylim(-2, 102)
+    share_ax.set_ylabel(f"flights that track (%, of {result.samples})")
+    share_ax.legend(loc="lower right", fontsize=8)
+    err_ax.set_ylabel("95th percentile of the largest error (ft)")
+    err_ax.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig

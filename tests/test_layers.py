@@ -26,7 +26,7 @@ LAYERS = (
      "estimation"),
     ("cases", "mpc_tracker", "lqg"),
     ("plots", "claims", "robustness", "truth_cases"),
-    ("reproduce", "sweep_job", "robustness_job"),
+    ("reproduce", "sweep_job", "robustness_job", "authority"),
     ("cli",),
     ("__main__",),
 )
