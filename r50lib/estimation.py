@@ -27,7 +27,11 @@ its noise, which the regulator turns into collective chatter.
 **What the linear hover model leaves out** (the flight is at 10 ft/s and manoeuvres;
 the aircraft's derivatives are recalled, not identified) is a diagonal of white-noise
 intensities on each state derivative, :data:`TUNED_INTENSITY`, chosen by hand (not
-derived): small on the rotor and attitude states, larger on the velocities and rates. It
+derived, tried on flights of the rectangle): small on the rotor and attitude states,
+larger on the rates and velocities. The velocities' share is small because the gust
+states already carry the wind: ten times more (0.01 (ft/s^2)^2 s) made the estimate
+follow the GPS velocity noise, and in the hardest light-turbulence record of chapter 09
+the tracker with that filter lost its path where the full-state tracker recovers. It
 also excites the heading, which the gusts of this model do not touch (``N_v = N_w =
 0``): without it the heading's estimator pole would sit on the unit circle.
 
@@ -94,8 +98,8 @@ __all__ = ["TUNED_INTENSITY", "GUST_NAMES", "NFILTER", "KINEMATICS", "GUST_AIRSP
 
 #: White-noise intensities on each state derivative that the hover model leaves out
 #: (module docstring): chosen by hand, in (state unit / s)^2 s.
-TUNED_INTENSITY = {"u": 0.01, "v": 0.01, "p": 1e-4, "q": 1e-4, "phi": 1e-6, "theta": 1e-6,
-                   "a": 1e-6, "b": 1e-6, "w": 0.01, "r": 1e-4, "r_fb": 1e-6, "c": 1e-6,
+TUNED_INTENSITY = {"u": 1e-3, "v": 1e-3, "p": 1e-4, "q": 1e-4, "phi": 1e-6, "theta": 1e-6,
+                   "a": 1e-6, "b": 1e-6, "w": 1e-3, "r": 1e-4, "r_fb": 1e-6, "c": 1e-6,
                    "d": 1e-6, "psi": 1e-5, "N": 1e-3, "E": 1e-3, "D": 1e-3}
 #: The gust states of the filter: the wind N, E, D in ft/s.
 GUST_NAMES = ("W_N", "W_E", "W_D")
@@ -376,6 +380,12 @@ class KalmanFilter:
     u_trim: np.ndarray
     kinematics: str = "exact"
 
+    def __post_init__(self):
+        # Transposed once: the flights multiply a batch of row vectors by them every sample.
+        self._PhiT = np.ascontiguousarray(self.Phi.T)
+        self._GammaT = np.ascontiguousarray(self.Gamma.T)
+        self._gainsT = np.ascontiguousarray(np.swapaxes(self.gains, -1, -2))
+
     def __repr__(self) -> str:
         return (f"KalmanFilter({self.suite.grade}, {len(self.suite.names)} channels, dt "
                 f"{self.dt:g} s, period {self.period})")
@@ -388,21 +398,22 @@ class KalmanFilter:
     def innovation(self, y, zhat) -> np.ndarray:
         """``y - h(xhat)`` (..., p), the angle channels wrapped."""
         nu = np.asarray(y, float) - self.suite.h(zhat[..., :NSTATES])
-        mask = self.suite.angle_mask
-        nu[..., mask] = wrap_angle(nu[..., mask])
+        wrapped = self.suite._wrapped
+        if wrapped.size:
+            nu[..., wrapped] = wrap_angle(nu[..., wrapped])
         return nu
 
     def update(self, k: int, prior, y) -> np.ndarray:
         """The estimate (..., 20) at sample ``k`` from its prior and the measurement (..., p)."""
-        return prior + self.innovation(y, prior) @ self.gains[k % self.period].T
+        return prior + self.innovation(y, prior) @ self._gainsT[k % self.period]
 
     def predict(self, zhat, u) -> np.ndarray:
         """The prior of the next sample: ``x_trim + Phi (zhat - x_trim) + Gamma (u - u_trim)``,
         its position rows replaced by the exact kinematics for ``kinematics="exact"``
         (module docstring)."""
         zhat = np.asarray(zhat)
-        prior = (self.x_trim + (zhat - self.x_trim) @ self.Phi.T
-                 + (np.asarray(u) - self.u_trim) @ self.Gamma.T)
+        prior = (self.x_trim + (zhat - self.x_trim) @ self._PhiT
+                 + (np.asarray(u) - self.u_trim) @ self._GammaT)
         if self.kinematics == "exact":
             prior[..., POSITION_INDEX] = zhat[..., POSITION_INDEX] + (0.5 * self.dt) * (
                 ground_velocity(zhat) + ground_velocity(prior))

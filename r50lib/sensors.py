@@ -46,7 +46,8 @@ estimate it), naming the modes and the states they move.
 
 **The noise** (:class:`Measurement`) is seeded: row ``i`` of a batch draws from
 ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(first + i,)))``, its biases
-first, then its noise in blocks of samples, so that a flight's noise is the same flown
+first, then the noise of the samples its channels take, in blocks of whole periods of the
+sampling pattern, so that a flight's noise is the same flown
 alone or in a batch (of the Monte Carlo of :mod:`r50lib.robustness`, sample ``first + i``).
 """
 
@@ -55,6 +56,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +98,8 @@ _KIND = {"N": "length", "E": "length", "D": "length", "V_N": "speed", "V_E": "sp
 _STATE_OF = {"N": "N", "E": "E", "D": "D", "V_N": "u", "V_E": "v", "V_D": "w", "p": "p",
              "q": "q", "r": "r", "phi": "phi", "theta": "theta", "psi": "psi"}
 _INDEX = {name: i for i, name in enumerate(NL_STATE_NAMES)}
+_VELOCITY = ("V_N", "V_E", "V_D")
+_IPHI, _ITHETA, _IPSI, _IW = (NL_STATE_NAMES.index(n) for n in ("phi", "theta", "psi", "w"))
 #: Samples of noise a row draws at once (:class:`Measurement`).
 _BLOCK = 256
 
@@ -194,9 +198,36 @@ class Suite:
     def h(self, x) -> np.ndarray:
         """The noiseless measurement on the truth model (module docstring), ``(..., p)``
         for states ``(..., 17)``: exact, nonlinear in the attitude for the velocities."""
-        y = self._h_complex(np.asarray(x, float))
-        y[..., self.angle_mask] = wrap_angle(y[..., self.angle_mask])
+        y = self._h_unwrapped(np.asarray(x, float))
+        if self._wrapped.size:
+            y[..., self._wrapped] = wrap_angle(y[..., self._wrapped])
         return y
+
+    def _h_unwrapped(self, x: np.ndarray) -> np.ndarray:
+        y = x[..., self._columns]
+        if self._velocity.size:
+            trig = sines_cosines(x[..., _IPHI], x[..., _ITHETA], x[..., _IPSI])
+            north, east, up = north_east_up((x[..., 0], x[..., 1], x[..., _IW]), trig)
+            values = (north, east, -up)
+            for j, c in zip(self._velocity, self._velocity_of, strict=True):
+                y[..., j] = values[c]
+        return y
+
+    @cached_property
+    def _columns(self) -> np.ndarray:
+        return np.array([_INDEX[s] for s in self.states])
+
+    @cached_property
+    def _velocity(self) -> np.ndarray:
+        return np.array([j for j, n in enumerate(self.names) if n in _VELOCITY], int)
+
+    @cached_property
+    def _velocity_of(self) -> list[int]:
+        return [_VELOCITY.index(n) for n in self.names if n in _VELOCITY]
+
+    @cached_property
+    def _wrapped(self) -> np.ndarray:
+        return np.flatnonzero(self.angle_mask)
 
     def jacobian(self, x) -> np.ndarray:
         """``dh/dx`` (..., p, 17) at states ``(..., 17)`` (complex step: exact to rounding);
@@ -428,6 +459,10 @@ class Measurement:
         self.suite = as_instance(suite, "suite", Suite, "a r50lib.sensors.Suite")
         self.dt = as_finite_float(dt, "dt", positive=True)
         self.pattern = suite.fresh(self.dt)
+        # A block of whole periods of the pattern: the noise of the samples taken in it.
+        period = self.pattern.shape[0]
+        self._block_steps = period * max(1, -(-_BLOCK // period))
+        self._taken = np.tile(self.pattern, (self._block_steps // period, 1))
         self.seed = _nonnegative(seed, "seed")
         self.first = _nonnegative(first, "first")
         self.reset()
@@ -461,14 +496,17 @@ class Measurement:
         elif len(self._rngs) != xs.shape[0]:
             raise ValueError(f"x: the measurement was started with {len(self._rngs)} rows, got "
                              f"{xs.shape[0]}")
-        j = k % _BLOCK
-        if j == 0:
-            p = len(self.suite.names)
-            self._block = np.stack([rng.standard_normal((_BLOCK, p)) for rng in self._rngs])
+        j = k % self._block_steps
+        if j == 0:     # each row draws the noise of the samples of the next block only
+            count = int(self._taken.sum())
+            self._block = np.zeros((len(self._rngs),) + self._taken.shape)
+            self._block[:, self._taken] = [rng.standard_normal(count) for rng in self._rngs]
+            self._block *= self.suite.noise
         fresh = self.pattern[k % self.pattern.shape[0]]
-        new = self.suite.h(xs) + self._bias + self.suite.noise * self._block[:, j]
-        angles = self.suite.angle_mask
-        new[:, angles] = wrap_angle(new[:, angles])
+        new = self.suite._h_unwrapped(xs) + self._bias + self._block[:, j]
+        wrapped = self.suite._wrapped
+        if wrapped.size:
+            new[:, wrapped] = wrap_angle(new[:, wrapped])
         self._held = new if self._held is None else np.where(fresh, new, self._held)
         self._next = k + 1
         y = self._held.copy()

@@ -1,5 +1,7 @@
 """The Kalman filter: the steady gain against python-control, the periodic filter, the noise model."""
 
+import dataclasses
+
 import control
 import numpy as np
 import pandas as pd
@@ -159,7 +161,7 @@ def test_the_filters_error_is_what_its_covariance_predicts(rtk, heli):
 def test_the_exact_kinematics_see_level_flight(kf, heli):
     trim = heli.trim([10.0, 0.0, 0.0])
     x = np.concatenate([trim.x, np.zeros(3)])
-    linear = estimation.KalmanFilter(**{**kf.__dict__, "kinematics": "linear"})
+    linear = dataclasses.replace(kf, kinematics="linear")
     D = NL_STATE_NAMES.index("D")
     w = trim.x[NL_STATE_NAMES.index("w")]
     assert abs(w) > 0.2                                     # pitched: w in body axes

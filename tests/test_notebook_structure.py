@@ -13,7 +13,7 @@ from r50lib import exercises
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 CHAPTERS = ("00_overview", "00b_first_example", "01_model_r50", "02_derivation_hjb_riccati",
             "03_riccati_solution", "04_tracking_formulation", "05_four_cases", "06_bounded_control",
-            "07_weight_sweep", "08_flying_the_path", "09_robustness")
+            "07_weight_sweep", "08_flying_the_path", "09_robustness", "10_output_feedback")
 
 
 EXERCISES = NOTEBOOKS / "exercises"
