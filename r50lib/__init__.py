@@ -63,20 +63,23 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   effort and terminal control
  6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
       ``flight``\*, ``first_example``,            flight-worthy tracker; flights on the
-      ``exercises``                               truth model; the double integrator of
+      ``exercises``, ``estimation``\*             truth model; the double integrator of
                                                   eqs. 34-44 in closed form (the book's
                                                   first example); exercises on eqs. 15-56
-                                                  whose checks give hints
+                                                  whose checks give hints; the Kalman
+                                                  filter of the 17 states
  7    ``cases``, ``mpc_tracker``\*,               Section 4's four cases and methods; the
-      ``pole_weights``\*                          receding-horizon tracker; the weights
+      ``pole_weights``\*, ``lqg``\*               receding-horizon tracker; the weights
                                                   and gains from target poles (Section
-                                                  5's proposal), flown side by side
+                                                  5's proposal), flown side by side; a
+                                                  controller fed the filter's estimate
+                                                  (LQG)
  8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
       ``truth_cases``\*                           paper's claims, judged in every frame;
                                                   Monte Carlo over the model's
                                                   uncertainty; the cases on the truth model
- 9    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report
-      ``robustness_job``\*
+ 9    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report;
+      ``robustness_job``\*, ``authority``\*       the smallest cyclic limit a weather takes
 10    ``cli``                                     parse the command line, call a job
 11    ``__main__``                                ``python -m r50lib``
 ====  ==========================================  =======================================
