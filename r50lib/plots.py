@@ -29,8 +29,11 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ._validation import as_instance
+from .frames import wrap_angle
+from .limits import to_bounds
 from .metrics import as_run
 from .model import INPUT_NAMES, STATE_INDEX
+from .nonlinear import NL_STATE_NAMES
 from .riccati import RiccatiSolution
 from .tradeoff import column_sum, pareto_front
 
@@ -1495,10 +1498,6 @@ def design_comparison(table, *, limits_deg=(5.0, 5.0, 22.0, 10.0), title: str | 
 
 __all__ += ["estimation_errors", "estimation_error_bars", "authority_search"]
 
-# Imported here, with the section, so that the sections of this module stay apart.
-from .frames import wrap_angle  # noqa: E402
-from .limits import to_bounds  # noqa: E402
-from .nonlinear import NL_STATE_NAMES  # noqa: E402
 
 #: The states :func:`estimation_errors` draws by default, and the angles among them (drawn in deg).
 _ESTIMATED = ("N", "E", "D", "u", "v", "w", "phi", "theta", "psi")
