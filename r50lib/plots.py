@@ -391,6 +391,19 @@ def system_matrices(A, B, state_names, input_names, *, row_names=None,
     return fig
 
 
+def _scatter_poles(ax, poles: Mapping, *, size: float, zorder: float | None = None) -> None:
+    """One marker and colour per entry of ``poles`` (label to complex poles), hollow where the
+    marker has an inside."""
+    markers = ("x", "+", "o", "s", "^", "v", "D")
+    for k, (label, p) in enumerate(poles.items()):
+        p = np.asarray(p, complex)
+        style = {"facecolors": "none", "edgecolors": f"C{k}"} if markers[k % 7] in "osD^v" \
+            else {"color": f"C{k}"}
+        if zorder is not None:
+            style["zorder"] = zorder
+        ax.scatter(p.real, p.imag, marker=markers[k % 7], s=size, label=label, **style)
+
+
 def pole_map(poles, *, title: str | None = None, linthresh: float = 1.0) -> Figure:
     """Eigenvalues in the complex plane, several sets overlaid.
 
@@ -410,12 +423,7 @@ def pole_map(poles, *, title: str | None = None, linthresh: float = 1.0) -> Figu
     as_instance(poles, "poles", Mapping, "a mapping of label to eigenvalues")
     fig = Figure(figsize=(9, 4.2), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
-    markers = ("x", "+", "o", "s", "^", "v", "D")
-    for k, (label, p) in enumerate(poles.items()):
-        p = np.asarray(p, complex)
-        style = {"facecolors": "none", "edgecolors": f"C{k}"} if markers[k % 7] in "osD^v" \
-            else {"color": f"C{k}"}
-        ax.scatter(p.real, p.imag, marker=markers[k % 7], s=40, label=label, **style)
+    _scatter_poles(ax, poles, size=40)
     ax.axvline(0.0, color="k", lw=0.8)
     ax.axhline(0.0, color="0.6", lw=0.5)
     ax.set_xscale("symlog", linthresh=linthresh)
@@ -1390,12 +1398,7 @@ def target_poles(poles, targets=None, *, alpha: float | None = None, title: str 
     as_instance(poles, "poles", Mapping, "a mapping of label to poles")
     fig = Figure(figsize=(9, 4.4), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
-    markers = ("x", "+", "o", "s", "^", "v", "D")
-    for k, (label, p) in enumerate(poles.items()):
-        p = np.asarray(p, complex)
-        style = {"facecolors": "none", "edgecolors": f"C{k}"} if markers[k % 7] in "osD^v" \
-            else {"color": f"C{k}"}
-        ax.scatter(p.real, p.imag, marker=markers[k % 7], s=44, label=label, zorder=3, **style)
+    _scatter_poles(ax, poles, size=44, zorder=3)
     if targets is not None:
         t = np.asarray(targets, complex)
         ax.scatter(t.real, t.imag, marker="*", s=70, color="k", label="targets", zorder=2)

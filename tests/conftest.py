@@ -4,9 +4,10 @@ Session-scoped and never modified by a test (designs and references are frozen
 dataclasses of arrays that the tests only read).
 """
 
+import pandas as pd
 import pytest
 
-from r50lib import model, tracking, trajectories
+from r50lib import model, sensors, tracking, trajectories
 
 
 @pytest.fixture(scope="session")
@@ -31,6 +32,16 @@ def case3(plant):
 def short_ref():
     """A 2 s climbing leg and 1 s of hover, sampled at 0.1 s: 30 steps at dt = 0.1."""
     return trajectories.from_waypoints([(20.0, 0.0, 2.0)], speed=10.0, dt=0.1, hold=1.0)
+
+
+@pytest.fixture(scope="session")
+def single_rate(tmp_path_factory):
+    """The RTK suite with every channel at 100 Hz (a user's own sensor file): a single-rate filter."""
+    table = pd.read_csv(sensors.SENSOR_FILE, dtype=str, keep_default_na=False)
+    table["rate_hz"] = "100"
+    path = tmp_path_factory.mktemp("sensors") / "single_rate.csv"
+    table.to_csv(path, index=False)
+    return sensors.load("rtk", path=path)
 
 
 #: Fixtures that run a whole job (``reproduce`` at the tests' settings): every test that

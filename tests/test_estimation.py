@@ -4,7 +4,6 @@ import dataclasses
 
 import control
 import numpy as np
-import pandas as pd
 import pytest
 import scipy.linalg as sla
 
@@ -26,16 +25,6 @@ def rtk():
 
 
 @pytest.fixture(scope="module")
-def fast(tmp_path_factory):
-    """Every channel at 100 Hz: a single-rate filter."""
-    table = pd.read_csv(sensors.SENSOR_FILE, dtype=str, keep_default_na=False)
-    table["rate_hz"] = "100"
-    path = tmp_path_factory.mktemp("sensors") / "fast.csv"
-    table.to_csv(path, index=False)
-    return sensors.load("rtk", path=path)
-
-
-@pytest.fixture(scope="module")
 def kf(rtk, heli):
     return estimation.kalman(rtk, DT, heli=heli)
 
@@ -48,8 +37,8 @@ def test_steady_gain_is_python_controls_dlqe(kf):
     assert np.abs(P - P_control).max() <= 1e-8 * np.abs(P).max()
 
 
-def test_a_single_rate_pattern_gives_the_steady_gain(fast, heli):
-    f = estimation.kalman(fast, DT, heli=heli)
+def test_a_single_rate_pattern_gives_the_steady_gain(single_rate, heli):
+    f = estimation.kalman(single_rate, DT, heli=heli)
     assert f.period == 1
     M, P = estimation.steady_gain(f.Phi, f.C, f.Q, f.R)
     assert np.abs(f.gains[0] - M).max() <= 1e-8 * np.abs(M).max()
@@ -114,17 +103,17 @@ def _stabilizing_gain(f):
     return K
 
 
-def test_noiseless_measurements_recover_the_state(fast, heli):
+def test_noiseless_measurements_recover_the_state(single_rate, heli):
     """A limit case: on the filter's own linear model, measured exactly, the estimate
     converges to the state from a wrong start."""
-    f = estimation.kalman(fast, DT, heli=heli, kinematics="linear")
+    f = estimation.kalman(single_rate, DT, heli=heli, kinematics="linear")
     K = _stabilizing_gain(f)
     rng = np.random.default_rng(4)
     z = f.start(rng.normal(scale=0.3, size=NSTATES))
     prior = f.start(np.zeros(NSTATES))
     first = None
     for k in range(3000):
-        zhat = f.update(k, prior, fast.h(z[:NSTATES]))
+        zhat = f.update(k, prior, single_rate.h(z[:NSTATES]))
         first = np.abs(zhat - z).max() if first is None else first
         u = -K @ z[:NSTATES] + 0.01 * rng.standard_normal(4)
         prior = f.predict(zhat, u)

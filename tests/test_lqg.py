@@ -24,15 +24,6 @@ def hop():
 
 
 @pytest.fixture(scope="module")
-def fast(tmp_path_factory):
-    table = pd.read_csv(sensors.SENSOR_FILE, dtype=str, keep_default_na=False)
-    table["rate_hz"] = "100"
-    path = tmp_path_factory.mktemp("sensors") / "fast.csv"
-    table.to_csv(path, index=False)
-    return sensors.load("rtk", path=path)
-
-
-@pytest.fixture(scope="module")
 def trk(heli, hop):
     return tracker(heli, hop)
 
@@ -51,12 +42,12 @@ def _match(a, b) -> float:
     return worst
 
 
-def test_separation_the_loops_poles_are_the_regulators_and_the_filters(heli, hop, fast):
+def test_separation_the_loops_poles_are_the_regulators_and_the_filters(heli, hop, single_rate):
     """On the design model at hover, single rate: the LQG loop's eigenvalues are those of
     the full-state loop, those of the estimator error and three zeros (the last velocity
     estimate the paper's trapezoid keeps is a delay)."""
     law = controller.paper_law(tracking.design(model.r50("hover"), eta=1, Q=1, R=1), hop)
-    c = lqg.lqg(law, fast)
+    c = lqg.lqg(law, single_rate)
     loop = c.sampled_loop(heli)[0]
     f = c.filter
     expected = np.concatenate([np.linalg.eigvals(law.sampled_loop(heli)),
