@@ -19,7 +19,7 @@ Kalman's inverse problem asks for which ``Q`` a given gain is optimal; a pole-pl
 gain generally is optimal for none (an LQR gain obeys the return-difference inequality,
 which gives it its margins; an arbitrary gain does not), and with ``Q`` restricted to a
 diagonal not every set of poles is reachable. So the formulation here is a nearest-point
-problem in the poles:
+problem in the poles::
 
     minimize over theta   sum_j d_j(theta)^2 + rho^2 |theta - theta_0|^2,
 
