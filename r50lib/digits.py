@@ -115,15 +115,29 @@ def ratio(x: float) -> str:
     return f"{number(x, RATIO)}x" if x >= 1 else f"1/{number(1 / x, RATIO)}"
 
 
-def bound(x: float) -> str:
+def bound(x: float, floor: float = 0.0) -> str:
     """A small non-negative quantity (a residual, an error) as the power of ten above it.
+
+    A quantity at rounding level lands in a different decade on another CPU or BLAS
+    kernel; ``floor`` (a power of ten, the tolerance the quantity is checked against)
+    prints every value below it as that same bound, so the text does not depend on where
+    the rounding fell.
 
     >>> bound(3.2e-15), bound(2e-13), bound(0.0)
     ('< 1e-14', '< 1e-12', '0')
+    >>> bound(3.2e-15, floor=1e-12), bound(0.0, floor=1e-12), bound(0.02, floor=1e-12)
+    ('< 1e-12', '< 1e-12', '< 1e-1')
     """
     x = float(x)
     if not math.isfinite(x) or x < 0:
         raise ValueError(f"bound takes a finite number >= 0, got {x!r}")
+    floor = float(floor)
+    if floor:
+        exponent = round(math.log10(floor)) if 0 < floor < math.inf else None
+        if exponent is None or not math.isclose(floor, 10.0 ** exponent, rel_tol=1e-9):
+            raise ValueError(f"floor must be 0 or a power of ten such as 1e-12, got {floor!r}")
+        if x < floor:
+            return f"< 1e{exponent:d}"
     if x == 0:
         return "0"
     return f"< 1e{math.floor(math.log10(x)) + 1:d}"
