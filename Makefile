@@ -5,7 +5,7 @@
 #                       (make book), then pytest (tests/, the browser test of the book included)
 #                       and strict nbval (notebooks/) on both cores
 # Both install the versions of requirements/lock.txt, the ones the stored outputs were made
-# with. For development: make check (the fast subset, under a minute). Also:
+# with. For development: make check (the fast subset, about 80 s). Also:
 #   make book        -- the book as HTML (docs/_build/html/index.html) from the stored notebook
 #                       outputs (nothing re-executed), warnings as errors, and its PDF
 #                       (docs/_build/r50lib-book.pdf) where Chromium is installed
