@@ -404,6 +404,20 @@ def _scatter_poles(ax, poles: Mapping, *, size: float, zorder: float | None = No
         ax.scatter(p.real, p.imag, marker=markers[k % 7], s=size, label=label, **style)
 
 
+def _pole_plane(fig: Figure, ax, linthresh: float, title: str | None) -> Figure:
+    """The axes of a pole map: both axes drawn, the real axis symmetric-logarithmic."""
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_xscale("symlog", linthresh=linthresh)
+    ax.set_xlabel("real part (1/s), symlog scale")
+    ax.set_ylabel("imaginary part (rad/s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
 def pole_map(poles, *, title: str | None = None, linthresh: float = 1.0) -> Figure:
     """Eigenvalues in the complex plane, several sets overlaid.
 
@@ -424,16 +438,7 @@ def pole_map(poles, *, title: str | None = None, linthresh: float = 1.0) -> Figu
     fig = Figure(figsize=(9, 4.2), layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     _scatter_poles(ax, poles, size=40)
-    ax.axvline(0.0, color="k", lw=0.8)
-    ax.axhline(0.0, color="0.6", lw=0.5)
-    ax.set_xscale("symlog", linthresh=linthresh)
-    ax.set_xlabel("real part (1/s), symlog scale")
-    ax.set_ylabel("imaginary part (rad/s)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    if title:
-        fig.suptitle(title)
-    return fig
+    return _pole_plane(fig, ax, linthresh, title)
 
 
 def riccati_convergence(solution, P, entries, names, *, title: str | None = None) -> Figure:
@@ -1406,16 +1411,7 @@ def target_poles(poles, targets=None, *, alpha: float | None = None, title: str 
         ax.axvspan(-float(alpha), 0.0, color="C3", alpha=0.12, lw=0,
                    label=f"right of -alpha = {-float(alpha):g} 1/s")
         ax.axvline(-float(alpha), color="C3", lw=1.0, ls="--")
-    ax.axvline(0.0, color="k", lw=0.8)
-    ax.axhline(0.0, color="0.6", lw=0.5)
-    ax.set_xscale("symlog", linthresh=linthresh)
-    ax.set_xlabel("real part (1/s), symlog scale")
-    ax.set_ylabel("imaginary part (rad/s)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    if title:
-        fig.suptitle(title)
-    return fig
+    return _pole_plane(fig, ax, linthresh, title)
 
 
 def design_comparison(table, *, limits_deg=(5.0, 5.0, 22.0, 10.0), title: str | None = None) -> Figure:
