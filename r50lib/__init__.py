@@ -33,22 +33,24 @@ marks the layer beyond the paper (the truth model, the controllers that fly it, 
 Monte Carlo); the others are the paper's or the infrastructure both share:
 
 ====  ==========================================  =======================================
- 1    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
+ 1    ``_numba``                                  numba: whether it loads here, and how
+                                                  every compiled kernel is compiled
+ 2    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
       ``digits``, ``_qp_kernel``                  how many digits a shown number keeps;
                                                   the QP solver's compiled block
                                                   recursion (numba)
- 2    ``model``, ``frames``, ``discretize``,      the R-50 model (eqs. 1-14, appendix),
+ 3    ``model``, ``frames``, ``discretize``,      the R-50 model (eqs. 1-14, appendix),
       ``riccati``, ``qp``, ``_output``            eqs. 57-58, zero-order hold, eqs.
                                                   15-33, the box-constrained LQ solver,
                                                   what a job may write where
- 3    ``trajectories``, ``limits``,               references; eqs. 45-48 (degrees in,
+ 4    ``trajectories``, ``limits``,               references; eqs. 45-48 (degrees in,
       ``disturbance``\*, ``_store``,              radians out); Dryden gusts (MIL-F-8785C);
       ``generic_qp``                              resumable chunk files; the bounded
                                                   problem for generic QP solvers
- 4    ``tracking``, ``metrics``,                  eqs. 34-44 and Bryson's rule; every
+ 5    ``tracking``, ``metrics``,                  eqs. 34-44 and Bryson's rule; every
       ``nonlinear``\*                             per-run rule and the run record; the
                                                   quasi-nonlinear R-50 (truth model)
- 5    ``simulation``, ``derivation``,             the sampled loop; sympy checks of
+ 6    ``simulation``, ``derivation``,             the sampled loop; sympy checks of
       ``_engine``, ``tradeoff``,                  eqs. 15-33; the sweep's batched loops;
       ``controller``\*, ``sampled``\*,            the Pareto front of a table of runs;
       ``lq``\*, ``sensors``\*, ``margins``\*,     the controllers' interface and the
@@ -61,27 +63,27 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   loop transfer recovery); the concluding
                                                   remarks' terminal condition, minimum
                                                   effort and terminal control
- 6    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
+ 7    ``bounded``, ``sweep``, ``tracker``\*,      eqs. 45-56; grids of weights; the
       ``flight``\*, ``first_example``,            flight-worthy tracker; flights on the
       ``exercises``, ``estimation``\*             truth model; the double integrator of
                                                   eqs. 34-44 in closed form (the book's
                                                   first example); exercises on eqs. 15-56
                                                   whose checks give hints; the Kalman
                                                   filter of the 17 states
- 7    ``cases``, ``mpc_tracker``\*,               Section 4's four cases and methods; the
+ 8    ``cases``, ``mpc_tracker``\*,               Section 4's four cases and methods; the
       ``pole_weights``\*, ``lqg``\*               receding-horizon tracker; the weights
                                                   and gains from target poles (Section
                                                   5's proposal), flown side by side; a
                                                   controller fed the filter's estimate
                                                   (LQG)
- 8    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
+ 9    ``plots``, ``claims``, ``robustness``\*,    every figure, by kind; Table 2 and the
       ``truth_cases``\*                           paper's claims, judged in every frame;
                                                   Monte Carlo over the model's
                                                   uncertainty; the cases on the truth model
- 9    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report;
+10    ``reproduce``, ``sweep_job``,               the jobs: plan, fly, draw, write, report;
       ``robustness_job``\*, ``authority``\*       the smallest cyclic limit a weather takes
-10    ``cli``                                     parse the command line, call a job
-11    ``__main__``                                ``python -m r50lib``
+11    ``cli``                                     parse the command line, call a job
+12    ``__main__``                                ``python -m r50lib``
 ====  ==========================================  =======================================
 
 The package is flat, one module per concept, rather than split into a ``paper`` and a

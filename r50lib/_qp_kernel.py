@@ -14,48 +14,43 @@ is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
 (``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the
 passes apply it by triangular solves.
 
-When numba cannot be imported (or the environment variable ``R50LIB_NO_NUMBA`` is set to
-a non-empty value other than ``0``), :data:`AVAILABLE` is False, :func:`warn_slow` says
-once that the solver runs on the slower reference path, and nothing here is called.
-Compiled code is cached on disk next to this file, or in numba's user-wide cache (or
-``NUMBA_CACHE_DIR``) when the package folder is read-only; with no writable place, the
-kernels are compiled in memory at the first call of each process.
+When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
+numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says once
+that the solver runs on the slower reference path, and nothing here is called. Compiled
+code is cached on disk as :func:`r50lib._numba.jit` says.
 """
 
 from __future__ import annotations
 
-import os
-import warnings
-
 import numpy as np
+
+from . import _numba
 
 __all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "gains", "backward", "forward",
            "backward_shared", "forward_shared"]
 
 
 def _load():
-    flag = os.environ.get("R50LIB_NO_NUMBA", "")
-    if flag not in ("", "0"):
-        return None, None, None, "R50LIB_NO_NUMBA is set"
+    if _numba.numba is None:
+        return None, None, None, _numba.REASON
     try:
-        import numba
+        numba = _numba.numba
         from numba.np.linalg import _BLAS, _LAPACK
 
         # BLAS and LAPACK as numba's own np.dot and np.linalg.cholesky call them (scipy's
         # libraries), without their copies and exceptions.
         gemm = _BLAS().numba_xxgemm(numba.float64)
         potrf = _LAPACK().numba_xxpotrf(numba.float64)
-    except Exception as exc:            # also a numba that does not load with this numpy
-        return None, None, None, f"numba cannot be imported ({exc})"
+    except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
+        return None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
     return numba, gemm, potrf, ""
 
 
-_numba, _gemm, _potrf, REASON = _load()
+_numba_module, _gemm, _potrf, REASON = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 #: True when the compiled kernels are used by :mod:`r50lib.qp`.
-AVAILABLE = _numba is not None
-_warned = False
+AVAILABLE = _numba_module is not None
 
 
 _checked = False
@@ -104,27 +99,10 @@ def _probe() -> None:
 
 def warn_slow() -> None:
     """Say once per process that the QP solver runs on its NumPy reference path."""
-    global _warned
-    if not _warned:
-        _warned = True
-        warnings.warn(f"r50lib.qp runs on its slower NumPy reference path: {REASON}; install "
-                      f"numba for the compiled block recursion", RuntimeWarning, stacklevel=3)
+    _numba.warn_slow("r50lib.qp", REASON, "install numba for the compiled block recursion")
 
 
-#: Compiler options: no Python-style division checks (a zero pivot is caught before any
-#: division), and sums that may be reordered and fused (the rounding of any order is
-#: as good; NaN and infinity keep their meaning).
-_OPTIONS = {"nogil": True, "error_model": "numpy", "fastmath": {"reassoc", "contract", "nsz"}}
-
-
-def _jit(fn):
-    """``numba.njit`` with an on-disk cache where one can be written (else in memory)."""
-    if _numba is None:
-        return fn
-    try:
-        return _numba.njit(cache=True, **_OPTIONS)(fn)
-    except RuntimeError:                # no writable cache location for this file
-        return _numba.njit(cache=False, **_OPTIONS)(fn)
+_jit = _numba.jit
 
 
 @_jit

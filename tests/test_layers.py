@@ -16,6 +16,7 @@ import r50lib
 PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
+    ("_numba",),
     ("_validation", "_paths", "digits", "_qp_kernel"),
     ("model", "frames", "discretize", "riccati", "qp", "_output"),
     ("trajectories", "limits", "disturbance", "_store", "generic_qp"),

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from test_qp import random_ltv_problem, random_problem
 
-from r50lib import _qp_kernel, qp
+from r50lib import _numba, _qp_kernel, qp
 
 pytestmark = pytest.mark.skipif(not _qp_kernel.AVAILABLE,
                                 reason=f"the compiled kernels are not available: {_qp_kernel.REASON}")
@@ -176,9 +176,9 @@ def test_kernels_that_fail_to_compile_leave_the_reference_path(monkeypatch):
         raise TypeError("no such signature")
 
     monkeypatch.setattr(_qp_kernel, "factor", broken)
-    for name, value in (("_checked", False), ("_warned", False), ("AVAILABLE", True),
-                        ("REASON", "")):
+    for name, value in (("_checked", False), ("AVAILABLE", True), ("REASON", "")):
         monkeypatch.setattr(_qp_kernel, name, value)
+    monkeypatch.setattr(_numba, "_warned", set())
     problem = random_problem(12)
     with pytest.warns(RuntimeWarning, match=r"reference path: its compiled kernels fail here "
                                            r"\(TypeError: no such signature\)"):
