@@ -51,6 +51,10 @@ link in their place is replaced by a file: a link's target is never written.
 
 from __future__ import annotations
 
+import functools
+import io
+import multiprocessing
+import os
 import sys
 import textwrap
 import threading
@@ -395,8 +399,45 @@ def _csv(frame: pd.DataFrame) -> Callable[[Path], None]:
     return lambda path: frame.to_csv(path, index=False, float_format=digits.FORMAT)
 
 
-def _png(fig: Figure) -> Callable[[Path], None]:
-    return lambda path: fig.savefig(path, dpi=110, format="png")
+#: The resolution of the figures written, dots per inch.
+_DPI = 110
+
+#: The figures being rendered by :func:`_render`'s worker processes, which inherit them.
+_RENDERING: dict[str, Figure] = {}
+
+
+def _png(fig: Figure) -> bytes:
+    """The PNG file of ``fig``."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=_DPI, format="png")
+    return buffer.getvalue()
+
+
+def _png_of(name: str) -> bytes:
+    """The PNG file of the figure ``name`` of :data:`_RENDERING` (in a worker process)."""
+    return _png(_RENDERING[name])
+
+
+def _render(figures: dict[str, Figure]) -> dict[str, bytes]:
+    """The PNG files of ``figures`` (at :data:`_DPI`), keyed as given.
+
+    Rendering is most of the time that writing takes (text layout and rasterizing, a second
+    or more per figure). Where processes can be forked (Linux), the figures are rendered by
+    as many worker processes as there are cores to use (at most two), which inherit them
+    and send back the bytes; elsewhere, or on one core, one after the other. The bytes
+    are the same either way. An error in any figure is raised here, before a file is
+    written.
+    """
+    workers = min(2, len(figures), len(os.sched_getaffinity(0))) if sys.platform == "linux" else 1
+    if workers < 2:
+        return {name: _png(fig) for name, fig in figures.items()}
+    _RENDERING.update(figures)
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            rendered = pool.map(_png_of, list(figures), chunksize=1)
+    finally:
+        _RENDERING.clear()
+    return dict(zip(figures, rendered, strict=True))
 
 
 def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool = False,
@@ -424,10 +465,12 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
     as_instance(result, "result", Reproduction, "a Reproduction (see reproduce.run)")
     names = [*FILES, *(f"{FIGURES}/{name}" for name in figures)]
     out = check_out(out, names, force=force, force_option=force_option)
+    png = _render(figures)
     files = {"claims.csv": _csv(result.claims), "table2.csv": _csv(result.table2),
              "cases.csv": _csv(result.rows), "nonlinear.csv": _csv(result.nonlinear),
              "README.md": lambda path: path.write_text(readme(result, figures)),
-             **{f"{FIGURES}/{name}": _png(fig) for name, fig in figures.items()}}
+             **{f"{FIGURES}/{name}": functools.partial(Path.write_bytes, data=data)
+                for name, data in png.items()}}
     return _output.install(out, files, _manifest(out), what=_JOB,
                            note=" (README.md there says what each is)")
 

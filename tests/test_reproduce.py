@@ -375,6 +375,16 @@ def test_force_keeps_other_files_and_replaces_its_own(tmp_path, stepwise):
     assert not any(p.name.startswith(".reproduce") for p in tmp_path.iterdir())
 
 
+def test_figures_rendered_in_worker_processes_are_those_rendered_here(stepwise, monkeypatch):
+    _, _, figures, _ = stepwise
+    two = _two(figures)
+    forked = reproduce._render(two)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})      # one core: no workers
+    here = reproduce._render(two)
+    assert list(forked) == list(two) and forked == here
+    assert all(data.startswith(b"\x89PNG") for data in here.values())
+
+
 def test_a_failure_while_writing_leaves_the_folder_as_it_was(tmp_path, stepwise, monkeypatch):
     _, result, figures, _ = stepwise
 
