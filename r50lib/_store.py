@@ -113,7 +113,7 @@ def check_workers(workers, scheduler) -> None:
                          "decides how many workers run")
 
 
-def _cores() -> int:
+def cores() -> int:
     """The cores this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
@@ -129,11 +129,11 @@ def pool_size(workers: int, chunks: int, stream=None) -> int:
     work is 1 chunk; 2 cores)``.
     """
     check_workers(workers, None)
-    size = max(1, min(workers, chunks, _cores()))
+    size = max(1, min(workers, chunks, cores()))
     if size < workers:
         print(f"--workers {workers}: {size} process{'es' if size > 1 else ''} (the work is "
-              f"{chunks} chunk{'s' if chunks != 1 else ''}; this machine has {_cores()} "
-              f"core{'s' if _cores() != 1 else ''})",
+              f"{chunks} chunk{'s' if chunks != 1 else ''}; this machine has {cores()} "
+              f"core{'s' if cores() != 1 else ''})",
               file=sys.stderr if stream is None else stream)
     return size
 

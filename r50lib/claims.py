@@ -127,10 +127,14 @@ def paper_law_on_truth(case: Case, reference, dt: float):
     return flight.fly(R50(), law, reference, dt, substeps=truth_substeps(dt))
 
 
+def _truth_label(case: Case) -> str:
+    """The label of the truth model's view of ``case``: the law :func:`paper_law_on_truth` flies."""
+    return (f"{METHODS['saturated' if case.bounded else 'lqr'].label}, cruise design, on the "
+            f"quasi-nonlinear R-50")
+
+
 def _on_truth(case: Case, sim: Simulation):
-    label = METHODS["saturated" if case.bounded else "lqr"].label
-    return (paper_law_on_truth(case, sim.reference, sim.dt), "inertial",
-            f"{label}, cruise design, on the quasi-nonlinear R-50")
+    return paper_law_on_truth(case, sim.reference, sim.dt), "inertial", _truth_label(case)
 
 
 #: What every claim and Table 2 are judged in, in the order shown: the three frames of
@@ -190,8 +194,8 @@ class View:
         return f"diverged at t = {self.run.divergence_time:.1f} s" if self.run.diverged else ""
 
 
-def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulation]]
-            ) -> dict[str, dict[int, View]]:
+def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulation]], *,
+            on_truth: Mapping[int, flight.Flight] | None = None) -> dict[str, dict[int, View]]:
     """Each case's paper method seen in each frame of :data:`FRAMES`.
 
     Parameters
@@ -200,6 +204,10 @@ def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulatio
     runs : mapping of int to mapping of str to Simulation
         Per case number, the flights by method key (:func:`r50lib.cases.run_case`);
         each must hold the case's paper method (:func:`r50lib.cases.paper_method`).
+    on_truth : mapping of int to r50lib.flight.Flight, optional
+        The ``truth`` entry's flights, already flown (in another process, say): per case
+        number, :func:`paper_law_on_truth` on the paper method's reference and dt. Default:
+        flown here.
 
     Returns
     -------
@@ -210,7 +218,8 @@ def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulatio
     ------
     ValueError
         If a case's runs lack its paper method: Table 2 and the claims are about the
-        paper's method, never a stand-in.
+        paper's method, never a stand-in; or if a flight of ``on_truth`` is missing or flew
+        another reference or dt.
     """
     as_instance(cases, "cases", Mapping, "a mapping of case number to Case (load_cases)")
     as_instance(runs, "runs", Mapping, "a mapping of case number to runs by method")
@@ -222,14 +231,32 @@ def flights(cases: Mapping[int, Case], runs: Mapping[int, Mapping[str, Simulatio
             raise ValueError(f"runs[{number}] has no run of Case {number}'s paper method "
                              f"{key!r} ({METHODS[key].label}); Table 2 and the claims use it")
         chosen[number] = (case, metrics.as_run(by_method[key], f"runs[{number}][{key!r}]"))
+    given = {} if on_truth is None else _given_truth(on_truth, chosen)
     out: dict[str, dict[int, View]] = {}
     for fkey, frame in FRAMES.items():
         out[fkey] = {}
         for number, (case, sim) in sorted(chosen.items()):
-            run, kind, label = frame.view(case, sim)
+            run, kind, label = ((given[number], "inertial", _truth_label(case))
+                                if frame.plant == "truth" and given else frame.view(case, sim))
             out[fkey][number] = View(run=metrics.as_run(run, f"the {fkey} view of Case {number}"),
                                        frame=kind, method=label)
     return out
+
+
+def _given_truth(on_truth, chosen) -> dict[int, flight.Flight]:
+    """``on_truth`` checked against the paper methods' runs (see :func:`flights`)."""
+    as_instance(on_truth, "on_truth", Mapping, "a mapping of case number to Flight")
+    for number, (_, sim) in chosen.items():
+        if number not in on_truth:
+            raise ValueError(f"on_truth has no flight of Case {number}")
+        flown = as_instance(on_truth[number], f"on_truth[{number}]", flight.Flight,
+                            "a Flight (see claims.paper_law_on_truth)")
+        if not (flown.dt == sim.dt and np.array_equal(flown.reference.t, sim.reference.t)
+                and np.array_equal(flown.reference.position, sim.reference.position)):
+            raise ValueError(f"on_truth[{number}] flew another reference or dt than Case "
+                             f"{number}'s paper method ({sim.dt:g} s): fly it with "
+                             f"claims.paper_law_on_truth(case, run.reference, run.dt)")
+    return dict(on_truth)
 
 
 def _as_flights(flown) -> None:

@@ -2,7 +2,7 @@
 
 This module only parses the arguments and calls the jobs of the library:
 
-- ``reproduce [--out DIR] [--force] [--dt DT] [--methods M ...] [--no-progress]``:
+- ``reproduce [--out DIR] [--force] [--dt DT] [--methods M ...] [--workers N] [--no-progress]``:
   :func:`r50lib.reproduce.reproduce`, the paper's Cases 1-4 flown and written to DIR
   (``claims.csv`` with a verdict per claim of the paper, ``table2.csv`` with Table 2
   in every frame and on the truth model, ``cases.csv``, our analogs of Figs. 2-13 and a README);
@@ -56,7 +56,8 @@ def _option(option: str) -> str:
 
 def _run_reproduce(args: argparse.Namespace) -> None:
     _reproduce.reproduce(args.out, force=args.force, dt=args.dt, progress=not args.no_progress,
-                         methods=args.methods, force_option=_option("--force"))
+                         methods=args.methods, force_option=_option("--force"),
+                         workers=args.workers)
 
 
 def _run_sweep(args: argparse.Namespace) -> None:
@@ -130,6 +131,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="run only these methods where they apply, at least 'lqr' and "
                           "'optimal' (the paper's; default: all; 'mpc' is the slowest): "
                           + "; ".join(f"{k}: {m.label}" for k, m in METHODS.items()))
+    rep.add_argument("--workers", type=int, default=None,
+                     help="processes that fly and draw (default 2, or 1 on a one-core machine; "
+                          "the results are the same for any number)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     swp = sub.add_parser("sweep", help="evaluate a grid of weights (eta, Q = q I, R = r I) "
                                        "and write the table and a Pareto figure")

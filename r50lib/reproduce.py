@@ -54,20 +54,21 @@ from __future__ import annotations
 import functools
 import io
 import multiprocessing
-import os
 import sys
 import textwrap
 import threading
 from collections.abc import Callable, Iterable
+from concurrent.futures import as_completed
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import pandas as pd
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
-from . import _output, claims, digits, flight, metrics, plots, tracker, truth_cases
+from . import _output, _store, claims, digits, flight, metrics, plots, tracker, truth_cases
 from ._validation import as_instance, as_names, check_memory
 from .cases import (
     FIGURE_KINDS,
@@ -248,7 +249,81 @@ def _ticking(bar, every: float = 1.0):
         thread.join()
 
 
-def run(planned: Plan, *, progress: bool = False) -> Reproduction:
+class _Unit(NamedTuple):
+    """One piece of :func:`run`'s work, flown in this process or in a worker: a case's
+    method on the linear model (``key``; the paper's method with its flight on the truth
+    model for the claims), or every case of one trajectory on the truth model
+    (``key`` None)."""
+
+    label: str
+    numbers: tuple[int, ...]
+    key: str | None
+
+
+def _units(planned: Plan) -> list[_Unit]:
+    """The work of :func:`run`, the longest first (the receding-horizon runs, then the
+    truth-model flights, then the bounded optimum), so that two workers finish together."""
+    units = [_Unit(f"case {n}: {METHODS[k].label}", (n,), k)
+             for n, keys in planned.methods.items() for k in keys]
+    trajectories = dict.fromkeys(c.trajectory for c in planned.cases.values())
+    units += [_Unit(f"{name} cases on the truth model",
+                    tuple(n for n, c in planned.cases.items() if c.trajectory == name), None)
+              for name in trajectories]
+    first = ("mpc", None, "optimal")
+    return sorted(units, key=lambda u: first.index(u.key) if u.key in first else len(first))
+
+
+def _fly(planned: Plan, unit: _Unit, progress=None) -> dict:
+    """The flights of ``unit``: ``{"runs": {key: Simulation}, "on_truth": Flight or None}`` for
+    a linear one, ``{"truth": {number: {controller: Flight}}}`` for the truth model's."""
+    dt = planned.dt
+    if unit.key is not None:
+        (number,) = unit.numbers
+        case = planned.cases[number]
+        runs = run_case(case, dt, methods=(unit.key,), progress=progress)
+        on_truth = (claims.paper_law_on_truth(case, runs[unit.key].reference, runs[unit.key].dt)
+                    if unit.key == paper_method(case) else None)
+        return {"runs": runs, "on_truth": on_truth}
+    heli = R50()
+    first = planned.cases[unit.numbers[0]]
+    reference = feasible_trajectory(first.trajectory, max_accel=NONLINEAR_MAX_ACCEL, dt=dt)
+    shared = tracker.tracker(heli, reference, dt)
+    return {"truth": {n: truth_cases.fly_case(planned.cases[n], dt, max_accel=NONLINEAR_MAX_ACCEL,
+                                              heli=heli, controller=shared,
+                                              substeps=claims.truth_substeps(dt))
+                      for n in unit.numbers}}
+
+
+def _fly_all(planned: Plan, units: list[_Unit], workers: int, bar) -> list[dict]:
+    """:func:`_fly` of every unit, in ``workers`` processes (this one for 1), in the order of
+    ``units``; ``bar`` counts them."""
+    if workers == 1:
+        done = []
+        for unit in units:
+            bar.set_postfix_str(unit.label)
+
+            def windows(k: int, steps: int, label=unit.label) -> None:
+                bar.set_postfix_str(f"{label}, sample {k}/{steps}", refresh=False)
+
+            with _ticking(bar) if not bar.disable else nullcontext():
+                done.append(_fly(planned, unit, None if bar.disable else windows))
+            bar.update()
+        return done
+    with _store.process_pool(workers) as pool, _ticking(bar) if not bar.disable else nullcontext():
+        futures = {pool.submit(_fly, planned, unit): i for i, unit in enumerate(units)}
+        flying = dict.fromkeys(range(len(units)))
+        done = [None] * len(units)
+        bar.set_postfix_str(f"in {workers} processes")
+        for future in as_completed(futures):
+            i = futures[future]
+            done[i] = future.result()
+            del flying[i]
+            bar.set_postfix_str(f"{units[i].label} done, {len(flying)} to go", refresh=False)
+            bar.update()
+    return done
+
+
+def run(planned: Plan, *, progress: bool = False, workers: int | None = None) -> Reproduction:
     """Fly the plan and tabulate it: ``cases.csv``, Table 2 and the claims.
 
     Parameters
@@ -258,47 +333,27 @@ def run(planned: Plan, *, progress: bool = False) -> Reproduction:
     progress : bool, optional
         Show a progress bar over the flights (on stderr), naming the flight in progress;
         its clock moves during a long flight, and a receding-horizon flight (20-30 s)
-        counts its samples.
+        counts its samples when flown in this process.
+    workers : int, optional
+        Processes to fly in (each flight is independent, so the results are the same for
+        any number): default two where there are two cores, else one; more than the
+        cores are not used. 1 flies everything in this process.
     """
     as_instance(planned, "planned", Plan, "a Plan (see reproduce.plan)")
     as_instance(progress, "progress", bool, "True or False")
+    units = _units(planned)
+    workers = _workers(workers, len(units))
     paper = paper_table2()
-    runs: dict[int, dict[str, Simulation]] = {}
-    truth: dict[int, dict[str, flight.Flight]] = {}
-    trackers: dict[str, tracker.Tracker] = {}
-    heli = R50()
-    total = planned.n_runs + len(planned.cases) + len(claims.FRAMES) - len(metrics.FRAMES)
-    with tqdm(total=total, desc="flying cases", unit="run", disable=not progress,
+    with tqdm(total=len(units), desc="flying cases", unit="run", disable=not progress,
               file=sys.stderr) as bar:
-        for number, case in planned.cases.items():
-            runs[number] = {}
-            for key in planned.methods[number]:
-                label = f"case {number}: {METHODS[key].label}"
-                bar.set_postfix_str(label)
-
-                def windows(done: int, steps: int, label=label) -> None:
-                    bar.set_postfix_str(f"{label}, sample {done}/{steps}", refresh=False)
-
-                with _ticking(bar) if progress else nullcontext():
-                    runs[number].update(run_case(case, planned.dt, methods=(key,),
-                                                 progress=windows if progress else None))
-                bar.update()
-        for number, case in planned.cases.items():
-            bar.set_postfix_str(f"case {number} on the truth model")
-            with _ticking(bar) if progress else nullcontext():
-                if case.trajectory not in trackers:
-                    reference = feasible_trajectory(case.trajectory, max_accel=NONLINEAR_MAX_ACCEL,
-                                                    dt=planned.dt)
-                    trackers[case.trajectory] = tracker.tracker(heli, reference, planned.dt)
-                truth[number] = truth_cases.fly_case(
-                    case, planned.dt, max_accel=NONLINEAR_MAX_ACCEL, heli=heli,
-                    controller=trackers[case.trajectory],
-                    substeps=claims.truth_substeps(planned.dt))
-            bar.update()
+        done = _fly_all(planned, units, workers, bar)
         bar.set_postfix_str("the paper's claims in every frame")
-        with _ticking(bar) if progress else nullcontext():
-            flown = claims.flights(planned.cases, runs)
-        bar.update(total - bar.n)
+        linear = {(u.numbers[0], u.key): d for u, d in zip(units, done, strict=True) if u.key}
+        runs = {n: {k: linear[n, k]["runs"][k] for k in keys} for n, keys in planned.methods.items()}
+        on_truth = {n: d["on_truth"] for (n, _), d in linear.items() if d["on_truth"] is not None}
+        flown = claims.flights(planned.cases, runs, on_truth=on_truth)
+    by_case = {n: f for d in done if "truth" in d for n, f in d["truth"].items()}
+    truth = {n: by_case[n] for n in planned.cases}
     rows = pd.concat([case_rows(planned.cases[n], r) for n, r in runs.items()],
                      ignore_index=True)
     nonlinear = pd.concat([truth_cases.case_rows(planned.cases[n], f, max_accel=NONLINEAR_MAX_ACCEL)
@@ -307,6 +362,15 @@ def run(planned: Plan, *, progress: bool = False) -> Reproduction:
     return Reproduction(plan=planned, runs=runs, flights=flown, rows=rows, truth=truth,
                         nonlinear=nonlinear, table2=claims.table2(flown, paper),
                         claims=claims.judge(flown, paper))
+
+
+def _workers(workers, units: int) -> int:
+    """``workers`` of :func:`run` checked (an int >= 1; default 2), capped by the cores and
+    by ``units``, the pieces of work."""
+    if workers is None:
+        workers = 2
+    _store.check_workers(workers, None)
+    return max(1, min(workers, units, _store.cores()))
 
 
 def draw(result: Reproduction, *, progress: bool = False) -> dict[str, Figure]:
@@ -418,17 +482,16 @@ def _png_of(name: str) -> bytes:
     return _png(_RENDERING[name])
 
 
-def _render(figures: dict[str, Figure]) -> dict[str, bytes]:
+def _render(figures: dict[str, Figure], workers: int | None = None) -> dict[str, bytes]:
     """The PNG files of ``figures`` (at :data:`_DPI`), keyed as given.
 
     Rendering is most of the time that writing takes (text layout and rasterizing, a second
     or more per figure). Where processes can be forked (Linux), the figures are rendered by
-    as many worker processes as there are cores to use (at most two), which inherit them
-    and send back the bytes; elsewhere, or on one core, one after the other. The bytes
-    are the same either way. An error in any figure is raised here, before a file is
-    written.
+    ``workers`` processes (default as :func:`run`), which inherit them and send back the
+    bytes; elsewhere, or with one, one after the other. The bytes are the same either way.
+    An error in any figure is raised here, before a file is written.
     """
-    workers = min(2, len(figures), len(os.sched_getaffinity(0))) if sys.platform == "linux" else 1
+    workers = _workers(workers, len(figures)) if sys.platform == "linux" else 1
     if workers < 2:
         return {name: _png(fig) for name, fig in figures.items()}
     _RENDERING.update(figures)
@@ -441,7 +504,7 @@ def _render(figures: dict[str, Figure]) -> dict[str, bytes]:
 
 
 def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool = False,
-          force_option: str = "--force") -> list[Path]:
+          force_option: str = "--force", workers: int | None = None) -> list[Path]:
     """Write :data:`FILES` and the figures to the folder ``out``.
 
     Parameters
@@ -456,6 +519,8 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
         there (and links in their place); see :func:`check_out`.
     force_option : str, optional
         See :func:`check_out`.
+    workers : int, optional
+        Processes that render the figures, as for :func:`run`.
 
     Returns
     -------
@@ -465,7 +530,7 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
     as_instance(result, "result", Reproduction, "a Reproduction (see reproduce.run)")
     names = [*FILES, *(f"{FIGURES}/{name}" for name in figures)]
     out = check_out(out, names, force=force, force_option=force_option)
-    png = _render(figures)
+    png = _render(figures, workers)
     files = {"claims.csv": _csv(result.claims), "table2.csv": _csv(result.table2),
              "cases.csv": _csv(result.rows), "nonlinear.csv": _csv(result.nonlinear),
              "README.md": lambda path: path.write_text(readme(result, figures)),
@@ -707,7 +772,8 @@ def readme(result: Reproduction, figures: Iterable[str] | None = None) -> str:
 
 
 def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = True,
-              stream=None, methods=None, force_option: str = "--force") -> pd.DataFrame:
+              stream=None, methods=None, force_option: str = "--force",
+              workers: int | None = None) -> pd.DataFrame:
     """Run Cases 1-4 and write the claims, Table 2, ``cases.csv``, the figures and a
     README to ``out``.
 
@@ -734,6 +800,9 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
         See :func:`plan`.
     force_option : str, optional
         How the caller spells ``force`` in the message for a non-empty folder.
+    workers : int, optional
+        Processes that fly and draw (default two where there are two cores; the results
+        are the same for any number): :func:`run`.
 
     Returns
     -------
@@ -744,17 +813,20 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     ------
     ValueError
         Before any work, for an output path that cannot be written (:func:`check_out`),
-        ``dt`` out of range, or methods that leave out a case's paper method.
+        ``dt`` out of range, methods that leave out a case's paper method, or ``workers``
+        not an integer >= 1.
     r50lib.Interrupted
         On Ctrl-C once the files are written, saying so (before, nothing is written).
     """
     as_instance(progress, "progress", bool, "True or False")
+    _workers(workers, 1)
     planned = plan(dt=dt, methods=methods)
     out = check_out(out, planned.outputs, force=force, force_option=force_option)
     stream = sys.stdout if stream is None else stream
-    result = run(planned, progress=progress)
+    result = run(planned, progress=progress, workers=workers)
     figures = draw(result, progress=progress)
-    written = write(out, result, figures, force=force, force_option=force_option)
+    written = write(out, result, figures, force=force, force_option=force_option,
+                    workers=workers)
     try:
         print(report(result), file=stream)
     except KeyboardInterrupt:

@@ -30,7 +30,7 @@ lies left of ``-alpha``. ``alpha = 0`` is the paper's design.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import control
 import numpy as np
@@ -190,6 +190,16 @@ class TrackingDesign:
                 f"R={_weight_text(self.R)}{shift}; max Re(pole) = "
                 f"{number(self.closed_loop_poles.real.max())})")
 
+    def __reduce__(self):
+        """Pickle the plant as its matrices and signal names: a ``control.StateSpace``
+        keeps local functions, which pickle cannot send (to a worker process, say); it is
+        rebuilt equal, names and all."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        plant = values.pop("plant")
+        return _unpickle_design, ((np.asarray(plant.A), np.asarray(plant.B), np.asarray(plant.C),
+                                   np.asarray(plant.D), plant.dt, plant.state_labels,
+                                   plant.input_labels, plant.output_labels, plant.name), values)
+
     @property
     def state_names(self) -> tuple[str, ...]:
         """Names of the 17 augmented states."""
@@ -217,6 +227,13 @@ class TrackingDesign:
     def is_stable(self) -> bool:
         """True when every closed-loop pole has a negative real part."""
         return bool(np.all(self.closed_loop_poles.real < 0))
+
+
+def _unpickle_design(plant: tuple, values: dict) -> TrackingDesign:
+    """A :class:`TrackingDesign` from what its ``__reduce__`` keeps."""
+    A, B, C, D, dt, states, inputs, outputs, name = plant
+    return TrackingDesign(plant=control.ss(A, B, C, D, dt, states=states, inputs=inputs,
+                                           outputs=outputs, name=name), **values)
 
 
 def _weight_text(W: np.ndarray) -> str:

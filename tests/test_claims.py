@@ -160,6 +160,21 @@ def test_flights_take_the_paper_method_and_table2_every_frame(all_cases, case3):
         claims.flights(all_cases, {1: {"lqr": pd.DataFrame()}})
 
 
+def test_the_truth_flights_may_be_flown_elsewhere(all_cases, case3):
+    runs = {1: {"lqr": _hover((10, 0, 0), design=case3)}, 3: {"optimal": _hover((1, 0, 0), design=case3)}}
+    given = {n: seen.run for n, seen in claims.flights(all_cases, runs)["truth"].items()}
+    flown = claims.flights(all_cases, runs, on_truth=given)
+    assert all(flown["truth"][n].run is given[n] for n in (1, 3))
+    assert flown["truth"][3].method.endswith("cruise design, on the quasi-nonlinear R-50")
+    with pytest.raises(ValueError, match=r"^on_truth has no flight of Case 3$"):
+        claims.flights(all_cases, runs, on_truth={1: given[1]})
+    shorter = {**runs, 1: {"lqr": _hover((10, 0, 0), n=N_SAMPLES - 2, design=case3)}}
+    with pytest.raises(ValueError, match=r"^on_truth\[1\] flew another reference or dt"):
+        claims.flights(all_cases, shorter, on_truth=given)
+    with pytest.raises(TypeError, match=r"on_truth\[3\] must be a Flight"):
+        claims.flights(all_cases, runs, on_truth={1: given[1], 3: runs[3]["optimal"]})
+
+
 def test_adding_a_frame_is_one_entry(all_cases, case3, monkeypatch):
     # e.g. the truth-model flight: another run of the same case, seen along its path
     other = _hover((2, 0, 0), design=case3)

@@ -33,9 +33,11 @@ def test_options_reach_the_job(monkeypatch):
                                                                                      **kwargs))
     monkeypatch.delenv("R50LIB_MAKE_COMMAND", raising=False)
     assert cli.main(["reproduce", "--out", "elsewhere", "--dt", "0.1", "--force",
-                     "--no-progress", "--methods", "lqr", "optimal"]) == 0
+                     "--no-progress", "--methods", "lqr", "optimal", "--workers", "1"]) == 0
     assert seen == {"out": "elsewhere", "force": True, "dt": 0.1, "progress": False,
-                    "methods": ["lqr", "optimal"], "force_option": "--force"}
+                    "methods": ["lqr", "optimal"], "force_option": "--force", "workers": 1}
+    assert cli.main(["reproduce", "--no-progress"]) == 0
+    assert seen["out"] == "results" and seen["workers"] is None
 
 
 @pytest.mark.parametrize("dt", ["0", "-0.01", "0.5", "nan"])

@@ -53,6 +53,24 @@ def test_plan_puts_the_paper_method_first():
     assert planned.outputs == [*reproduce.FILES, *(f"figures/{f}" for f in FIGURES)]
 
 
+def test_the_results_do_not_depend_on_the_processes_that_fly_them():
+    planned = reproduce.plan(dt=reproduce.sample_period(0.1), methods=("optimal", "lqr"))
+    here, forked = (reproduce.run(planned, workers=w) for w in (1, 2))
+    for name in ("rows", "nonlinear", "table2", "claims"):
+        pd.testing.assert_frame_equal(getattr(here, name), getattr(forked, name), check_exact=True)
+    assert list(forked.runs) == list(planned.cases) and list(forked.truth) == list(planned.cases)
+    assert {n: list(r) for n, r in forked.runs.items()} == {n: list(k) for n, k in
+                                                          planned.methods.items()}
+    np.testing.assert_array_equal(here.truth[3]["tracker"].states, forked.truth[3]["tracker"].states)
+
+
+@pytest.mark.parametrize("workers", [0, 1.5, "2"])
+def test_workers_must_be_a_positive_integer_before_any_work(tmp_path, workers):
+    with pytest.raises((ValueError, TypeError), match="--workers must be an integer >= 1"):
+        reproduce.reproduce(tmp_path / "out", workers=workers, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("dt", [1e-9, 1e-300])
 def test_plan_refuses_a_dt_whose_flights_cannot_fit_in_memory(dt):
     # estimated from the array sizes (cases.memory_estimate), never by allocating
@@ -375,12 +393,11 @@ def test_force_keeps_other_files_and_replaces_its_own(tmp_path, stepwise):
     assert not any(p.name.startswith(".reproduce") for p in tmp_path.iterdir())
 
 
-def test_figures_rendered_in_worker_processes_are_those_rendered_here(stepwise, monkeypatch):
+def test_figures_rendered_in_worker_processes_are_those_rendered_here(stepwise):
     _, _, figures, _ = stepwise
     two = _two(figures)
-    forked = reproduce._render(two)
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})      # one core: no workers
-    here = reproduce._render(two)
+    forked = reproduce._render(two, workers=2)
+    here = reproduce._render(two, workers=1)
     assert list(forked) == list(two) and forked == here
     assert all(data.startswith(b"\x89PNG") for data in here.values())
 
@@ -481,7 +498,7 @@ def test_a_manifest_of_another_job_is_refused(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_after_the_files_are_written_says_they_are(tmp_path, monkeypatch):
-    monkeypatch.setattr(reproduce, "run", lambda planned, progress: "result")
+    monkeypatch.setattr(reproduce, "run", lambda planned, progress, workers: "result")
     monkeypatch.setattr(reproduce, "draw", lambda result, progress: {})
     monkeypatch.setattr(reproduce, "write", lambda out, *a, **k: [out / "cases.csv"])
 

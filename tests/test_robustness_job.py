@@ -196,7 +196,7 @@ def test_a_ranking_from_few_samples_is_flagged(tmp_path, capsys):
 
 
 def test_workers_are_capped_by_the_work_and_the_cores(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(robustness_job._store, "_cores", lambda: 1)
+    monkeypatch.setattr(robustness_job._store, "cores", lambda: 1)
     assert cli.main(_argv(tmp_path / "mc.csv", "--workers", "32")) == 0
     assert ("--workers 32: 1 process (the work is 2 chunks; this machine has 1 core)"
             in capsys.readouterr().err)
