@@ -70,6 +70,8 @@ _FORMAT = "r50lib.flight"
 FORMAT_VERSION = 2
 _UNITS = {"t": "s", "dt": "s", "states": "ft, ft/s, rad, rad/s (N, E, D in ft, D down)",
           "inputs": "rad", "integrals": "ft s", "gain": "rad per state unit"}
+#: The columns of u, v, w in a state, as an index array (faster than a list per sample).
+_VELOCITY = np.array(VELOCITY_INDEX)
 #: The controller class of each ``kind`` a file may hold, as ``"module:class"``
 #: (imported by :func:`load` when it reads a file of that kind).
 KINDS = {
@@ -248,6 +250,7 @@ class PaperLaw(Controller):
         self.design = design
         self._ke = self.K[:, :3] * self.eta
         self._kx = self.K[:, 3:]
+        self._keT, self._kxT = self._ke.T, self._kx.T
         self._position = None
         self._velocity = None
 
@@ -263,15 +266,15 @@ class PaperLaw(Controller):
 
     def __call__(self, t, x):
         k = self._sample(t)
-        velocity = x[..., list(VELOCITY_INDEX)]
+        velocity = x[..., _VELOCITY]
         if k == 0:
             self._position = np.array(x[..., POSITION_INDEX], float)
         else:
             self._position = self._position + (0.5 * self.dt) * (self._velocity + velocity)
         self._velocity = velocity
-        u = -(self.xyz[k] - self._position) @ self._ke.T - x[..., :14] @ self._kx.T
+        u = -(self.xyz[k] - self._position) @ self._keT - x[..., :14] @ self._kxT
         if self.bounds == "saturate":
-            u = np.clip(u, self.lower, self.upper)
+            u = np.minimum(np.maximum(u, self.lower), self.upper)
         return u
 
     def sampled_model(self, heli: R50) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -47,7 +47,7 @@ from .frames import UP, wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
 from .model import INPUT_NAMES, NINPUTS, STATE_INDEX, VELOCITY_INDEX
 from .nonlinear import NL_STATE_NAMES, NSTATES, POSITION_INDEX, R50
-from .sampled import rk4_step
+from .sampled import rk4_sample, rk4_step, runs_compiled
 from .tracking import TrackingDesign
 from .trajectories import Reference
 
@@ -154,12 +154,15 @@ def min_substeps(heli, dt) -> int:
     return max(1, math.ceil(dt * fastest_mode(heli) / RK4_RADIUS - 1e-9))
 
 
-def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> Callable | None:
-    """``stages(k, j, m)``: the wind at the three RK4 stage times of substep j of m of step k.
+def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> tuple[str, Callable] | None:
+    """The wind over each sample of the grid ``t``: None (calm), ``("linear", at)`` with
+    ``at(k)`` the wind at the start of sample k and its change over it (a constant or a
+    record on the grid, linear in time in between: :func:`r50lib.sampled.rk4_sample`), or
+    ``("stages", stages)`` with ``stages(k, j, m)`` the wind at the three RK4 stage times
+    of substep j of m of sample k (a callable, evaluated there).
 
     ``wind`` is None, a constant (3,), an array on the grid ``t`` ((N+1, 3), or
-    (S, N+1, 3) for a batch; linear interpolation in time between samples), or a
-    callable ``wind(t)`` returning (3,) or (S, 3), evaluated at the stage times.
+    (S, N+1, 3) for a batch) or a callable ``wind(t)`` returning (3,) or (S, 3).
     """
     if wind is None:
         return None
@@ -183,30 +186,28 @@ def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> Callable | No
             t0 = float(t[k]) + dt * j / m
             return at(t0), at(t0 + 0.5 * dt / m), at(t0 + dt / m)
 
-        return stages
+        return "stages", stages
     arr = as_finite_array(wind, "wind")
     if arr.shape == (3,):
-        return lambda k, j, m: (arr, arr, arr)
+        still = np.zeros(3)
+        return "linear", lambda k: (arr, still)
     grid_shapes = [(n, 3)] + ([batch[:1] + (n, 3)] if batch else [])
     if arr.shape not in grid_shapes:
         raise ValueError(f"wind must be None, a constant (3,), an array on the flight's grid "
                          f"{' or '.join(map(str, grid_shapes))} (N, E, D in ft/s) or a callable, "
                          f"got shape {arr.shape}")
-    grid = np.moveaxis(arr, -2, 0)              # (N+1, ..., 3)
+    grid = np.ascontiguousarray(np.moveaxis(arr, -2, 0))     # (N+1, ..., 3)
     slope = np.diff(grid, axis=0)
-
-    def stages(k, j, m):
-        return tuple(grid[k] + (s / m) * slope[k] for s in (j, j + 0.5, j + 1))
-
-    return stages
+    return "linear", lambda k: (grid[k], slope[k])
 
 
-def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=None):
+def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=None, *,
+              compiled: bool | None = None):
     """Fly ``controller`` on ``heli`` over the grid ``t`` (the core of :func:`fly`).
 
     Vectorized over a batch: ``x0`` of shape (S, 17) flies S aircraft at once (with a
-    scaled :class:`r50lib.nonlinear.R50` of batch (S,), S different aircraft), each step
-    one RK4 evaluation of the whole batch. A row whose state is non-finite or exceeds
+    scaled :class:`r50lib.nonlinear.R50` of batch (S,), S different aircraft), each
+    sample one integration of the whole batch. A row whose state is non-finite or exceeds
     :data:`r50lib.metrics.DIVERGENCE_THRESHOLD` has diverged: it is set to NaN from
     then on (a single flight stops there).
 
@@ -230,6 +231,11 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
     observer : callable, optional
         ``observer(k, x_k, u_k)`` for k = 0..N (``u_N`` is None); when given, no history
         is kept (for long batches), and the final state is returned.
+    compiled : bool, optional
+        As for :func:`r50lib.sampled.rk4_step`: the truth model's steps in the compiled
+        kernels (default when they run here; a whole sample per call unless the wind is
+        a callable) or on the NumPy reference path (False). The environment variable
+        ``R50LIB_NO_NUMBA`` forces the reference path for the whole process.
 
     Returns
     -------
@@ -245,7 +251,8 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
     truth = _truth(heli, wind is not None)
     batch = x.shape[:-1]
-    stages = _wind_schedule(wind, t, batch)
+    schedule = _wind_schedule(wind, t, batch)
+    compiled = runs_compiled(truth, compiled)
     steps = t.size - 1
     h = float(t[1] - t[0]) / substeps
     keep = observer is None
@@ -253,7 +260,7 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         states = np.full((steps + 1,) + x.shape, np.nan)
         inputs = np.full((steps,) + batch + (NINPUTS,), np.nan)
         states[0] = x
-    no_wind = (None, None, None)
+    kind, over = schedule if schedule is not None else ("linear", None)
     with np.errstate(over="ignore", invalid="ignore"), threadpool_limits(limits=1, user_api="blas"):
         for k in range(steps):
             u = np.asarray(controller(float(t[k]), x), float)
@@ -261,8 +268,12 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
                 inputs[k] = u
             else:
                 observer(k, x, u)
-            for j in range(substeps):
-                x = rk4_step(truth, x, u, h, no_wind if stages is None else stages(k, j, substeps))
+            if kind == "linear":
+                x = rk4_sample(truth, x, u, h, substeps, None if over is None else over(k),
+                               compiled=compiled)
+            else:
+                for j in range(substeps):
+                    x = rk4_step(truth, x, u, h, over(k, j, substeps), compiled=compiled)
             if not batch:
                 if not np.abs(x).max() <= DIVERGENCE_THRESHOLD:
                     break

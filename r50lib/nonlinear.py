@@ -232,6 +232,12 @@ class R50:
         self._scatter = np.zeros((rows.size, NSTATES))
         self._scatter[np.arange(rows.size), rows] = 1.0
         self._g = np.asarray(values["g"], dtype=float)
+        # The same sparse form for the compiled kernels (r50lib._truth_kernel): one row of
+        # coefficients and of g per model.
+        models = int(np.prod(self.batch_shape))
+        self._sparse = (np.array(self._coef.reshape(models, rows.size), dtype=float),
+                        np.array(rows, dtype=np.int64), np.array(self._cols, dtype=np.int64),
+                        np.array(np.broadcast_to(self._g, (models,)), dtype=float))
 
     def scaled(self, factors) -> R50:
         """S models whose parameters are the nominal ones times a factor each.

@@ -33,10 +33,10 @@ from .model import NINPUTS
 from .nonlinear import NSTATES, POSITION_INDEX, R50
 from .trajectories import Reference
 
-__all__ = ["rk4_step", "linearize_along", "trim_targets", "trim_start"]
+__all__ = ["rk4_step", "rk4_sample", "runs_compiled", "linearize_along", "trim_targets", "trim_start"]
 
 
-def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
+def rk4_step(heli, x, u, h, wind=(None, None, None), *, compiled: bool | None = None) -> np.ndarray:
     """One classical Runge-Kutta step of ``x_dot = f(x, u, wind)`` with ``u`` held.
 
     Parameters
@@ -50,17 +50,135 @@ def rk4_step(heli, x, u, h, wind=(None, None, None)) -> np.ndarray:
         Step in s.
     wind : triple of (..., 3) numpy.ndarray or None
         The wind at the start, the middle and the end of the step.
+    compiled : bool, optional
+        For an :class:`R50`: step in the compiled kernels (:mod:`r50lib._truth_kernel`,
+        numba) or in NumPy (:meth:`R50.f_unchecked <r50lib.nonlinear.R50.f_unchecked>`,
+        the reference), which agree to rounding. Default: compiled when the kernels run
+        here (otherwise a warning, once); True refuses to run without them.
 
     Returns
     -------
     (..., 17) numpy.ndarray
     """
+    kernel = _kernel(compiled) if isinstance(heli, R50) else None
+    if kernel is not None:
+        rows = _rows(heli, x, u, wind)
+        if rows is not None:
+            X, U, winds, shape = rows
+            return kernel.rk4_stages(*heli._sparse, X, U, float(h), *winds).reshape(shape)
     w0, wh, w1 = wind
     k1 = heli.f_unchecked(x, u, w0)
     k2 = heli.f_unchecked(x + (0.5 * h) * k1, u, wh)
     k3 = heli.f_unchecked(x + (0.5 * h) * k2, u, wh)
     k4 = heli.f_unchecked(x + h * k3, u, w1)
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def rk4_sample(heli, x, u, h, substeps: int, wind=None, *, compiled: bool | None = None) -> np.ndarray:
+    """``substeps`` steps of :func:`rk4_step` with ``u`` held: one sample period of a flight.
+
+    The wind is linear in time over the sample (a record on the flight's grid,
+    interpolated; a steady wind has no slope): at the time ``s`` (in steps) from its
+    start, ``start + (s / substeps) slope``, so the stages of step j see it at
+    ``s = j, j + 1/2, j + 1``. With the compiled kernels the whole sample is one call.
+
+    Parameters
+    ----------
+    heli, x, u, h, compiled
+        As for :func:`rk4_step` (``h`` is the step, ``dt / substeps``).
+    substeps : int
+        The steps, >= 1 (not checked).
+    wind : pair of (..., 3) numpy.ndarray, optional
+        ``(start, slope)``, N, E, D in ft/s; None: calm.
+
+    Returns
+    -------
+    (..., 17) numpy.ndarray
+    """
+    kernel = _kernel(compiled) if isinstance(heli, R50) else None
+    if kernel is not None:
+        rows = _rows(heli, x, u, (None,) * 3 if wind is None else (wind[0], wind[0], wind[1]))
+        if rows is not None:
+            X, U, (start, _, slope), shape = rows
+            return kernel.rk4_sample(*heli._sparse, X, U, float(h), substeps, start,
+                                     slope).reshape(shape)
+    for j in range(substeps):
+        stages = ((None,) * 3 if wind is None else
+                  tuple(wind[0] + (s / substeps) * wind[1] for s in (j, j + 0.5, j + 1)))
+        x = rk4_step(heli, x, u, h, stages, compiled=False)
+    return x
+
+
+def runs_compiled(heli, compiled: bool | None = None) -> bool:
+    """Whether the steps of ``heli`` run in the compiled kernels (``compiled`` of
+    :func:`rk4_step`): only an :class:`R50` does; None when they run here (with a warning,
+    once, when they do not).
+
+    Raises
+    ------
+    ValueError
+        ``compiled`` not True, False or None, or True without the kernels.
+    """
+    kernel = _kernel(compiled)
+    return kernel is not None and isinstance(heli, R50)
+
+
+def _kernel(compiled):
+    """The compiled kernels' module when a step of an :class:`R50` runs in them (``compiled``
+    of :func:`rk4_step`), else None. Imported at the first step, not with this module:
+    ``import r50lib`` does not load numba."""
+    global _truth_kernel
+    if not (compiled is None or compiled is True):
+        if not isinstance(compiled, bool | np.bool_):
+            raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
+        if not compiled:
+            return None
+    if _truth_kernel is not None:
+        return _truth_kernel
+    from . import _truth_kernel as module
+    if module.usable():
+        _truth_kernel = module
+        return module
+    if compiled:
+        raise ValueError(f"compiled=True needs the compiled kernels, which are not available: "
+                         f"{module.REASON}")
+    module.warn_slow()
+    return None
+
+
+#: The compiled kernels' module once they are known to run here (:func:`_kernel`).
+_truth_kernel = None
+_CALM = np.zeros((0, 3))
+
+
+def _row_major(a: np.ndarray, width: int) -> np.ndarray:
+    """``a`` (..., width) as rows (n, width) of C-contiguous floats (a view when it is one)."""
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a, dtype=float)
+    return a.reshape(-1, width)
+
+
+def _rows(heli: R50, x, u, wind):
+    """``(x, u, winds, shape)``: the arguments of a step as the kernels take them, rows of
+    one batch axis (S, 17), (S, 4) and three winds (1 or S, 3), or (0, 3) for calm, and
+    the shape of the result; None for arguments they do not take (batch shapes that
+    broadcast, more than one batch axis, a wind at some stages only), which step on the
+    reference path."""
+    batch = x.shape[:-1]
+    if (len(batch) > 1 or x.shape[-1:] != (NSTATES,) or u.shape != batch + (NINPUTS,)
+            or heli.batch_shape not in ((), batch)):
+        return None
+    if wind[0] is None and wind[1] is None and wind[2] is None:
+        winds = [_CALM] * 3
+    elif any(w is None for w in wind):
+        return None
+    else:
+        winds = [np.asarray(w) for w in wind]
+        shape = winds[0].shape
+        if shape not in ((3,), batch + (3,)) or any(w.shape != shape for w in winds[1:]):
+            return None
+        winds = [_row_major(w, 3) for w in winds]
+    return _row_major(x, NSTATES), _row_major(u, NINPUTS), winds, x.shape
 
 
 def linearize_along(heli: R50, x, u, dt) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -60,6 +60,7 @@ integral over 2 s, four times gentler (:data:`r50lib.lq.REGULATOR_MAXIMA`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -288,6 +289,8 @@ class Tracker(Controller):
 
     def __call__(self, t, x):
         k = self._sample(t)
+        if x.ndim == 1:
+            return self._one(k, x)
         dx = x - self.plan_x[k]
         xi = np.zeros(dx.shape[:-1] + (3,)) if k == 0 else self._xi
         seen = dx.copy()
@@ -300,6 +303,24 @@ class Tracker(Controller):
         # the limited error.
         free = (u == wanted).all(axis=-1)[..., None]
         self._xi = xi + free * (self.dt * seen[..., POSITION_INDEX])
+        return u
+
+    def _one(self, k: int, x: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` of one flight (``x`` (17,)) with the same arithmetic: the error
+        limits on Python floats, one product with the gain."""
+        seen = np.empty(NSTATES + 3)
+        np.subtract(x, self.plan_x[k], out=seen[:NSTATES])
+        xi = np.zeros(3) if k == 0 else self._xi
+        seen[NSTATES:] = xi
+        n, e, d = seen[14:17].tolist()
+        limit, climb = self.error_limit.tolist()
+        # NaN propagates as in numpy's minimum and maximum: it is the first argument.
+        scale = min(limit / max(math.sqrt(n * n + e * e), 1e-300), 1.0)
+        seen[14], seen[15], seen[16] = n * scale, e * scale, min(max(d, -climb), climb)
+        wanted = self.plan_u[k] - seen @ self._gains_t[k]
+        u = np.minimum(np.maximum(wanted, self.lower), self.upper)
+        free = bool((u == wanted).all())
+        self._xi = xi + free * (self.dt * seen[POSITION_INDEX])
         return u
 
     def _to_dict(self) -> dict:

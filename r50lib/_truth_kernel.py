@@ -1,0 +1,218 @@
+"""Compiled state derivative and Runge-Kutta step of the truth model, with numba.
+
+The quasi-nonlinear R-50 of :mod:`r50lib.nonlinear` (its module docstring gives the
+equations) and the classical fourth-order Runge-Kutta step with the input held
+(:func:`r50lib.sampled.rk4_step`) run here as plain loops over the rows of a batch,
+compiled by numba, so that a step costs its arithmetic and no Python-level call. The
+NumPy implementation (:meth:`r50lib.nonlinear.R50.f_unchecked`) stays the reference: the
+tests require the two to agree to 1e-12 relative. The module holds one concept, that
+model and step compiled, and the probe that says whether they run here.
+
+The model comes in its sparse form (``R50._sparse``): the nonzero coefficients of the
+aerodynamic and rotor matrix ``[A B]`` (the hover linear model with gravity and the
+kinematic rows taken out), ``coef`` of shape (M, nnz) with M = 1 (one model, shared by
+every row) or M = S (row s flies with model s), their rows and columns, and ``g`` (M,).
+A state ``x`` is (S, 17), an input ``u`` (S, 4). A wind (N, E, D, ft/s) is (W, 3), W = 1
+for a wind shared by every row or W = S, and (0, 3) for calm. Over a sample it is linear
+in time, as :func:`r50lib.flight.integrate` interpolates a record on its grid: ``start +
+(s / substeps) slope`` at the stage time ``s`` (in substeps) of the sample.
+
+When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
+numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says
+once that the truth model runs on the slower reference path, and nothing here is called.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _numba
+
+__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "derivative", "rk4_stages",
+           "rk4_sample"]
+
+#: True when the compiled kernels are used by :mod:`r50lib.sampled`.
+AVAILABLE = _numba.numba is not None
+#: Why the kernels are not used (empty when they are).
+REASON = _numba.REASON
+
+_checked = False
+_NSTATES, _NINPUTS = 17, 4
+_IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IW, _IR, _IPSI = 0, 1, 2, 3, 4, 5, 8, 9, 13
+
+_jit = _numba.jit
+
+
+@_jit
+def _f_row(coef, rows, cols, g, x, u, windy, wn, we, wd, xu, out):
+    """The derivative of one row (module docstring; :meth:`r50lib.nonlinear.R50.f_unchecked`)
+    into ``out`` (17,), with ``xu`` (18,) as scratch: ``[x_air[:14], u]``."""
+    ub, vb, p, q = x[_IU], x[_IV], x[_IP], x[_IQ]
+    phi, theta, wb, r, psi = x[_IPHI], x[_ITHETA], x[_IW], x[_IR], x[_IPSI]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    for i in range(14):
+        xu[i] = x[i]
+    for i in range(_NINPUTS):
+        xu[14 + i] = u[i]
+    if windy:
+        # frames.body_from_local: yaw, pitch, roll in turn.
+        f = cp * wn + sp * we
+        gl = cp * we - sp * wn
+        h = st * f + ct * wd
+        xu[_IU] = ub - (ct * f - st * wd)
+        xu[_IV] = vb - (cf * gl + sf * h)
+        xu[_IW] = wb - (cf * h - sf * gl)
+    for i in range(_NSTATES):
+        out[i] = 0.0
+    for i in range(coef.size):
+        out[rows[i]] += coef[i] * xu[cols[i]]
+    # nonlinear._exact_terms with the ground velocity.
+    turn = q * sf + r * cf
+    out[_IU] += r * vb - q * wb - g * st
+    out[_IV] += p * wb - r * ub + g * sf * ct
+    out[_IW] += q * ub - p * vb + g * (cf * ct - 1.0)
+    out[_IPHI] += p + turn * st / ct
+    out[_ITHETA] += q * cf - r * sf
+    out[_IPSI] += turn / ct
+    # frames.north_east_up of (u, v, w); D = -up.
+    h = sf * vb + cf * wb
+    gl = cf * vb - sf * wb
+    f = ct * ub + st * h
+    out[14] += cp * f - sp * gl
+    out[15] += sp * f + cp * gl
+    out[16] += -(st * ub - ct * h)
+
+
+@_jit
+def derivative(coef, rows, cols, g, x, u, wind):
+    """``f(x, u, wind)`` of every row: (S, 17). ``wind`` is (W, 3) with W = 1 or S, or
+    (0, 3) for calm."""
+    S = x.shape[0]
+    out = np.empty((S, _NSTATES))
+    xu = np.empty(_NSTATES + 1)
+    M, W = coef.shape[0], wind.shape[0]
+    for s in range(S):
+        m = s if M > 1 else 0
+        w = s if W > 1 else 0
+        if W:
+            _f_row(coef[m], rows, cols, g[m], x[s], u[s], True, wind[w, 0], wind[w, 1],
+                   wind[w, 2], xu, out[s])
+        else:
+            _f_row(coef[m], rows, cols, g[m], x[s], u[s], False, 0.0, 0.0, 0.0, xu, out[s])
+    return out
+
+
+@_jit
+def _rk4_row(coef, rows, cols, g, x, u, h, windy, w0, wh, w1, xu, k1, k2, k3, k4, xs):
+    """One RK4 step of one row in place (``x`` (17,)): stages at the winds w0, wh, w1 (3,)."""
+    half = 0.5 * h
+    _f_row(coef, rows, cols, g, x, u, windy, w0[0], w0[1], w0[2], xu, k1)
+    for i in range(_NSTATES):
+        xs[i] = x[i] + half * k1[i]
+    _f_row(coef, rows, cols, g, xs, u, windy, wh[0], wh[1], wh[2], xu, k2)
+    for i in range(_NSTATES):
+        xs[i] = x[i] + half * k2[i]
+    _f_row(coef, rows, cols, g, xs, u, windy, wh[0], wh[1], wh[2], xu, k3)
+    for i in range(_NSTATES):
+        xs[i] = x[i] + h * k3[i]
+    _f_row(coef, rows, cols, g, xs, u, windy, w1[0], w1[1], w1[2], xu, k4)
+    sixth = h / 6.0
+    for i in range(_NSTATES):
+        x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+
+
+@_jit
+def rk4_stages(coef, rows, cols, g, x, u, h, w0, wh, w1):
+    """One RK4 step of ``h`` of every row with the winds at its start, middle and end
+    given, each (W, 3) with W = 1 or S, or (0, 3) for calm (all three alike). Returns the
+    new state (S, 17)."""
+    S = x.shape[0]
+    out = x.copy()
+    xu = np.empty(_NSTATES + 1)
+    k1, k2, k3 = np.empty(_NSTATES), np.empty(_NSTATES), np.empty(_NSTATES)
+    k4, xs = np.empty(_NSTATES), np.empty(_NSTATES)
+    M, W = coef.shape[0], w0.shape[0]
+    calm = np.zeros(3)
+    for s in range(S):
+        m = s if M > 1 else 0
+        if W:
+            w = s if W > 1 else 0
+            _rk4_row(coef[m], rows, cols, g[m], out[s], u[s], h, True, w0[w], wh[w], w1[w],
+                     xu, k1, k2, k3, k4, xs)
+        else:
+            _rk4_row(coef[m], rows, cols, g[m], out[s], u[s], h, False, calm, calm, calm,
+                     xu, k1, k2, k3, k4, xs)
+    return out
+
+
+@_jit
+def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
+    """``substeps`` RK4 steps of ``h`` of every row, ``u`` held: one sample period.
+
+    The wind at stage time ``s`` (in substeps, s = j, j + 1/2, j + 1 for substep j) is
+    ``start + (s / substeps) slope`` (module docstring), both (W, 3) with W = 1 or S, or
+    (0, 3) for calm. Returns the new state (S, 17).
+    """
+    S = x.shape[0]
+    out = x.copy()
+    xu = np.empty(_NSTATES + 1)
+    k1, k2, k3 = np.empty(_NSTATES), np.empty(_NSTATES), np.empty(_NSTATES)
+    k4, xs = np.empty(_NSTATES), np.empty(_NSTATES)
+    w0, wh, w1 = np.zeros(3), np.zeros(3), np.zeros(3)
+    M, W = coef.shape[0], start.shape[0]
+    for s in range(S):
+        m = s if M > 1 else 0
+        w = s if W > 1 else 0
+        for j in range(substeps):
+            if W:
+                a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
+                for i in range(3):
+                    w0[i] = start[w, i] + a * slope[w, i]
+                    wh[i] = start[w, i] + b * slope[w, i]
+                    w1[i] = start[w, i] + c * slope[w, i]
+            _rk4_row(coef[m], rows, cols, g[m], out[s], u[s], h, W > 0, w0, wh, w1,
+                     xu, k1, k2, k3, k4, xs)
+    return out
+
+
+def usable() -> bool:
+    """Whether the kernels run here: :data:`AVAILABLE`, and every kernel compiled (or
+    loaded from the cache) and run once on a tiny problem, at the first call.
+
+    A numba that imports but cannot compile them turns :data:`AVAILABLE` off with its
+    reason, so the truth model takes the reference path.
+    """
+    global _checked, AVAILABLE, REASON
+    if AVAILABLE and not _checked:
+        _checked = True
+        try:
+            _probe()
+        except Exception as exc:        # any failure to compile or run: the reference path
+            AVAILABLE, REASON = False, f"its compiled kernels fail here ({type(exc).__name__}: {exc})"
+    return AVAILABLE
+
+
+def _probe() -> None:
+    """Every kernel on one row of a model with one zero coefficient, calm and in a zero
+    wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
+    x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``."""
+    coef, rows, cols, g = np.zeros((1, 1)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1)
+    x, u, h = np.zeros((1, _NSTATES)), np.zeros((1, _NINPUTS)), 0.5
+    calm, wind = np.zeros((0, 3)), np.zeros((1, 3))
+    x[0, _ITHETA] = 0.5 * math.pi
+    ends = [rk4_stages(coef, rows, cols, g, x, u, h, w, w, w) for w in (calm, wind)]
+    ends += [rk4_sample(coef, rows, cols, g, x, u, h, 2, w, w) for w in (calm, wind)]
+    slope = derivative(coef, rows, cols, g, x, u, calm)
+    fall = np.array([e[0, 16] for e in ends])       # D after one step of h, and two
+    if not (abs(slope[0, _IU] + 1.0) < 1e-12
+            and np.allclose(fall, [0.5 * h * h] * 2 + [2.0 * h * h] * 2, rtol=1e-12, atol=0.0)):
+        raise RuntimeError("the probe's free fall is wrong")
+
+
+def warn_slow() -> None:
+    """Say once per process that the truth model runs on its NumPy reference path."""
+    _numba.warn_slow("r50lib's truth model", REASON, "install numba for the compiled RK4 step")
