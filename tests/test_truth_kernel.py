@@ -1,0 +1,277 @@
+"""The compiled truth model (r50lib._truth_kernel) against the NumPy reference of r50lib.nonlinear.
+
+The state derivative and the Runge-Kutta steps must agree with the reference
+(:meth:`r50lib.nonlinear.R50.f_unchecked`, the NumPy steps of :mod:`r50lib.sampled`) to
+1e-12 relative on random states, inputs and winds, for one model and for scaled ones,
+one row and a batch; whole flights to 1e-9 ft; without numba the package must fly the
+same flights on the reference path, saying so once; the public checks stay as they were.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from r50lib import _truth_kernel, controller, flight, model, sampled, tracker, tracking
+from r50lib import trajectories as tr
+from r50lib.nonlinear import NSTATES, R50
+
+pytestmark = pytest.mark.skipif(not _truth_kernel.usable(),
+                                reason=f"the compiled kernels are not available: {_truth_kernel.REASON}")
+
+HELI = R50()
+SCALED = HELI.scaled({"X_u": [0.8, 1.0, 1.3, 0.9, 1.1], "M_a": [1.2, 1.0, 0.7, 1.05, 0.95],
+                      "g": [1.0, 1.01, 0.99, 1.0, 1.02], "Z_col": [0.9, 1.1, 1.0, 1.2, 0.8]})
+S = SCALED.batch_shape[0]
+DT = 0.01
+
+
+def _states(rng, rows=()):
+    """Random states far from hover: speeds to 20 ft/s, rates to 1 rad/s, attitudes to
+    60 deg of bank and pitch, any heading, positions to 1000 ft."""
+    x = rng.uniform(-1.0, 1.0, size=rows + (NSTATES,))
+    x[..., [0, 1, 8]] *= 20.0
+    x[..., [4, 5]] *= np.deg2rad(60.0)
+    x[..., 13] *= np.pi
+    x[..., 14:] *= 1000.0
+    return x
+
+
+def _inputs(rng, rows=()):
+    return rng.uniform(-0.2, 0.2, size=rows + (4,))
+
+
+def _close(got, want, rtol=1e-12):
+    """Agreement to ``rtol`` relative to the size of each row (a component that cancels
+    to near zero is compared on the scale of its row)."""
+    assert got.shape == want.shape
+    gap = np.abs(got - want) / np.max(np.abs(want), axis=-1, keepdims=True)
+    assert np.all(gap <= rtol), f"largest relative gap {gap.max():.3g} > {rtol:g}"
+
+
+def _winds(rng, rows):
+    """Calm, a wind shared by every row, and one per row (N, E, D ft/s)."""
+    return [None, rng.normal(scale=8.0, size=3)] + ([rng.normal(scale=8.0, size=(rows, 3))]
+                                                    if rows > 1 else [])
+
+
+@pytest.mark.parametrize("heli, rows", [(HELI, 1), (HELI, 7), (SCALED, S)], ids=["one", "batch", "scaled"])
+def test_the_derivative_is_the_reference(heli, rows):
+    rng = np.random.default_rng(1)
+    x, u = _states(rng, (rows,)), _inputs(rng, (rows,))
+    for wind in _winds(rng, rows):
+        want = heli.f_unchecked(x, u, wind)
+        arg = np.zeros((0, 3)) if wind is None else np.atleast_2d(wind)
+        _close(_truth_kernel.derivative(*heli._sparse, x, u, arg), want)
+        if rows == 1:                  # the reference's path on Python floats, (17,)
+            _close(_truth_kernel.derivative(*heli._sparse, x, u, arg)[0],
+                   heli.f_unchecked(x[0], u[0], None if wind is None else wind))
+
+
+@pytest.mark.parametrize("heli, shape", [(HELI, ()), (HELI, (6,)), (SCALED, (S,))],
+                         ids=["one", "batch", "scaled"])
+def test_one_step_is_the_reference(heli, shape):
+    rng = np.random.default_rng(2)
+    x, u = _states(rng, shape), _inputs(rng, shape)
+    rows = shape[0] if shape else 1
+    for wind in _winds(rng, rows):
+        winds = (None,) * 3 if wind is None else (wind, 1.1 * wind, 0.9 * wind)
+        for h in (1e-3, 0.01, 0.1):
+            got = sampled.rk4_step(heli, x, u, h, winds, compiled=True)
+            want = sampled.rk4_step(heli, x, u, h, winds, compiled=False)
+            assert got.shape == want.shape == shape + (NSTATES,)
+            _close(got, want)
+            assert not np.array_equal(got, x)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("heli, shape", [(HELI, ()), (HELI, (6,)), (SCALED, (S,))],
+                         ids=["one", "batch", "scaled"])
+def test_a_sample_of_substeps_is_the_reference(heli, shape, substeps):
+    rng = np.random.default_rng(3)
+    x, u = _states(rng, shape), _inputs(rng, shape)
+    rows = shape[0] if shape else 1
+    for wind in _winds(rng, rows):
+        over = None if wind is None else (wind, rng.normal(size=np.shape(wind)))
+        got = sampled.rk4_sample(heli, x, u, DT / substeps, substeps, over, compiled=True)
+        want = sampled.rk4_sample(heli, x, u, DT / substeps, substeps, over, compiled=False)
+        _close(got, want)
+
+
+def test_arguments_the_kernels_do_not_take_step_on_the_reference_path():
+    rng = np.random.default_rng(4)
+    x, u = _states(rng, (2, 3)), _inputs(rng, (2, 3))          # two batch axes
+    np.testing.assert_array_equal(sampled.rk4_step(HELI, x, u, DT, compiled=True),
+                                  sampled.rk4_step(HELI, x, u, DT, compiled=False))
+    one, u = _states(rng), _inputs(rng)                         # one state, S models
+    got = sampled.rk4_step(SCALED, one, u, DT, compiled=True)
+    assert got.shape == (S, NSTATES)
+    np.testing.assert_array_equal(got, sampled.rk4_step(SCALED, one, u, DT, compiled=False))
+
+
+def test_a_sample_is_its_steps():
+    """One compiled call of 4 substeps is 4 steps, each with its stage winds."""
+    rng = np.random.default_rng(5)
+    x, u = _states(rng, (4,)), _inputs(rng, (4,))
+    start, slope = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    h, m = 0.005, 4
+    want = x
+    for j in range(m):
+        want = sampled.rk4_step(HELI, want, u, h, tuple(start + (s / m) * slope
+                                                         for s in (j, j + 0.5, j + 1)),
+                                compiled=True)
+    _close(sampled.rk4_sample(HELI, x, u, h, m, (start, slope), compiled=True), want)
+
+
+HOP = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, DT, hold=1.0, max_accel=1.0)
+
+
+@pytest.fixture(scope="module")
+def hop_tracker():
+    return tracker.tracker(HELI, HOP)
+
+
+def _fly(ctl, heli, x0, compiled, **kw):
+    ctl.reset()
+    return flight.integrate(heli, ctl, HOP.t, x0, compiled=compiled, **kw)
+
+
+def test_a_tracker_flight_is_the_reference(hop_tracker):
+    x0 = controller.hover_start(HOP)
+    n = HOP.t.size
+    t = HOP.t
+    gust = np.column_stack([2.0 * np.sin(t), np.cos(0.5 * t), 0.2 * t])
+    for kw in ({}, {"wind": [0.0, 6.0, -1.0]}, {"wind": gust},
+               {"wind": lambda s: np.array([np.sin(s), 2.0, 0.0])}, {"substeps": 3}):
+        got, u_got = _fly(hop_tracker, HELI, x0, True, **kw)
+        want, u_want = _fly(hop_tracker, HELI, x0, False, **kw)
+        assert got.shape == (n, NSTATES) and np.isfinite(got).all()
+        np.testing.assert_allclose(got[:, 14:], want[:, 14:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(u_got, u_want, rtol=0, atol=1e-10)
+    # the tracker tracks: within a foot of the reference at every sample
+    assert np.abs(got[:, 14:] * [1, 1, -1] - HOP.position).max() < 1.0
+
+
+def test_a_monte_carlo_batch_is_the_reference(hop_tracker):
+    """S scaled aircraft, one gust record each: the batch of :func:`r50lib.robustness.monte_carlo`."""
+    rng = np.random.default_rng(6)
+    x0 = np.tile(controller.hover_start(HOP), (S, 1))
+    gusts = rng.normal(scale=2.0, size=(S, HOP.t.size, 3))
+    got, _ = _fly(hop_tracker, SCALED, x0, True, wind=gusts)
+    want, _ = _fly(hop_tracker, SCALED, x0, False, wind=gusts)
+    np.testing.assert_allclose(got[..., 14:], want[..., 14:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+
+
+def test_a_diverging_flight_diverges_alike():
+    """The paper's Case 3 law saturated on the truth model: both paths stop at one sample."""
+    ref = tr.from_waypoints([(200.0, 0.0, 0.0)], 10.0, DT, hold=0.0)
+    law = controller.paper_law(tracking.design(model.r50("cruise"), eta=5, Q=1, R=1), ref,
+                               bounds="saturate")
+    runs = []
+    for compiled in (True, False):
+        law.reset()
+        runs.append(flight.integrate(HELI, law, ref.t, controller.hover_start(ref),
+                                     compiled=compiled)[0])
+    lost = [int(np.flatnonzero(~np.isfinite(r).all(axis=1))[0]) if not np.isfinite(r).all()
+            else r.shape[0] for r in runs]
+    assert lost[0] == lost[1]
+    early = slice(0, min(lost[0], 200))
+    np.testing.assert_allclose(runs[0][early], runs[1][early], rtol=1e-9, atol=1e-9)
+
+
+def test_the_tracker_flies_one_aircraft_as_a_batch_of_one(hop_tracker):
+    """The single-flight arithmetic of the tracker (its error limits on floats) is the
+    batched one, also where the error limits act."""
+    rng = np.random.default_rng(7)
+    for k in range(0, 200, 7):
+        x = controller.hover_start(HOP) + 0.05 * _states(rng) / 20.0
+        x[14:17] += rng.normal(scale=[3.0, 3.0, 1.0])
+        hop_tracker.reset()
+        hop_tracker._next = k
+        hop_tracker._xi = rng.normal(scale=0.1, size=3)
+        xi = hop_tracker._xi.copy()
+        one = hop_tracker(HOP.t[k], x)
+        after = hop_tracker.integral
+        hop_tracker._next, hop_tracker._xi = k, xi[None]
+        batch = hop_tracker(HOP.t[k], x[None])
+        np.testing.assert_allclose(one, batch[0], rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(after, hop_tracker.integral[0], rtol=1e-13, atol=1e-15)
+
+
+def test_bad_compiled_is_refused_before_any_work(hop_tracker):
+    calls = []
+
+    class Counting:
+        def __call__(self, t, x):
+            calls.append(t)
+            return np.zeros(4)
+
+    for bad in ("yes", 1, 0.0):
+        with pytest.raises(ValueError, match="compiled must be True, False or None"):
+            flight.integrate(HELI, Counting(), HOP.t, controller.hover_start(HOP), compiled=bad)
+        with pytest.raises(ValueError, match="compiled must be True, False or None"):
+            sampled.rk4_step(HELI, np.zeros(NSTATES), np.zeros(4), DT, compiled=bad)
+    assert calls == []
+    # the public checks are where they were
+    with pytest.raises(ValueError, match="x must have shape"):
+        HELI.f(np.zeros(16), np.zeros(4))
+    with pytest.raises(ValueError, match="substeps must be an integer >= 1"):
+        flight.integrate(HELI, Counting(), HOP.t, controller.hover_start(HOP), substeps=0)
+    with pytest.raises(ValueError, match="substeps must be at least 5"):
+        flight.fly(HELI, tracker.tracker(HELI, HOP, 0.5), HOP, 0.5, substeps=1)
+    assert calls == []
+
+
+_WITHOUT = textwrap.dedent("""
+    import json, sys, warnings
+    import numpy as np
+    import r50lib
+    print(json.dumps("r50lib._truth_kernel" in sys.modules))
+    from r50lib import controller, flight, model, sampled, tracking, trajectories as tr
+    from r50lib.nonlinear import R50
+    ref = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, 0.01, hold=1.0, max_accel=1.0)
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        first = flight.fly(R50(), law, ref, wind=[1.0, 2.0, 0.0])
+        second = flight.fly(R50(), law, ref)
+    notes = [str(w.message) for w in caught if "reference path" in str(w.message)]
+    try:
+        sampled.rk4_step(R50(), np.zeros(17), np.zeros(4), 0.01, compiled=True)
+        refused = "no"
+    except ValueError as exc:
+        refused = str(exc)
+    print(json.dumps({"first": first.states.tolist(), "second": second.states.tolist(),
+                      "notes": notes, "refused": refused,
+                      "loaded": "r50lib._truth_kernel" in sys.modules}))
+""")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variable", ["1", ""])
+def test_without_numba_the_reference_path_flies_the_same_and_says_so_once(variable):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "R50LIB_NO_NUMBA": variable}
+    lines = subprocess.run([sys.executable, "-c", _WITHOUT], env=env, capture_output=True,
+                           text=True, timeout=600, check=True).stdout.splitlines()
+    assert json.loads(lines[0]) is False           # import r50lib does not load the kernels
+    out = json.loads(lines[1])
+    assert out["loaded"]
+    ref = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, DT, hold=1.0, max_accel=1.0)
+    law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
+    here = [flight.fly(HELI, law, ref, wind=[1.0, 2.0, 0.0]).states, flight.fly(HELI, law, ref).states]
+    for there, mine in zip((out["first"], out["second"]), here, strict=True):
+        np.testing.assert_allclose(np.array(there), mine, rtol=1e-9, atol=1e-9)
+    if variable:
+        assert len(out["notes"]) == 1 and "R50LIB_NO_NUMBA" in out["notes"][0]
+        assert "truth model" in out["notes"][0]
+        assert "compiled=True needs the compiled kernels" in out["refused"]
+    else:
+        assert out["notes"] == [] and out["refused"] == "no"
