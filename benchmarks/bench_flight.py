@@ -18,11 +18,14 @@ N, E, D states against the reference).
 3. The tracker in a steady 10 ft/s crosswind, and from a start 5 ft off the path (what
    the regulator is for; no target).
 4. Speed: one 165 s flight (the rectangle) in <= 5 s wall, best of ``--repeat``, with
-   peers measured in the same run: ``simulation.simulate`` (the linear Case 1 loop, exact
-   ZOH, same grid), and python-control on the same nonlinear model: the first
-   ``--peer-seconds`` of the tracker's flight replayed open loop (its inputs held over
-   each sample) through ``control.nlsys`` and ``control.input_output_response`` (SciPy's
-   RK45, ``max_step`` = dt so that no input step is skipped, rtol 1e-8), against
+   peers measured in the same run: the same flight with the truth model on its NumPy
+   reference path (``flight.integrate(..., compiled=False)``; ``flight.fly`` uses the
+   compiled kernels of :mod:`r50lib._truth_kernel` when numba runs here, and says which),
+   ``simulation.simulate`` (the linear Case 1 loop, exact ZOH, same grid), and
+   python-control on the same nonlinear model: the first ``--peer-seconds`` of the
+   tracker's flight replayed open loop (its inputs held over each sample) through
+   ``control.nlsys`` and ``control.input_output_response`` (SciPy's RK45, ``max_step`` =
+   dt so that no input step is skipped, rtol 1e-8), against
    ``flight.fly`` replaying the same inputs; time per flown second, and how far the two
    trajectories are apart (the open-loop plant is unstable, which is why the replay is
    short). The machine's load average is printed: on a shared machine the absolute time
@@ -37,7 +40,7 @@ import os
 import numpy as np
 from _timing import best_of
 
-from r50lib import controller, flight, simulation, tracker, trajectories, truth_cases
+from r50lib import controller, flight, sampled, simulation, tracker, trajectories, truth_cases
 from r50lib.cases import load_cases
 from r50lib.nonlinear import R50
 
@@ -88,6 +91,13 @@ def _python_control_replay(heli, fl, seconds: float, repeat: int):
     ours, mine = best_of(lambda: flight.fly(heli, Replay(ref, u), ref, DT), repeat)
     gap = float(np.abs(np.asarray(resp.states).T - mine.states).max())
     return peer, ours, gap
+
+
+def _reference_flight(heli, ctl, ref):
+    """The flight of ``flight.fly`` with the truth model on its NumPy reference path."""
+    ctl.reset()
+    return flight.integrate(heli, ctl, ref.t, controller.hover_start(ref),
+                            substeps=flight.min_substeps(heli, DT), compiled=False)
 
 
 def _line(s: dict) -> str:
@@ -155,10 +165,13 @@ def main(argv=None) -> int:
     ours, flown = best_of(lambda: flight.fly(heli, trackers["rectangle"], ref, DT), args.repeat)
     design = load_cases()[1].design()
     peer, _ = best_of(lambda: simulation.simulate(design, ref, DT), args.repeat)
+    path = "compiled (numba)" if sampled.runs_compiled(heli) else "NumPy reference"
+    reference, _ = best_of(lambda: _reference_flight(heli, trackers["rectangle"], ref), args.repeat)
     verdict = "ok" if ours <= SPEED_TARGET_S else "TOO SLOW"
-    print(f"  flight.fly (tracker, nonlinear, RK4) {ours:.2f} s wall (target <= "
-          f"{SPEED_TARGET_S:g} s) -> {verdict}; simulation.simulate (linear loop, ZOH) "
-          f"{peer:.3f} s, ratio {ours / peer:.1f}x")
+    print(f"  flight.fly (tracker, nonlinear, RK4, truth model {path}) {ours:.2f} s wall (target "
+          f"<= {SPEED_TARGET_S:g} s) -> {verdict}; the same flight with the truth model on its "
+          f"NumPy reference path {reference:.2f} s ({reference / ours:.1f}x); "
+          f"simulation.simulate (linear loop, ZOH) {peer:.3f} s, ratio {ours / peer:.1f}x")
     peer_pc, replay, gap = _python_control_replay(heli, flown, args.peer_seconds, args.repeat)
     print(f"  python-control (nlsys, input_output_response, RK45, max_step dt) on the first "
           f"{args.peer_seconds:g} s replayed open loop: {peer_pc:.2f} s wall against "

@@ -31,7 +31,8 @@ inertial. Each study is :func:`r50lib.robustness.monte_carlo` in a process pool 
 4. The same study on a dask.distributed ``LocalCluster`` (``workers`` processes, one
    thread each): the table must be identical.
 
-The BLAS library and kernel that ran are printed (threadpoolctl). Missed targets are
+The BLAS library and kernel that ran are printed (threadpoolctl), and whether the truth
+model ran compiled (:mod:`r50lib._truth_kernel`, numba) or on its NumPy reference path. Missed targets are
 reported as missed, with the number; the exit status is 1 if any is.
 """
 
@@ -47,7 +48,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_info
 
-from r50lib import controller, flight, robustness, tracker, trajectories
+from r50lib import controller, flight, robustness, sampled, tracker, trajectories
 from r50lib.cases import load_cases
 from r50lib.nonlinear import R50
 
@@ -81,8 +82,9 @@ def main(argv=None) -> int:
     heli = R50()
     ref = trajectories.feasible_trajectory("rectangle", dt=DT)
     ok = True
+    path = "compiled (numba)" if sampled.runs_compiled(heli) else "NumPy reference"
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())} "
-          f"({os.cpu_count()} cores); BLAS: {_blas()}")
+          f"({os.cpu_count()} cores); BLAS: {_blas()}; truth model: {path}")
     start = time.perf_counter()
     ctl = tracker.tracker(heli, ref, DT)
     design_s = time.perf_counter() - start
