@@ -287,8 +287,9 @@ class R50:
 
     # ------------------------------------------------------------------ dynamics
     def f_unchecked(self, x, u, wind=None) -> np.ndarray:
-        """The state derivative of :meth:`f` without its argument checks: an integrator's
-        inner loop (:func:`r50lib.sampled.rk4_step`).
+        """The state derivative of :meth:`f` without its argument checks: the NumPy
+        reference of the compiled kernels (:mod:`r50lib._truth_kernel`), and the inner loop
+        of :func:`r50lib.sampled.rk4_step` on its reference path.
 
         One flight (``x`` of shape (17,) on an unscaled model) is evaluated with Python
         floats for the nonlinear terms, which is several times faster than numpy on

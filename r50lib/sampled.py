@@ -3,7 +3,11 @@
 A controller samples at ``dt`` and holds its input in between (zero-order hold). Over
 one sample the quasi-nonlinear R-50 (:mod:`r50lib.nonlinear`) is then the map
 ``x_k+1 = F(x_k, u_k)``, here one classical fourth-order Runge-Kutta step
-(:func:`rk4_step`; :func:`r50lib.flight.fly` takes several per sample). Near a
+(:func:`rk4_step`; :func:`r50lib.flight.fly` takes several per sample,
+:func:`rk4_sample`). The steps of an :class:`r50lib.nonlinear.R50` run in compiled
+kernels (:mod:`r50lib._truth_kernel`, numba) when numba runs here; the NumPy steps on
+:meth:`r50lib.nonlinear.R50.f_unchecked` are their reference (``compiled=False``, or the
+environment variable ``R50LIB_NO_NUMBA`` for a whole process), equal to rounding. Near a
 sequence of states and inputs ``(x_k, u_k)`` -- the trims along a reference, a plan --
 it is to first order
 
