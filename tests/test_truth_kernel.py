@@ -170,8 +170,9 @@ def test_a_monte_carlo_batch_is_the_reference(hop_tracker):
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
 
 
-def test_a_diverging_flight_diverges_alike():
-    """The paper's Case 3 law saturated on the truth model: both paths stop at one sample."""
+def test_the_saturated_paper_law_flies_alike():
+    """The paper's Case 3 law (cruise design) saturated by eq. 56 on the truth model: the
+    same flight on both paths (and, were it to diverge, the same sample where it stops)."""
     ref = tr.from_waypoints([(200.0, 0.0, 0.0)], 10.0, DT, hold=0.0)
     law = controller.paper_law(tracking.design(model.r50("cruise"), eta=5, Q=1, R=1), ref,
                                bounds="saturate")
