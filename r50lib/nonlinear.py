@@ -232,6 +232,12 @@ class R50:
         self._scatter = np.zeros((rows.size, NSTATES))
         self._scatter[np.arange(rows.size), rows] = 1.0
         self._g = np.asarray(values["g"], dtype=float)
+        # The same sparse form for the compiled kernels (r50lib._truth_kernel): one row of
+        # coefficients and of g per model.
+        models = int(np.prod(self.batch_shape))
+        self._sparse = (np.array(self._coef.reshape(models, rows.size), dtype=float),
+                        np.array(rows, dtype=np.int64), np.array(self._cols, dtype=np.int64),
+                        np.array(np.broadcast_to(self._g, (models,)), dtype=float))
 
     def scaled(self, factors) -> R50:
         """S models whose parameters are the nominal ones times a factor each.
@@ -281,8 +287,9 @@ class R50:
 
     # ------------------------------------------------------------------ dynamics
     def f_unchecked(self, x, u, wind=None) -> np.ndarray:
-        """The state derivative of :meth:`f` without its argument checks: an integrator's
-        inner loop (:func:`r50lib.sampled.rk4_step`).
+        """The state derivative of :meth:`f` without its argument checks: the NumPy
+        reference of the compiled kernels (:mod:`r50lib._truth_kernel`), and the inner loop
+        of :func:`r50lib.sampled.rk4_step` on its reference path.
 
         One flight (``x`` of shape (17,) on an unscaled model) is evaluated with Python
         floats for the nonlinear terms, which is several times faster than numpy on
