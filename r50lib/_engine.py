@@ -256,16 +256,25 @@ def grid_gains(plant, triples: Sequence) -> list:
 def designable(triples: Sequence) -> np.ndarray:
     """For each ``(eta, q, r)``: whether ``tracking.design`` accepts the weights
     ``Q = q I_17`` and ``R = r I_4`` (its checks, :func:`r50lib.tracking.check_weights`:
-    e.g. ``r`` outside :data:`r50lib.tracking.WEIGHT_RANGE` is refused)."""
-    accepted: dict = {}
+    e.g. ``r`` outside :data:`r50lib.tracking.WEIGHT_RANGE` is refused).
+
+    ``check_weights`` checks each of the three weights on its own, so a triple is
+    accepted when each of its values is, beside weights that are always accepted
+    (``1``): every distinct value of a grid axis is checked once, not every triple.
+    """
+    accepted: list[dict] = [{}, {}, {}]
     for triple in triples:
-        if triple not in accepted:
-            try:
-                tracking.check_weights(*triple)
-                accepted[triple] = True
-            except ValueError:
-                accepted[triple] = False
-    return np.array([accepted[t] for t in triples], dtype=bool)
+        for axis, value in enumerate(triple):
+            if value not in accepted[axis]:
+                weights = [1.0, 1.0, 1.0]
+                weights[axis] = value
+                try:
+                    tracking.check_weights(*weights)
+                    accepted[axis][value] = True
+                except ValueError:
+                    accepted[axis][value] = False
+    return np.array([all(accepted[axis][v] for axis, v in enumerate(t)) for t in triples],
+                    dtype=bool)
 
 
 def distinct(items: list) -> tuple[list, np.ndarray]:

@@ -86,3 +86,22 @@ def test_distinct_loops_share_eta_and_q_over_r(case3):
                      gain, gain]
     assert _engine.designable(items[:5]).tolist() == [True, True, True, False, False]
     assert (gain.eta, gain.q, gain.r) == (5.0, 1.0, 1.0)
+
+
+def test_designable_is_the_check_of_design_on_every_triple():
+    # values refused on each axis alone (eta and the scales out of WEIGHT_RANGE, R not
+    # definite at 1e-12) and accepted ones, in every combination
+    low, high = tracking.WEIGHT_RANGE
+    axis = [low / 10, low, 1e-12, 0.5, high, high * 10]
+    triples = sweep.grid(axis, axis, axis)
+
+    def accepted(triple):
+        try:
+            tracking.check_weights(*triple)
+        except ValueError:
+            return False
+        return True
+
+    expected = [accepted(t) for t in triples]
+    assert _engine.designable(triples).tolist() == expected
+    assert 0 < sum(expected) < len(triples)
