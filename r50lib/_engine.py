@@ -178,8 +178,15 @@ def simulate_batch(problem: Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
 def _stop_diverged(s, nb, k0, gain, problem, acc) -> None:
     """Mark the designs whose state diverged in this block
     (:func:`r50lib.metrics.divergence_index` of samples k0 + 1 .. k0 + nb) and freeze
-    them at zero (their metrics are discarded)."""
-    first = metrics.divergence_index(np.moveaxis(s[1:nb + 1, :_N_AUG], -1, 0))
+    them at zero (their metrics are discarded).
+
+    A block in which no value of ``s`` (states, reference and inputs) is beyond the
+    threshold holds no diverged state: that common case is settled by two reductions
+    over the contiguous block, the others by ``divergence_index``."""
+    block, limit = s[1:nb + 1], metrics.DIVERGENCE_THRESHOLD
+    if block.max() <= limit and block.min() >= -limit:  # False for a NaN
+        return
+    first = metrics.divergence_index(np.moveaxis(block[:, :_N_AUG], -1, 0))
     bad = first >= 0
     if not bad.any():
         return
