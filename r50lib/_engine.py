@@ -29,13 +29,14 @@ pickled to another process or a cluster.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import control
 import numpy as np
 import pandas as pd
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import frames, metrics, riccati, tracking
 from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
@@ -184,7 +185,7 @@ def _stop_diverged(s, nb, k0, gain, problem, acc) -> None:
     threshold holds no diverged state: that common case is settled by two reductions
     over the contiguous block, the others by ``divergence_index``."""
     block, limit = s[1:nb + 1], metrics.DIVERGENCE_THRESHOLD
-    if block.max() <= limit and block.min() >= -limit:  # False for a NaN
+    if block.max(initial=-limit) <= limit and block.min(initial=limit) >= -limit:  # not NaN
         return
     first = metrics.divergence_index(np.moveaxis(block[:, :_N_AUG], -1, 0))
     bad = first >= 0
@@ -266,22 +267,25 @@ def designable(triples: Sequence) -> np.ndarray:
     e.g. ``r`` outside :data:`r50lib.tracking.WEIGHT_RANGE` is refused).
 
     ``check_weights`` checks each of the three weights on its own, so a triple is
-    accepted when each of its values is, beside weights that are always accepted
-    (``1``): every distinct value of a grid axis is checked once, not every triple.
+    accepted when each of its values is (:func:`_accepted`): every distinct value of a
+    grid axis is checked once, not every triple.
     """
-    accepted: list[dict] = [{}, {}, {}]
-    for triple in triples:
-        for axis, value in enumerate(triple):
-            if value not in accepted[axis]:
-                weights = [1.0, 1.0, 1.0]
-                weights[axis] = value
-                try:
-                    tracking.check_weights(*weights)
-                    accepted[axis][value] = True
-                except ValueError:
-                    accepted[axis][value] = False
-    return np.array([all(accepted[axis][v] for axis, v in enumerate(t)) for t in triples],
-                    dtype=bool)
+    return np.array([all(_accepted(axis, float(v)) for axis, v in enumerate(t))
+                     for t in triples], dtype=bool)
+
+
+@functools.lru_cache(maxsize=4096)
+def _accepted(axis: int, value: float) -> bool:
+    """Whether :func:`r50lib.tracking.check_weights` accepts ``value`` as its weight
+    ``axis`` (0: eta, 1: the scale of Q, 2: that of R) beside weights it always accepts
+    (``1``). Kept once found: a forked worker inherits what its parent checked."""
+    weights = [1.0, 1.0, 1.0]
+    weights[axis] = value
+    try:
+        tracking.check_weights(*weights)
+    except ValueError:
+        return False
+    return True
 
 
 def distinct(items: list) -> tuple[list, np.ndarray]:
@@ -327,8 +331,15 @@ def run_chunk(problem: Problem, items: Sequence) -> pd.DataFrame:
     pandas.DataFrame
         The rows of ``items`` in their order, columns :data:`COLUMNS`.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas().limit(limits=1, user_api="blas"):
         return _tabulate(problem, items)
+
+
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The BLAS libraries, found once: ``threadpool_limits`` looks them up again at every
+    call (milliseconds per chunk, once scipy and numba are loaded)."""
+    return ThreadpoolController()
 
 
 def _tabulate(problem: Problem, items: Sequence) -> pd.DataFrame:
