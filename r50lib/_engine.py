@@ -181,11 +181,13 @@ def _stop_diverged(s, nb, k0, gain, problem, acc) -> None:
     (:func:`r50lib.metrics.divergence_index` of samples k0 + 1 .. k0 + nb) and freeze
     them at zero (their metrics are discarded).
 
-    A block in which no value of ``s`` (states, reference and inputs) is beyond the
-    threshold holds no diverged state: that common case is settled by two reductions
-    over the contiguous block, the others by ``divergence_index``."""
+    A block whose values (states, reference and inputs) have a sum of squares of at
+    most a quarter of the threshold's square holds no value beyond the threshold, with
+    a margin far above the rounding of that sum: that common case is settled by one
+    dot product over the contiguous block, the others by ``divergence_index``."""
     block, limit = s[1:nb + 1], metrics.DIVERGENCE_THRESHOLD
-    if block.max(initial=-limit) <= limit and block.min(initial=limit) >= -limit:  # not NaN
+    flat = block.reshape(-1)
+    if np.dot(flat, flat) <= 0.25 * limit**2:  # False for a NaN
         return
     first = metrics.divergence_index(np.moveaxis(block[:, :_N_AUG], -1, 0))
     bad = first >= 0
@@ -215,12 +217,21 @@ def _accumulate_states(zs, problem, k0, acc) -> None:
 def _accumulate_inputs(u, problem, acc) -> None:
     """Add the control energy, peak inputs and saturated steps of one block of inputs
     ``u`` (samples, 4, designs): :func:`r50lib.metrics.energy` summed over the inputs,
-    :func:`r50lib.metrics.peak_abs` and :func:`r50lib.metrics.saturation_mask`."""
+    :func:`r50lib.metrics.peak_abs` and :func:`r50lib.metrics.saturation_mask`.
+
+    The peak and the bounds need only the block's largest and smallest value of each
+    input: ``max |u|`` is the larger magnitude of the two, and a design has a step on a
+    bound in the block exactly when its extremes are on it, so only those designs'
+    steps are counted one by one (a diverged design was zeroed before)."""
     acc["energy"] += np.einsum("bid,bid->d", u, u) * problem.dt
-    by_design = np.moveaxis(u, -1, 0)
-    np.maximum(acc["peak"], metrics.peak_abs(by_design).T, out=acc["peak"])
-    acc["n_saturated"] += metrics.saturation_mask(by_design, problem.lower,
-                                                  problem.upper).sum(axis=-1)
+    extremes = np.stack([u.max(axis=0), u.min(axis=0)]).transpose(2, 0, 1)  # (designs, 2, 4)
+    np.maximum(acc["peak"], metrics.peak_abs(extremes).T, out=acc["peak"])
+    on_bound = metrics.saturation_mask(extremes, problem.lower, problem.upper).any(axis=-1)
+    hit = np.flatnonzero(on_bound)
+    if hit.size:
+        steps = np.moveaxis(u[..., hit], -1, 0)
+        acc["n_saturated"][hit] += metrics.saturation_mask(steps, problem.lower,
+                                                           problem.upper).sum(axis=-1)
 
 
 # ----------------------------------------------------------------------- designs

@@ -105,3 +105,23 @@ def test_designable_is_the_check_of_design_on_every_triple():
     expected = [accepted(t) for t in triples]
     assert _engine.designable(triples).tolist() == expected
     assert 0 < sum(expected) < len(triples)
+
+
+def test_peaks_and_saturated_steps_of_a_block_are_those_of_every_step():
+    # a block of 50 steps of 6 designs: design 1 touches the upper bound of one input
+    # at one step, design 4 sits below the lower bound of another for 3 steps, design 5
+    # is just inside the bound's margin (counted as on it); the others stay inside
+    lower, upper = to_bounds()
+    rng = np.random.default_rng(3)
+    u = rng.uniform(0.5, 0.9, (50, 4, 6)) * rng.choice([-1.0, 1.0], (50, 4, 6)) * upper[:, None]
+    u[17, 2, 1] = upper[2]
+    u[30:33, 0, 4] = 1.2 * lower[0]
+    u[44, 3, 5] = upper[3] - 0.5 * metrics.SATURATION_RTOL * (upper[3] - lower[3])
+    problem = type("P", (), {"dt": 0.01, "lower": lower, "upper": upper})()
+    acc = {"energy": np.zeros(6), "peak": np.zeros((4, 6)), "n_saturated": np.zeros(6)}
+    for block in (u, np.clip(u, 0.5 * lower[:, None], 0.5 * upper[:, None])):
+        _engine._accumulate_inputs(block, problem, acc)
+    steps = np.moveaxis(u, -1, 0)
+    assert acc["n_saturated"].tolist() == metrics.saturation_mask(steps, lower, upper).sum(
+        axis=-1).tolist() == [0, 1, 0, 0, 3, 1]
+    np.testing.assert_array_equal(acc["peak"], metrics.peak_abs(steps).T)
