@@ -36,6 +36,16 @@ Run from the repository root::
    the number of workers it bounds from below the wall time of any sweep that steps
    its loops this way, and so bounds the ratio of step 2 from above. Goal: the sweep's
    wall time at most 1.5x this floor on its workers.
+
+   That floor leaves out work every sweep that fills the table must do: of the MSE it
+   holds the sines and cosines but not the rotation they serve (eq. 58) nor the squared
+   errors, and it holds none of the energy, the peak inputs, the saturated steps and
+   the divergence check. These kernels, block by block with the engine's shapes (the
+   two rotations of :func:`r50lib.frames.north_east_up` and the six sums of squared
+   errors, the energy's ``einsum``, the largest and smallest input, one dot product of
+   the block), are timed too and a second floor with them is shown, with the sweep's
+   ratio to it, as information: what is left above it is the engine's own
+   bookkeeping. The goal stays the ratio to the first floor.
 """
 
 from __future__ import annotations
@@ -49,13 +59,15 @@ import control
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from r50lib import _engine, model, riccati, simulation, sweep, tracking, trajectories
+from r50lib import _engine, frames, model, riccati, simulation, sweep, tracking, trajectories
 
 DT = 0.01
 GOAL_WALL_S = 10.0
 GOAL_MEMORY_MB = 1024.0
 #: The sweep's wall time over the floor of section 3 (per worker) it must stay within.
 GOAL_FLOOR_RATIO = 1.5
+#: The parts of that floor; ``"metrics"`` is the second floor's addition (information).
+FLOOR_PARTS = ("products", "trig", "riccati")
 
 
 def _peak_rss_mb(who) -> float:
@@ -151,10 +163,33 @@ def time_python_control(plant, reference, repeat: int) -> tuple[list[dict], np.n
     return rows, angles
 
 
+def _time_metrics(rng, d: int, n_steps: int, trig: tuple) -> float:
+    """Seconds of the metric kernels of section 3's second floor for ``d`` loops over
+    ``n_steps`` steps, block by block; ``trig`` the sines and cosines of a block."""
+    n_z, block = 17, _engine.BLOCK
+    z = rng.standard_normal((block, n_z, d)) * 1e-2
+    u = rng.standard_normal((block, 4, d)) * 1e-2
+    s = rng.standard_normal((block, n_z + 3 + 4, d)) * 1e-2
+    ref = rng.standard_normal((n_steps + 1, 3))
+    rows = ([3 + model.STATE_NAMES.index(v) for v in ("u", "v", "w")], [0, 1, 2])
+    start = time.perf_counter()
+    for k0 in range(0, n_steps + 1, block):
+        nb = min(block, n_steps + 1 - k0)
+        for vector in rows:
+            local = frames.north_east_up([z[:nb, i] for i in vector], [t[:nb] for t in trig])
+            for c, t in zip(local, ref[k0:k0 + nb].T, strict=True):
+                ((c - t[:, None]) ** 2).sum(axis=0)
+        np.einsum("bid,bid->d", u[:nb], u[:nb])
+        u[:nb].max(axis=0), u[:nb].min(axis=0)
+        flat = s[:nb].reshape(-1)
+        np.dot(flat, flat)
+    return time.perf_counter() - start
+
+
 def time_floor(plant, loops: list, angles: np.ndarray, chunk_size: int, repeat: int) -> dict:
     """Best seconds of the per-step products, of the local-frame sines and cosines along
     ``angles`` ((N + 1, 3) phi, theta, psi) and of the AREs, for the (eta, q, r)
-    ``loops`` (see 3.)."""
+    ``loops`` (see 3.); ``"metrics"``: the metric kernels of the second floor."""
     rng = np.random.default_rng(0)
     n_z, n_r, n_u = 17, 3, 4
     n_steps = angles.shape[0] - 1
@@ -163,12 +198,13 @@ def time_floor(plant, loops: list, angles: np.ndarray, chunk_size: int, repeat: 
     A = np.stack([tracking.augment(plant, e)[0] for e in eta])
     B = tracking.augment(plant, 1.0)[1]
     Q, R = q[:, None, None] * np.eye(B.shape[0]), r[:, None, None] * np.eye(B.shape[1])
-    best = {"products": np.inf, "trig": np.inf, "riccati": np.inf}
+    best = dict.fromkeys((*FLOOR_PARTS, "metrics"), np.inf)
     with threadpool_limits(limits=1, user_api="blas"):
         for _ in range(repeat):
             start = time.perf_counter()
             riccati.care_eig(A, B, Q, R)
-            seconds = {"products": 0.0, "trig": 0.0, "riccati": time.perf_counter() - start}
+            seconds = {"products": 0.0, "trig": 0.0, "riccati": time.perf_counter() - start,
+                       "metrics": 0.0}
             for d in sizes:
                 gain = rng.standard_normal((n_u, n_z + n_r, d)) * 1e-3
                 step = rng.standard_normal((n_z, n_z + n_r + n_u)) * 1e-2
@@ -186,6 +222,8 @@ def time_floor(plant, loops: list, angles: np.ndarray, chunk_size: int, repeat: 
                     block[:nb] = angles[k0:k0 + nb, :, None]
                     np.cos(block[:nb]), np.sin(block[:nb])
                 seconds["trig"] += time.perf_counter() - start
+                trig = frames.sines_cosines(*np.moveaxis(block, 1, 0))
+                seconds["metrics"] += _time_metrics(rng, d, n_steps, trig)
             best = {key: min(best[key], seconds[key]) for key in best}
     return best
 
@@ -209,8 +247,9 @@ def main(argv=None) -> int:
     ours = result["wall_s"] / (result["designs"] * simulated)
     theirs, angles = time_python_control(plant, reference, args.repeat)
     parts = time_floor(plant, result["loop_list"], angles, args.chunk_size, args.repeat)
-    floor = sum(parts.values())
+    floor = sum(parts[p] for p in FLOOR_PARTS)
     floor_wall = floor / max(args.workers, 1)
+    second_wall = (floor + parts["metrics"]) / max(args.workers, 1)
     floor_per = floor_wall / (result["designs"] * simulated)
 
     print(f"sweep: {result['designs']} designs ({result['loops']} distinct loops) x "
@@ -241,6 +280,10 @@ def main(argv=None) -> int:
           f"takes {result['wall_s'] / floor_wall:.1f}x that); "
           "at most " + ", ".join(f"{row['per_simulated_s'] / floor_per:.0f}x" for row in theirs)
           + " against the peers above")
+    print(f"second floor, with the metric kernels {parts['metrics']:.3f} s: "
+          f"{floor + parts['metrics']:.3f} s, so >= {second_wall:.3f} s on {args.workers} "
+          f"worker(s); the sweep takes {result['wall_s'] / second_wall:.2f}x that "
+          "(information, no goal)")
     over = result["wall_s"] / floor_wall
     ok_floor = over <= GOAL_FLOOR_RATIO
     print(f"sweep wall / floor on {args.workers} worker(s): {over:.2f}x (goal <= "
