@@ -29,13 +29,14 @@ pickled to another process or a cluster.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import control
 import numpy as np
 import pandas as pd
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import frames, metrics, riccati, tracking
 from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
@@ -178,8 +179,17 @@ def simulate_batch(problem: Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
 def _stop_diverged(s, nb, k0, gain, problem, acc) -> None:
     """Mark the designs whose state diverged in this block
     (:func:`r50lib.metrics.divergence_index` of samples k0 + 1 .. k0 + nb) and freeze
-    them at zero (their metrics are discarded)."""
-    first = metrics.divergence_index(np.moveaxis(s[1:nb + 1, :_N_AUG], -1, 0))
+    them at zero (their metrics are discarded).
+
+    A block whose values (states, reference and inputs) have a sum of squares of at
+    most a quarter of the threshold's square holds no value beyond the threshold, with
+    a margin far above the rounding of that sum: that common case is settled by one
+    dot product over the contiguous block, the others by ``divergence_index``."""
+    block, limit = s[1:nb + 1], metrics.DIVERGENCE_THRESHOLD
+    flat = block.reshape(-1)
+    if np.dot(flat, flat) <= 0.25 * limit**2:  # False for a NaN
+        return
+    first = metrics.divergence_index(np.moveaxis(block[:, :_N_AUG], -1, 0))
     bad = first >= 0
     if not bad.any():
         return
@@ -207,12 +217,21 @@ def _accumulate_states(zs, problem, k0, acc) -> None:
 def _accumulate_inputs(u, problem, acc) -> None:
     """Add the control energy, peak inputs and saturated steps of one block of inputs
     ``u`` (samples, 4, designs): :func:`r50lib.metrics.energy` summed over the inputs,
-    :func:`r50lib.metrics.peak_abs` and :func:`r50lib.metrics.saturation_mask`."""
+    :func:`r50lib.metrics.peak_abs` and :func:`r50lib.metrics.saturation_mask`.
+
+    The peak and the bounds need only the block's largest and smallest value of each
+    input: ``max |u|`` is the larger magnitude of the two, and a design has a step on a
+    bound in the block exactly when its extremes are on it, so only those designs'
+    steps are counted one by one (a diverged design was zeroed before)."""
     acc["energy"] += np.einsum("bid,bid->d", u, u) * problem.dt
-    by_design = np.moveaxis(u, -1, 0)
-    np.maximum(acc["peak"], metrics.peak_abs(by_design).T, out=acc["peak"])
-    acc["n_saturated"] += metrics.saturation_mask(by_design, problem.lower,
-                                                  problem.upper).sum(axis=-1)
+    extremes = np.stack([u.max(axis=0), u.min(axis=0)]).transpose(2, 0, 1)  # (designs, 2, 4)
+    np.maximum(acc["peak"], metrics.peak_abs(extremes).T, out=acc["peak"])
+    on_bound = metrics.saturation_mask(extremes, problem.lower, problem.upper).any(axis=-1)
+    hit = np.flatnonzero(on_bound)
+    if hit.size:
+        steps = np.moveaxis(u[..., hit], -1, 0)
+        acc["n_saturated"][hit] += metrics.saturation_mask(steps, problem.lower,
+                                                           problem.upper).sum(axis=-1)
 
 
 # ----------------------------------------------------------------------- designs
@@ -256,16 +275,28 @@ def grid_gains(plant, triples: Sequence) -> list:
 def designable(triples: Sequence) -> np.ndarray:
     """For each ``(eta, q, r)``: whether ``tracking.design`` accepts the weights
     ``Q = q I_17`` and ``R = r I_4`` (its checks, :func:`r50lib.tracking.check_weights`:
-    e.g. ``r`` outside :data:`r50lib.tracking.WEIGHT_RANGE` is refused)."""
-    accepted: dict = {}
-    for triple in triples:
-        if triple not in accepted:
-            try:
-                tracking.check_weights(*triple)
-                accepted[triple] = True
-            except ValueError:
-                accepted[triple] = False
-    return np.array([accepted[t] for t in triples], dtype=bool)
+    e.g. ``r`` outside :data:`r50lib.tracking.WEIGHT_RANGE` is refused).
+
+    ``check_weights`` checks each of the three weights on its own, so a triple is
+    accepted when each of its values is (:func:`_accepted`): every distinct value of a
+    grid axis is checked once, not every triple.
+    """
+    return np.array([all(_accepted(axis, float(v)) for axis, v in enumerate(t))
+                     for t in triples], dtype=bool)
+
+
+@functools.lru_cache(maxsize=4096)
+def _accepted(axis: int, value: float) -> bool:
+    """Whether :func:`r50lib.tracking.check_weights` accepts ``value`` as its weight
+    ``axis`` (0: eta, 1: the scale of Q, 2: that of R) beside weights it always accepts
+    (``1``). Kept once found: a forked worker inherits what its parent checked."""
+    weights = [1.0, 1.0, 1.0]
+    weights[axis] = value
+    try:
+        tracking.check_weights(*weights)
+    except ValueError:
+        return False
+    return True
 
 
 def distinct(items: list) -> tuple[list, np.ndarray]:
@@ -311,8 +342,15 @@ def run_chunk(problem: Problem, items: Sequence) -> pd.DataFrame:
     pandas.DataFrame
         The rows of ``items`` in their order, columns :data:`COLUMNS`.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas().limit(limits=1, user_api="blas"):
         return _tabulate(problem, items)
+
+
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The BLAS libraries, found once: ``threadpool_limits`` looks them up again at every
+    call (milliseconds per chunk, once scipy and numba are loaded)."""
+    return ThreadpoolController()
 
 
 def _tabulate(problem: Problem, items: Sequence) -> pd.DataFrame:
