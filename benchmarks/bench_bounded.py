@@ -338,7 +338,7 @@ def main(argv=None) -> None:
     if args.repeat < 1:
         parser.error("--repeat must be >= 1")
     print(kernel())
-    print(f"QP kernels: {'compiled (numba)' if qp._qp_kernel.AVAILABLE else 'NumPy reference'}")
+    print(f"QP kernels: {'compiled (numba)' if qp._kernels().usable() else 'NumPy reference'}")
     if not args.skip_first:
         bench_first_call()
     d = case3()

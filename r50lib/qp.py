@@ -37,7 +37,8 @@ the next cost-to-go Hessian (so it stays symmetric positive semi-definite by
 construction). Everything else -- the within-block propagation, the feedback gains, the
 feedforward terms -- is batched over all blocks with numpy. That is the reference
 implementation; by default the recursion and its two passes run instead as compiled
-kernels (:mod:`r50lib._qp_kernel`, numba, calling the same BLAS and LAPACK), which agree
+kernels (:mod:`r50lib._qp_kernel`, numba, calling the same BLAS and LAPACK; imported at
+the first solve, so importing the package does not load numba), which agree
 with it to rounding and leave no Python-level call per block (``solve(...,
 compiled=False)`` asks for the reference, which also runs, with a warning once, where
 numba is missing). The receding-horizon windows of one time-varying problem
@@ -77,7 +78,6 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from . import _qp_kernel
 from ._validation import as_finite_array, as_weight, as_weight_stack
 from .digits import bound, number
 
@@ -606,17 +606,25 @@ _WINDOWS: dict[int, tuple[BoxLQ, int]] = {}
 _STORES: dict[int, dict[int, _BlockStore]] = {}
 
 
+def _kernels():
+    """The compiled kernels' module, imported at the first solve that may use it: importing
+    this module (and so :mod:`r50lib`) does not load numba."""
+    from . import _qp_kernel
+    return _qp_kernel
+
+
 def _compiled(compiled: bool | None) -> bool:
     """Whether a factorization runs in the compiled kernels: ``compiled`` of :func:`solve`."""
     if compiled is None:
-        if not _qp_kernel.usable():
-            _qp_kernel.warn_slow()
-        return _qp_kernel.AVAILABLE
+        kernels = _kernels()
+        if not kernels.usable():
+            kernels.warn_slow()
+        return kernels.AVAILABLE
     if not isinstance(compiled, bool | np.bool_):
         raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
-    if compiled and not _qp_kernel.usable():
+    if compiled and not _kernels().usable():
         raise ValueError(f"compiled=True needs the compiled kernels, which are not available: "
-                         f"{_qp_kernel.REASON}")
+                         f"{_kernels().REASON}")
     return bool(compiled)
 
 
@@ -700,12 +708,12 @@ class Factorization:
     def K(self) -> list[np.ndarray]:
         """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group."""
         if self._K is None:
-            self._K = [_qp_kernel.gains(F, self.n) for F in self.F]
+            self._K = [_kernels().gains(F, self.n) for F in self.F]
         return self._K
 
     def _factor_compiled(self, sigma, terminal_root):
         """The recursion of :meth:`_factor_reference` in the compiled kernel."""
-        n, groups = self.n, self.groups
+        n, groups, kernels = self.n, self.groups, _kernels()
         nb = sum(grp.count for grp in groups)
         self.F = [np.empty((grp.count, grp.mu + n, grp.mu + n)) for grp in groups]
         self.P = np.zeros((nb + 1, n, n))
@@ -721,7 +729,7 @@ class Factorization:
             P = self.P[end - grp.count:end]
             first = grp.count - 1
             while first >= 0:
-                out = _qp_kernel.factor(T, C0, tvT, sig, root, first, F, P)
+                out = kernels.factor(T, C0, tvT, sig, root, first, F, P)
                 if out == -1:
                     break
                 if out < -1:
@@ -834,7 +842,7 @@ class Factorization:
 
     def _solve_compiled(self, rz, ru, rp):
         """The two passes of :meth:`_solve_reference` in the compiled kernels."""
-        n, m, steps = self.n, self.m, self.steps
+        n, m, steps, kernels = self.n, self.m, self.steps, _kernels()
         rz, ru, rp = (np.ascontiguousarray(a, dtype=float) for a in (rz, ru, rp))
         nb = self.P.shape[0] - 1
         p = np.zeros((nb + 1, n))
@@ -846,10 +854,10 @@ class Factorization:
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
             Ys[g], ends[g] = np.empty((grp.count, grp.mu)), np.empty((grp.count, n))
             if any(tvs) or tvT:
-                _qp_kernel.backward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
+                kernels.backward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
                                     rz, ru, rp, self.P, p, b0, Ys[g], ends[g])
             else:
-                _qp_kernel.backward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
+                kernels.backward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
                                            grp.length, rz, ru, rp, self.P, p, b0, Ys[g], ends[g])
             firsts.append(b0)
         s = np.zeros((nb + 1, n))
@@ -860,10 +868,10 @@ class Factorization:
             grp = self.groups[g]
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
             if any(tvs) or tvT:
-                _qp_kernel.forward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
+                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
                                    rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz, du, dlam)
             else:
-                _qp_kernel.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
+                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
                                           grp.length, rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz,
                                           du, dlam)
         dlam[0] = p[0]

@@ -156,6 +156,35 @@ def test_without_numba_the_reference_path_solves_and_says_so_once(how):
     assert "compiled=True needs the compiled kernels" in out[2]
 
 
+_LAZY = textwrap.dedent("""
+    import sys
+    import numpy as np
+    import r50lib
+    from r50lib import bounded, mpc_tracker, qp
+    loaded = []
+    loaded.append("numba" in sys.modules or "r50lib._qp_kernel" in sys.modules)
+    problem = qp.BoxLQ(Phi=np.array([[1.0, 0.1], [0.0, 1.0]]), Gamma=np.array([[0.0], [0.1]]),
+                       z0=np.array([1.0, 0.0]), Hz=np.eye(2), hz=np.zeros((30, 2)), Hu=np.eye(1),
+                       lower=-np.ones(1), upper=np.ones(1))
+    reference = qp.solve(problem, tol=1e-10, compiled=False)
+    loaded.append("numba" in sys.modules or "r50lib._qp_kernel" in sys.modules)
+    compiled = qp.solve(problem, tol=1e-10)
+    loaded.append("numba" in sys.modules and "r50lib._qp_kernel" in sys.modules)
+    print(*loaded, reference.converged and compiled.converged)
+""")
+
+
+@pytest.mark.slow
+def test_numba_is_loaded_at_the_first_compiled_solve_only():
+    # Importing the package (and the modules that solve box-constrained problems) and
+    # solving on the reference path leave numba unloaded; the first default solve loads it.
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    env.pop("R50LIB_NO_NUMBA", None)
+    out = subprocess.run([sys.executable, "-c", _LAZY], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout.split()
+    assert out == ["False", "False", "True", "True"]
+
+
 def test_the_quick_terminal_check_accepts_and_refuses_as_the_full_one():
     problem = random_problem(10, n=4, m=2, N=8)
     rng = np.random.default_rng(11)
