@@ -974,8 +974,13 @@ def _first(M):
 
 
 def _residuals(problem: BoxLQ, u, z, lam, wl, wu):
-    r_u = _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:]) - wl + wu
-    r_z = _mv(problem.Hz, z[1:]) + problem.hz - lam[1:]
+    """``(r_u, r_z, r_p, g_u, g_z)``: the residuals of the optimality conditions in ``u``, ``z``
+    and the dynamics, and the gradients ``g_u = H_u u + Gamma' lam`` and ``g_z = H_z z + h``
+    they are made from (the projected residual and the dual scale of :func:`_kkt_residual`)."""
+    g_u = _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:])
+    r_u = g_u - wl + wu
+    g_z = _mv(problem.Hz, z[1:]) + problem.hz
+    r_z = g_z - lam[1:]
     r_z[:-1] += _mtv(_tail(problem.Phi), lam[2:])
     if problem.terminal is not None:
         HN, hN = problem.terminal
@@ -983,16 +988,18 @@ def _residuals(problem: BoxLQ, u, z, lam, wl, wu):
     r_p = _mv(problem.Phi, z[:-1]) + _mv(problem.Gamma, u) - z[1:]
     if problem.offset is not None:
         r_p += problem.offset
-    return r_u, r_z, r_p
+    return r_u, r_z, r_p, g_u, g_z
 
 
-def _kkt_residual(problem: BoxLQ, u, z, lam, residuals) -> float:
-    """The convergence measure of :func:`solve` (primal and dual scaled, projected in u's units)."""
-    _, r_z, r_p = residuals
+def _kkt_residual(problem: BoxLQ, u, z, residuals) -> float:
+    """The convergence measure of :func:`solve` (primal and dual scaled, projected in u's
+    units: :func:`projected_residual`) from :func:`_residuals` at ``(u, z)``."""
+    _, r_z, r_p, g_u, g_z = residuals
     scale_p = 1.0 + float(np.max(np.abs(z)))
-    scale_d = 1.0 + float(np.max(np.abs(_mv(problem.Hz, z[1:]) + problem.hz)))
-    return max(float(np.max(np.abs(r_p))) / scale_p, float(np.max(np.abs(r_z))) / scale_d,
-               projected_residual(problem, u, lam))
+    scale_d = 1.0 + float(np.max(np.abs(g_z)))
+    projected = box_residual(u, g_u, np.diagonal(problem.Hu, axis1=-2, axis2=-1), problem.lower,
+                             problem.upper)
+    return max(float(np.max(np.abs(r_p))) / scale_p, float(np.max(np.abs(r_z))) / scale_d, projected)
 
 
 # --- the interior point and the active-set steps ----------------------------------------
@@ -1021,7 +1028,7 @@ _PINNED = 1e100
 
 def _direction(fac, residuals, point, targets):
     """Newton direction; ``targets`` are the complementarity residuals ``s w - sigma mu``."""
-    r_u, r_z, r_p = residuals
+    r_u, r_z, r_p = residuals[:3]
     sl, su, wl, wu = point
     c_l, c_u = targets
     dz, du, dlam = fac.solve(r_z, r_u + c_l / sl - c_u / su, r_p)
@@ -1135,18 +1142,25 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
     scale = np.diagonal(problem.Hu, axis1=-2, axis2=-1)
     HN = _terminal_hessian(problem)
     seen = set()
+    inside = residuals = None
     for step in range(1, budget + 1):
         fixed = low | up
         pinned = np.where(low, lo, np.where(up, hi, u))
-        r_u, r_z, r_p = _residuals(problem, pinned, z, lam, 0.0, 0.0)
+        if inside is None or not np.array_equal(pinned, inside):
+            residuals = _residuals(problem, pinned, z, lam, 0.0, 0.0)
+        # else the last step's residuals are those at the pinned inputs (the usual case: a
+        # switch of bounds by the classical rule is the exception)
+        r_u, r_z, r_p = residuals[:3]
         r_u[fixed] = 0.0
         dz, du, dlam = Factorization(groups, np.where(fixed, _PINNED, 0.0), HN, compiled=compiled,
                                      terminal_root=root).solve(r_z, r_u, r_p)
         u = np.where(fixed, pinned, pinned + du)
         z, lam = z + dz, lam + dlam
         inside = np.clip(u, lo, hi)
-        res = _kkt_residual(problem, inside, z, lam, _residuals(problem, inside, z, lam, 0.0, 0.0))
-        grad = _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:])
+        residuals = _residuals(problem, inside, z, lam, 0.0, 0.0)
+        res = _kkt_residual(problem, inside, z, residuals)
+        grad = (residuals[3] if np.array_equal(u, inside)
+                else _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:]))
         if res <= tol:
             wl = np.where(low, np.maximum(grad, 0.0), 0.0)
             wu = np.where(up, np.maximum(-grad, 0.0), 0.0)
@@ -1253,7 +1267,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         res, previous, tried = np.inf, None, np.zeros(0, bool)
         while True:
             residuals = _residuals(problem, u, z, lam, wl, wu)
-            res = _kkt_residual(problem, u, z, lam, residuals)
+            res = _kkt_residual(problem, u, z, residuals)
             if res <= tol:
                 converged = True
                 break

@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 from qp_reference import riccati_lq, simulate
 
-from r50lib import _qp_kernel, qp
+from r50lib import _numba, _qp_kernel, qp
 from r50lib.generic_qp import solve_clarabel, solve_osqp, sparse_qp
 
 
@@ -19,7 +19,7 @@ def path(request, monkeypatch):
     """Every test runs on the compiled kernels and on the NumPy reference path."""
     if request.param == "reference":
         monkeypatch.setattr(_qp_kernel, "AVAILABLE", False)
-        monkeypatch.setattr(_qp_kernel, "_warned", True)      # the slow-path notice, once
+        monkeypatch.setattr(_numba, "_warned", {"r50lib.qp"})  # the slow-path notice, once
     elif not _qp_kernel.AVAILABLE:
         pytest.skip(f"the compiled kernels are not available: {_qp_kernel.REASON}")
     return request.param
