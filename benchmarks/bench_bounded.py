@@ -38,7 +38,10 @@ are measured side by side in one run, not the absolute times)::
    the compiled kernels (:mod:`r50lib._qp_kernel`) already in numba's disk cache (the
    cost of loading them) and once with an empty cache (the one-time compilation), each
    against the second call of the same process (the steady state). Goal: the first call
-   with a warm cache at most 2x the steady state. Skipped with ``--skip-first``.
+   with a warm cache at most 2x the steady state. ``import r50lib`` does not load numba:
+   the first solve imports it and loads the kernels, and that start-up is measured
+   alone in a third process (warm cache) and reported beside the ratio. Skipped with
+   ``--skip-first``.
 
 OSQP and Clarabel run single-threaded (Clarabel with ``max_threads = 1``); r50lib limits
 BLAS to one thread around its solves (``threadpoolctl``). The BLAS kernel that ran is
@@ -170,6 +173,16 @@ print(imported, times[0], times[1])
 """
 
 
+_START_UP = """
+import sys, time
+from r50lib import qp
+loaded = "numba" in sys.modules
+start = time.perf_counter()
+qp._kernels().usable()
+print(loaded, time.perf_counter() - start)
+"""
+
+
 def bench_first_call() -> None:
     """Section 0: the first call in a new process, warm and empty numba cache."""
     print("0. the first call of bounded.optimal in a new process (problem of 1; wall time of the "
@@ -182,10 +195,16 @@ def bench_first_call() -> None:
             out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                                  text=True, check=True).stdout.split()
             runs[label] = [float(v) for v in out]
+        loaded, start_up = subprocess.run([sys.executable, "-c", _START_UP], env=env,
+                                          capture_output=True, text=True, check=True).stdout.split()
     (_, cold, steady_cold), (imported, warm, steady) = runs.values()
+    start_up = float(start_up)
     print(f"   warm cache: first call {warm:.3f} s, steady state {steady:.3f} s: "
           f"RATIO {warm / steady:.2f}x  [goal <= 2x: {'met' if warm <= 2 * steady else 'NOT met'}]; "
-          f"import of r50lib {imported:.2f} s (numba included)")
+          f"import of r50lib {imported:.2f} s (numba {'included' if loaded == 'True' else 'not loaded'})")
+    print(f"   of the first call, numba's start-up (import, loading the cached kernels, their probe; "
+          f"measured alone in another process) {start_up:.3f} s; the first call without it "
+          f"{warm - start_up:.3f} s: {(warm - start_up) / steady:.2f}x the steady state")
     print(f"   one-time compilation (empty cache): first call {cold:.3f} s, i.e. "
           f"{cold - steady_cold:.2f} s above that process's steady state {steady_cold:.3f} s")
 
