@@ -40,7 +40,8 @@ are measured side by side in one run, not the absolute times)::
    against the second call of the same process (the steady state). Goal: the first call
    with a warm cache at most 2x the steady state. ``import r50lib`` does not load numba:
    the first solve imports it and loads the kernels, and that start-up is measured
-   alone in a third process (warm cache) and reported beside the ratio. Skipped with
+   alone in a third process (warm cache, the same modules imported) and reported beside
+   the ratio. Skipped with
    ``--skip-first``.
 
 OSQP and Clarabel run single-threaded (Clarabel with ``max_threads = 1``); r50lib limits
@@ -175,7 +176,8 @@ print(imported, times[0], times[1])
 
 _START_UP = """
 import sys, time
-from r50lib import qp
+from r50lib import bounded, qp, tracking, trajectories
+from r50lib.model import r50
 loaded = "numba" in sys.modules
 start = time.perf_counter()
 qp._kernels().usable()
