@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 import warnings
 
-__all__ = ["numba", "REASON", "OPTIONS", "jit", "warn_slow"]
+__all__ = ["numba", "REASON", "OPTIONS", "jit", "probe", "warn_slow"]
 
 
 def _load():
@@ -52,6 +52,16 @@ def jit(fn):
         return numba.njit(cache=True, **OPTIONS)(fn)
     except RuntimeError:                # no writable cache location for this file
         return numba.njit(cache=False, **OPTIONS)(fn)
+
+
+def probe(run) -> str:
+    """Run a kernel module's probe, ``run()``: ``""`` when it passes, else why its kernels
+    cannot be used here (any failure to compile or to run them: the reference path then)."""
+    try:
+        run()
+    except Exception as exc:
+        return f"its compiled kernels fail here ({type(exc).__name__}: {exc})"
+    return ""
 
 
 def warn_slow(what: str, reason: str, remedy: str) -> None:

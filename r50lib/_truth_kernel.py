@@ -189,10 +189,8 @@ def usable() -> bool:
     global _checked, AVAILABLE, REASON
     if AVAILABLE and not _checked:
         _checked = True
-        try:
-            _probe()
-        except Exception as exc:        # any failure to compile or run: the reference path
-            AVAILABLE, REASON = False, f"its compiled kernels fail here ({type(exc).__name__}: {exc})"
+        REASON = _numba.probe(_probe)
+        AVAILABLE = not REASON
     return AVAILABLE
 
 
