@@ -114,9 +114,9 @@ def rk4_sample(heli, x, u, h, substeps: int, wind=None, *, compiled: bool | None
 
 
 def runs_compiled(heli, compiled: bool | None = None) -> bool:
-    """Whether the steps of ``heli`` run in the compiled kernels (``compiled`` of
-    :func:`rk4_step`): only an :class:`R50` does; None when they run here (with a warning,
-    once, when they do not).
+    """Whether the steps of ``heli`` run in the compiled kernels, for ``compiled`` as
+    :func:`rk4_step` takes it (None: wherever the kernels run here, with a warning once
+    where they do not). Only an :class:`R50`'s steps do.
 
     Raises
     ------
