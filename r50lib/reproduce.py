@@ -311,14 +311,12 @@ def _fly_all(planned: Plan, units: list[_Unit], workers: int, bar) -> list[dict]
         return done
     with _store.process_pool(workers) as pool, _ticking(bar) if not bar.disable else nullcontext():
         futures = {pool.submit(_fly, planned, unit): i for i, unit in enumerate(units)}
-        flying = dict.fromkeys(range(len(units)))
         done = [None] * len(units)
         bar.set_postfix_str(f"in {workers} processes")
-        for future in as_completed(futures):
+        for finished, future in enumerate(as_completed(futures), 1):
             i = futures[future]
             done[i] = future.result()
-            del flying[i]
-            bar.set_postfix_str(f"{units[i].label} done, {len(flying)} to go", refresh=False)
+            bar.set_postfix_str(f"{units[i].label} done, {len(units) - finished} to go", refresh=False)
             bar.update()
     return done
 
