@@ -41,6 +41,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import multiprocessing
 import os
 import signal
 import sys
@@ -60,8 +61,8 @@ from ._validation import as_instance
 
 __all__ = ["FORMATS", "VERSION", "MAX_IN_FLIGHT", "ORPHAN_POLL", "SCHEDULER_TIMEOUT",
            "check_table", "parts_manifest", "check_workers", "pool_size", "executor",
-           "fingerprint", "NoStore", "Store", "WorkerLost", "process_pool", "run_chunks",
-           "chunk_progress", "run_table"]
+           "fingerprint", "NoStore", "Store", "WorkerLost", "fork_context", "process_pool",
+           "run_chunks", "chunk_progress", "run_table"]
 
 #: Suffixes of the result files a store writes.
 FORMATS = (".parquet", ".csv")
@@ -300,6 +301,17 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="r50lib-orphan-watch", daemon=True).start()
 
 
+def fork_context():
+    """How this package starts its worker processes: by fork on Linux, else None (the
+    platform's default, spawn on macOS and Windows, where fork is unsafe or missing).
+
+    A forked worker inherits the imported package, numba's loaded kernels and any data
+    the parent holds, at no cost; a spawned or forkserver one (Python 3.14's default on
+    Linux) imports the package again first, seconds per worker.
+    """
+    return multiprocessing.get_context("fork") if sys.platform == "linux" else None
+
+
 class _Pool(ProcessPoolExecutor):
     """The pool of :func:`process_pool`: it cancels its own pending chunks when stopped
     (:func:`_run_in` leaves them to it)."""
@@ -307,7 +319,8 @@ class _Pool(ProcessPoolExecutor):
 
 @contextmanager
 def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
-    """A pool of ``workers`` processes for :func:`run_chunks` that never outlive this one.
+    """A pool of ``workers`` processes for :func:`run_chunks` that never outlive this one,
+    started as :func:`fork_context` says.
 
     Its workers ignore Ctrl-C (this process handles it) and exit within
     :data:`ORPHAN_POLL` s of this process's death, however it dies. Leaving the block
@@ -315,7 +328,8 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     workers at once, without waiting for the chunks they are flying: their results would
     be thrown away, and a finished chunk is stored by this process, never by a worker.
     """
-    pool = _Pool(max_workers=workers, initializer=_exit_with_parent, initargs=(os.getpid(),))
+    pool = _Pool(max_workers=workers, mp_context=fork_context(), initializer=_exit_with_parent,
+                 initargs=(os.getpid(),))
     try:
         yield pool
     except BaseException:

@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import functools
 import io
-import multiprocessing
 import sys
 import textwrap
 import threading
@@ -489,12 +488,13 @@ def _render(figures: dict[str, Figure], workers: int | None = None) -> dict[str,
     bytes; elsewhere, or with one, one after the other. The bytes are the same either way.
     An error in any figure is raised here, before a file is written.
     """
-    workers = _workers(workers, len(figures)) if sys.platform == "linux" else 1
+    context = _store.fork_context()
+    workers = _workers(workers, len(figures)) if context is not None else 1
     if workers < 2:
         return {name: _png(fig) for name, fig in figures.items()}
     _RENDERING.update(figures)
     try:
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
+        with context.Pool(workers) as pool:
             rendered = pool.map(_png_of, list(figures), chunksize=1)
     finally:
         _RENDERING.clear()

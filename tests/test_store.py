@@ -216,6 +216,26 @@ def test_a_lost_worker_is_one_line_saying_how_to_resume(tmp_path):
                             "(with fewer --workers if memory ran out)")
 
 
+_SET_IN_PARENT: list[str] = []
+
+
+def _seen_by_worker() -> list[str]:
+    return list(_SET_IN_PARENT)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork is Linux's start method")
+def test_pool_workers_are_forked_on_linux_whatever_the_default():
+    # A forked worker inherits what the parent set at run time; a spawned or forkserver one
+    # (Python 3.14's default on Linux) imports this module again and sees an empty list.
+    assert _store.fork_context().get_start_method() == "fork"
+    _SET_IN_PARENT.append("parent")
+    try:
+        with _store.process_pool(1) as pool:
+            assert pool.submit(_seen_by_worker).result(timeout=60) == ["parent"]
+    finally:
+        _SET_IN_PARENT.clear()
+
+
 SLOW = """
 import sys, time
 sys.path.insert(0, {root!r})
