@@ -15,9 +15,9 @@ is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
 passes apply it by triangular solves.
 
 When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
-numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says once
-that the solver runs on the slower reference path, and nothing here is called. Compiled
-code is cached on disk as :func:`r50lib._numba.jit` says.
+numpy, or ``R50LIB_NO_NUMBA`` set), or the kernels fail their probe, :data:`KERNELS` says
+why, the solver says once that it runs on the slower reference path, and nothing here is
+called. Compiled code is cached on disk as :func:`r50lib._numba.jit` says.
 """
 
 from __future__ import annotations
@@ -26,13 +26,13 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "gains", "backward", "forward",
-           "backward_shared", "forward_shared"]
+__all__ = ["KERNELS", "factor", "gains", "backward", "forward", "backward_shared",
+           "forward_shared"]
 
 
 def _load():
     if _numba.numba is None:
-        return None, None, None, _numba.REASON
+        return None, None, _numba.REASON
     try:
         numba = _numba.numba
         from numba.np.linalg import _BLAS, _LAPACK
@@ -42,37 +42,17 @@ def _load():
         gemm = _BLAS().numba_xxgemm(numba.float64)
         potrf = _LAPACK().numba_xxpotrf(numba.float64)
     except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
-        return None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
-    return numba, gemm, potrf, ""
+        return None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
+    return gemm, potrf, ""
 
 
-_numba_module, _gemm, _potrf, REASON = _load()
+_gemm, _potrf, _reason = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
-#: True when the compiled kernels are used by :mod:`r50lib.qp`.
-AVAILABLE = _numba_module is not None
-
-
-_checked = False
-
-
-def usable() -> bool:
-    """Whether the kernels run here: :data:`AVAILABLE`, and every kernel compiled (or
-    loaded from the cache) and run once on a tiny problem, at the first call.
-
-    A numba that imports but cannot compile them (an older release, a broken install)
-    turns :data:`AVAILABLE` off with its reason, so the solver takes the reference path.
-    """
-    global _checked, AVAILABLE, REASON
-    if AVAILABLE and not _checked:
-        _checked = True
-        REASON = _numba.probe(_probe)
-        AVAILABLE = not REASON
-    return AVAILABLE
 
 
 def _probe() -> None:
-    """Every kernel on a problem of 2 states, 1 input, 2 blocks of 2 stages (see :func:`usable`)."""
+    """Every kernel on a problem of 2 states, 1 input, 2 blocks of 2 stages (:data:`KERNELS`)."""
     n, m, length, count = 2, 1, 2, 2
     mu, M, N = m * length, m * length + n, length * count
     T = np.ones((1, n, M))
@@ -95,9 +75,9 @@ def _probe() -> None:
         raise RuntimeError("the probe's Newton step is not finite")
 
 
-def warn_slow() -> None:
-    """Say once per process that the QP solver runs on its NumPy reference path."""
-    _numba.warn_slow("r50lib.qp", REASON, "install numba for the compiled block recursion")
+#: Whether the kernels run here, for :mod:`r50lib.qp` (probed at its first solve).
+KERNELS = _numba.Kernels("r50lib.qp", "install numba for the compiled block recursion", _probe,
+                         _reason)
 
 
 _jit = _numba.jit

@@ -18,8 +18,9 @@ in time, as :func:`r50lib.flight.integrate` interpolates a record on its grid: `
 (s / substeps) slope`` at the stage time ``s`` (in substeps) of the sample.
 
 When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
-numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says
-once that the truth model runs on the slower reference path, and nothing here is called.
+numpy, or ``R50LIB_NO_NUMBA`` set), or the kernels fail their probe, :data:`KERNELS` says
+why, the truth model says once that it runs on the slower reference path, and nothing
+here is called.
 """
 
 from __future__ import annotations
@@ -30,15 +31,8 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "derivative", "rk4_stages",
-           "rk4_sample"]
+__all__ = ["KERNELS", "derivative", "rk4_stages", "rk4_sample"]
 
-#: True when the compiled kernels are used by :mod:`r50lib.sampled`.
-AVAILABLE = _numba.numba is not None
-#: Why the kernels are not used (empty when they are).
-REASON = _numba.REASON
-
-_checked = False
 _NSTATES, _NINPUTS = 17, 4
 _IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IW, _IR, _IPSI = 0, 1, 2, 3, 4, 5, 8, 9, 13
 
@@ -179,21 +173,6 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     return out
 
 
-def usable() -> bool:
-    """Whether the kernels run here: :data:`AVAILABLE`, and every kernel compiled (or
-    loaded from the cache) and run once on a tiny problem, at the first call.
-
-    A numba that imports but cannot compile them turns :data:`AVAILABLE` off with its
-    reason, so the truth model takes the reference path.
-    """
-    global _checked, AVAILABLE, REASON
-    if AVAILABLE and not _checked:
-        _checked = True
-        REASON = _numba.probe(_probe)
-        AVAILABLE = not REASON
-    return AVAILABLE
-
-
 def _probe() -> None:
     """Every kernel on one row of a model with one zero coefficient, calm and in a zero
     wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
@@ -211,6 +190,5 @@ def _probe() -> None:
         raise RuntimeError("the probe's free fall is wrong")
 
 
-def warn_slow() -> None:
-    """Say once per process that the truth model runs on its NumPy reference path."""
-    _numba.warn_slow("r50lib's truth model", REASON, "install numba for the compiled RK4 step")
+#: Whether the kernels run here, for :mod:`r50lib.sampled` (probed at its first step).
+KERNELS = _numba.Kernels("r50lib's truth model", "install numba for the compiled RK4 step", _probe)

@@ -78,7 +78,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from ._validation import as_finite_array, as_weight, as_weight_stack
+from ._validation import as_finite_array, as_optional_bool, as_weight, as_weight_stack
 from .digits import bound, number
 
 __all__ = ["BLOCK_INVARIANT", "BLOCK_VARYING", "BoxLQ", "BoxLQSolution", "ConvergenceWarning",
@@ -615,17 +615,8 @@ def _kernels():
 
 def _compiled(compiled: bool | None) -> bool:
     """Whether a factorization runs in the compiled kernels: ``compiled`` of :func:`solve`."""
-    if compiled is None:
-        kernels = _kernels()
-        if not kernels.usable():
-            kernels.warn_slow()
-        return kernels.AVAILABLE
-    if not isinstance(compiled, bool | np.bool_):
-        raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
-    if compiled and not _kernels().usable():
-        raise ValueError(f"compiled=True needs the compiled kernels, which are not available: "
-                         f"{_kernels().REASON}")
-    return bool(compiled)
+    compiled = as_optional_bool(compiled, "compiled")
+    return compiled is not False and _kernels().KERNELS.chosen(compiled)
 
 
 def _inv_upper(U: np.ndarray) -> np.ndarray:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_finite_array, as_finite_float
+from ._validation import as_finite_array, as_finite_float, as_optional_bool
 from .discretize import zoh_stack
 from .frames import UP
 from .model import NINPUTS
@@ -132,22 +132,16 @@ def _kernel(compiled):
     of :func:`rk4_step`), else None. Imported at the first step, not with this module:
     ``import r50lib`` does not load numba."""
     global _truth_kernel
-    if not (compiled is None or compiled is True):
-        if not isinstance(compiled, bool | np.bool_):
-            raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
-        if not compiled:
-            return None
-    if _truth_kernel is not None:
+    compiled = as_optional_bool(compiled, "compiled")
+    if compiled is None and _truth_kernel is not None:
         return _truth_kernel
+    if compiled is False:
+        return None
     from . import _truth_kernel as module
-    if module.usable():
-        _truth_kernel = module
-        return module
-    if compiled:
-        raise ValueError(f"compiled=True needs the compiled kernels, which are not available: "
-                         f"{module.REASON}")
-    module.warn_slow()
-    return None
+    if not module.KERNELS.chosen(compiled):
+        return None
+    _truth_kernel = module
+    return module
 
 
 #: The compiled kernels' module once they are known to run here (:func:`_kernel`).

@@ -18,10 +18,10 @@ from r50lib.generic_qp import solve_clarabel, solve_osqp, sparse_qp
 def path(request, monkeypatch):
     """Every test runs on the compiled kernels and on the NumPy reference path."""
     if request.param == "reference":
-        monkeypatch.setattr(_qp_kernel, "AVAILABLE", False)
+        monkeypatch.setattr(_qp_kernel.KERNELS, "reason", "the reference path is asked for")
         monkeypatch.setattr(_numba, "_warned", {"r50lib.qp"})  # the slow-path notice, once
-    elif not _qp_kernel.AVAILABLE:
-        pytest.skip(f"the compiled kernels are not available: {_qp_kernel.REASON}")
+    elif not _qp_kernel.KERNELS.usable():
+        pytest.skip(f"the compiled kernels are not available: {_qp_kernel.KERNELS.reason}")
     return request.param
 
 

@@ -22,8 +22,9 @@ from r50lib import _truth_kernel, controller, flight, model, sampled, tracker, t
 from r50lib import trajectories as tr
 from r50lib.nonlinear import NSTATES, R50
 
-pytestmark = pytest.mark.skipif(not _truth_kernel.usable(),
-                                reason=f"the compiled kernels are not available: {_truth_kernel.REASON}")
+pytestmark = pytest.mark.skipif(
+    not _truth_kernel.KERNELS.usable(),
+    reason=f"the compiled kernels are not available: {_truth_kernel.KERNELS.reason}")
 
 HELI = R50()
 SCALED = HELI.scaled({"X_u": [0.8, 1.0, 1.3, 0.9, 1.1], "M_a": [1.2, 1.0, 0.7, 1.05, 0.95],
