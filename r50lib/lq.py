@@ -29,7 +29,10 @@ design (both read the maxima with :func:`r50lib.tracking.acceptable_maxima`).
 ``dx_k+1 = Phi_k dx_k + Gamma_k du_k + w_k`` (``w_k`` what the moving target asks beyond
 trim), the time-varying Riccati recursion backward from the discrete ARE of the last
 stage (:func:`r50lib.riccati.dlqr`) and its costate recursion for ``w``: the feedback
-gains, the feedforward and the optimal cost-to-go at every stage.
+gains, the feedforward and the optimal cost-to-go at every stage. The recursion runs
+compiled (:mod:`r50lib._lq_kernel`, numba, imported at the first solution: ``import
+r50lib`` does not load numba) when numba runs here; the NumPy loop of this module is its
+reference, which it equals to rounding.
 """
 
 from __future__ import annotations
@@ -135,7 +138,7 @@ class PreviewLQ(NamedTuple):
     K_end: np.ndarray
 
 
-def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
+def preview_lq(Phi, Gamma, w, Q, R, *, compiled: bool | None = None) -> PreviewLQ:
     """The finite-horizon discrete LQ tracker along a linearization (module docstring).
 
     Minimizes ``sum_{k<n} (dx_k' Q dx_k + du_k' R du_k) + dx_n' P_n dx_n`` subject to
@@ -146,13 +149,17 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
 
     Parameters
     ----------
-    Phi : (n + 1, nx, nx) numpy.ndarray
+    Phi : (n + 1, nx, nx) array_like
         On the truth model ``nx = 17`` (:data:`r50lib.nonlinear.NL_STATE_NAMES`).
-    Gamma : (n + 1, nx, nu) numpy.ndarray
+    Gamma : (n + 1, nx, nu) array_like
         On the truth model ``nu = 4``.
-    w : (n, nx) numpy.ndarray
-    Q : (nx, nx) numpy.ndarray
-    R : (nu, nu) numpy.ndarray
+    w : (n, nx) array_like
+    Q : (nx, nx) array_like
+    R : (nu, nu) array_like
+    compiled : bool, optional
+        Run the recursion compiled (:mod:`r50lib._lq_kernel`, numba) or in NumPy (the
+        reference), which agree to rounding. Default: compiled when the kernel runs here
+        (otherwise a warning, once); True refuses to run without it.
 
     Returns
     -------
@@ -161,11 +168,25 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
     Raises
     ------
     ValueError
-        As :func:`r50lib.riccati.dlqr`, when the last stage has no stabilizing solution.
+        For arrays of other shapes than these or not finite, naming the argument;
+        ``compiled`` not True, False or None, or True without the kernel; as
+        :func:`r50lib.riccati.dlqr`, when the last stage has no stabilizing solution.
     """
-    n = w.shape[0]
-    nx, nu = Gamma.shape[-2:]
+    w = as_finite_array(w, "w", ndim=2)
+    n, nx = w.shape
+    Phi = as_finite_array(Phi, "Phi", shape=(n + 1, nx, nx))
+    Gamma = as_finite_array(Gamma, "Gamma", shape=(n + 1, nx, None))
+    nu = Gamma.shape[2]
+    Q = as_finite_array(Q, "Q", shape=(nx, nx))
+    R = as_finite_array(R, "R", shape=(nu, nu))
+    kernel = _kernel(compiled)
     K_end, P = riccati.dlqr(Phi[-1], Gamma[-1], Q, R)
+    if kernel is not None:
+        K, u_ff = np.empty((n, nu, nx)), np.empty((n, nu))
+        Ps, ss = np.empty((n + 1, nx, nx)), np.zeros((n + 1, nx))
+        Ps[n] = P
+        kernel.backward(*map(np.ascontiguousarray, (Phi, Gamma, w, Q, R)), K, u_ff, Ps, ss)
+        return PreviewLQ(K, u_ff, Ps, ss, K_end)
     K = np.empty((n, nu, nx))
     u_ff = np.empty((n, nu))
     Ps, ss = np.empty((n + 1, nx, nx)), np.zeros((n + 1, nx))
@@ -183,3 +204,30 @@ def preview_lq(Phi, Gamma, w, Q, R) -> PreviewLQ:
         P = 0.5 * (P + P.T)
         Ps[k], ss[k] = P, s
     return PreviewLQ(K, u_ff, Ps, ss, K_end)
+
+
+def _kernel(compiled):
+    """The compiled recursion's module when :func:`preview_lq` runs in it (``compiled`` of
+    :func:`preview_lq`), else None. Imported at the first solution, not with this module:
+    ``import r50lib`` does not load numba."""
+    global _lq_kernel
+    if not (compiled is None or compiled is True):
+        if not isinstance(compiled, bool | np.bool_):
+            raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
+        if not compiled:
+            return None
+    if _lq_kernel is not None:
+        return _lq_kernel
+    from . import _lq_kernel as module
+    if module.usable():
+        _lq_kernel = module
+        return module
+    if compiled:
+        raise ValueError(f"compiled=True needs the compiled kernel, which is not available: "
+                         f"{module.REASON}")
+    module.warn_slow()
+    return None
+
+
+#: The compiled recursion's module once it is known to run here (:func:`_kernel`).
+_lq_kernel = None

@@ -1,0 +1,147 @@
+"""Compiled time-varying Riccati recursion of the preview LQ solution, with numba.
+
+The backward recursion of :func:`r50lib.lq.preview_lq` (its module docstring gives the
+problem) runs here as one compiled loop over the stages, so that a stage costs its
+arithmetic and no Python-level call: from the cost-to-go ``(P_k+1, s_k+1)`` of stage
+``k + 1`` and the linearization ``(Phi_k, Gamma_k, w_k)``,
+
+    m_k = P_k+1 w_k + s_k+1,
+    (R + Gamma_k' P_k+1 Gamma_k) [K_k, -u_ff_k] = [Gamma_k' P_k+1 Phi_k, Gamma_k' m_k],
+    s_k = (Phi_k - Gamma_k K_k)' m_k,
+    P_k = sym(Q + Phi_k' P_k+1 (Phi_k - Gamma_k K_k)),
+
+``sym(M) = (M + M') / 2``; the small system by Cholesky (``R`` is positive definite,
+``Gamma' P Gamma`` semidefinite), the products in BLAS. The NumPy loop of
+:func:`r50lib.lq.preview_lq` stays the reference: the tests require the two to agree to
+1e-12 relative. The module holds one concept, that recursion compiled, and the probe that
+says whether it runs here.
+
+When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
+numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says
+once that the preview LQ solution runs on the slower reference path, and nothing here is
+called.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _numba
+
+__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "backward"]
+
+#: True when the compiled recursion is used by :func:`r50lib.lq.preview_lq`.
+AVAILABLE = _numba.numba is not None
+#: Why the recursion is not used (empty when it is).
+REASON = _numba.REASON
+
+_checked = False
+
+_jit = _numba.jit
+
+
+@_jit
+def backward(Phi, Gamma, w, Q, R, K, u_ff, P, s):
+    """The recursion (module docstring) for ``k = n - 1, ..., 0``, in place.
+
+    ``Phi`` (n + 1, nx, nx), ``Gamma`` (n + 1, nx, nu), ``w`` (n, nx), ``Q`` (nx, nx),
+    ``R`` (nu, nu): C-contiguous floats. ``P`` (n + 1, nx, nx) and ``s`` (n + 1, nx) hold
+    the last stage's ``P_n, s_n`` on entry; the recursion fills the others, and ``K``
+    (n, nu, nx) and ``u_ff`` (n, nu).
+    """
+    n = w.shape[0]
+    nx, nu = Gamma.shape[1], Gamma.shape[2]
+    PG, m = np.empty((nx, nu)), np.empty(nx)
+    S, X, y = np.empty((nu, nu)), np.empty((nu, nx)), np.empty(nu)
+    closed, PC, M = np.empty((nx, nx)), np.empty((nx, nx)), np.empty((nx, nx))
+    for k in range(n - 1, -1, -1):
+        F, G, Pk = Phi[k], Gamma[k], P[k + 1]
+        np.dot(Pk, G, PG)
+        np.dot(Pk, w[k], m)
+        m += s[k + 1]
+        np.dot(G.T, PG, S)
+        S += R
+        np.dot(PG.T, F, X)
+        np.dot(G.T, m, y)
+        # S = L L' in place (its lower triangle), then [X, y] <- S^-1 [X, y].
+        for j in range(nu):
+            d = S[j, j]
+            for i in range(j):
+                d -= S[j, i] * S[j, i]
+            d = math.sqrt(d)
+            S[j, j] = d
+            for i in range(j + 1, nu):
+                v = S[i, j]
+                for c in range(j):
+                    v -= S[i, c] * S[j, c]
+                S[i, j] = v / d
+        for i in range(nu):
+            for c in range(i):
+                y[i] -= S[i, c] * y[c]
+                for j in range(nx):
+                    X[i, j] -= S[i, c] * X[c, j]
+            inv = 1.0 / S[i, i]
+            y[i] *= inv
+            for j in range(nx):
+                X[i, j] *= inv
+        for i in range(nu - 1, -1, -1):
+            for c in range(i + 1, nu):
+                y[i] -= S[c, i] * y[c]
+                for j in range(nx):
+                    X[i, j] -= S[c, i] * X[c, j]
+            inv = 1.0 / S[i, i]
+            y[i] *= inv
+            for j in range(nx):
+                X[i, j] *= inv
+        K[k] = X
+        u_ff[k] = -y
+        np.dot(G, X, closed)
+        for i in range(nx):
+            for j in range(nx):
+                closed[i, j] = F[i, j] - closed[i, j]
+        np.dot(closed.T, m, s[k])
+        np.dot(Pk, closed, PC)
+        np.dot(F.T, PC, M)
+        Pnew = P[k]
+        for i in range(nx):
+            for j in range(i, nx):
+                Pnew[i, j] = Pnew[j, i] = 0.5 * ((Q[i, j] + M[i, j]) + (Q[j, i] + M[j, i]))
+
+
+def usable() -> bool:
+    """Whether the recursion runs here: :data:`AVAILABLE`, and the kernel compiled (or
+    loaded from the cache) and run once on a tiny problem, at the first call.
+
+    A numba that imports but cannot compile it turns :data:`AVAILABLE` off with its
+    reason, so :func:`r50lib.lq.preview_lq` takes the reference path.
+    """
+    global _checked, AVAILABLE, REASON
+    if AVAILABLE and not _checked:
+        _checked = True
+        REASON = _numba.probe(_probe)
+        AVAILABLE = not REASON
+    return AVAILABLE
+
+
+def _probe() -> None:
+    """One stage of ``x_k+1 = x_k + u_k + w`` with ``Q = R = 1`` from the discrete ARE of
+    ``Phi = Gamma = 1``, ``P_1 = (1 + sqrt 5) / 2``, ``s_1 = 0``: by hand, ``K_0 = P_1 /
+    (1 + P_1)``, ``u_ff_0 = -K_0 w``, ``s_0 = (1 - K_0) P_1 w``, ``P_0 = 1 + (1 - K_0) P_1``."""
+    one, w = np.ones((2, 1, 1)), 0.3
+    P, s = np.zeros((2, 1, 1)), np.zeros((2, 1))
+    P[1, 0, 0] = P1 = 0.5 * (1.0 + math.sqrt(5.0))
+    K, u_ff = np.empty((1, 1, 1)), np.empty((1, 1))
+    backward(one, one, np.full((1, 1), w), np.eye(1), np.eye(1), K, u_ff, P, s)
+    K0 = P1 / (1.0 + P1)
+    got = [K[0, 0, 0], u_ff[0, 0], s[0, 0], P[0, 0, 0]]
+    if not np.allclose(got, [K0, -K0 * w, (1.0 - K0) * P1 * w, 1.0 + (1.0 - K0) * P1],
+                       rtol=1e-12, atol=0.0):
+        raise RuntimeError("the probe's one-stage solution is wrong")
+
+
+def warn_slow() -> None:
+    """Say once per process that the preview LQ solution runs on its NumPy reference path."""
+    _numba.warn_slow("r50lib's preview LQ solution", REASON,
+                     "install numba for the compiled Riccati recursion")
