@@ -13,7 +13,11 @@ of a reference), where a loop over :func:`scipy.linalg.expm` would dominate the 
 time: the series ``Phi = sum (A dt)^j / j!``, ``Gamma = sum (A dt)^j / (j+1)! B dt``
 on a step scaled down by ``2^s`` (so that ``||A dt|| / 2^s <= 1/4``, where 12 terms
 reach rounding level) and doubled back ``s`` times by ``Phi(2h) = Phi(h)^2``,
-``Gamma(2h) = (I + Phi(h)) Gamma(h)``.
+``Gamma(2h) = (I + Phi(h)) Gamma(h)``. The stack goes through in chunks of
+:data:`_CHUNK` systems, each through the whole series and doubling into buffers that stay
+in the processor's cache: each system's products are those it had in a pass over the
+whole stack at once, so the result is the same to the last bit, with fewer passes over
+memory.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ __all__ = ["zoh", "zoh_stack"]
 
 #: Terms of the series of :func:`zoh_stack` (its scaled step has norm <= 1/4).
 _SERIES_TERMS = 12
+#: Systems per chunk of :func:`zoh_stack`: with 17 states its three n x n buffers take
+#: some 0.45 MB.
+_CHUNK = 64
 
 
 def zoh(A, B, dt) -> tuple[np.ndarray, np.ndarray]:
@@ -81,15 +88,36 @@ def zoh_stack(A, B, dt) -> tuple[np.ndarray, np.ndarray]:
     norm = float(np.abs(A).sum(axis=1).max(initial=0.0)) * dt
     doublings = max(0, int(np.ceil(np.log2(norm / 0.25)))) if norm > 0.25 else 0
     h = dt / 2 ** doublings
-    X = A * h
-    eye = np.eye(n)
-    # Horner: Psi = sum_j X^j / (j+1)!, then Phi = I + X Psi and Gamma = Psi B h.
-    Psi = eye + X / (_SERIES_TERMS + 1)
-    for j in range(_SERIES_TERMS, 1, -1):
-        Psi = eye + (X @ Psi) / j
-    Phi = eye + X @ Psi
-    Gamma = Psi @ (B * h)
-    for _ in range(doublings):
-        Gamma = Gamma + Phi @ Gamma
-        Phi = Phi @ Phi
+    Phi, Gamma = np.empty((k, n, n)), np.empty(B.shape)
+    size = min(k, _CHUNK)
+    X, Psi, XPsi = np.empty((size, n, n)), np.empty((size, n, n)), np.empty((size, n, n))
+    Bh, PhiGamma = np.empty((size,) + B.shape[1:]), np.empty((size,) + B.shape[1:])
+    for start in range(0, k, _CHUNK):
+        rows = slice(start, min(start + _CHUNK, k))
+        c = rows.stop - start
+        _series(A[rows], B[rows], h, doublings, Phi[rows], Gamma[rows],
+                X[:c], Psi[:c], XPsi[:c], Bh[:c], PhiGamma[:c])
     return Phi, Gamma
+
+
+def _series(A, B, h, doublings, Phi, Gamma, X, Psi, XPsi, Bh, PhiGamma) -> None:
+    """The series and doublings of :func:`zoh_stack` on a chunk of systems (module
+    docstring): ``Phi``, ``Gamma`` filled in place; the others are scratch of their shapes."""
+    eye = np.eye(A.shape[-1])
+    np.multiply(A, h, out=X)
+    # Horner: Psi = sum_j X^j / (j+1)!, then Phi = I + X Psi and Gamma = Psi B h.
+    np.divide(X, _SERIES_TERMS + 1, out=Psi)
+    Psi += eye
+    for j in range(_SERIES_TERMS, 1, -1):
+        np.matmul(X, Psi, out=XPsi)
+        XPsi /= j
+        np.add(eye, XPsi, out=Psi)
+    np.matmul(X, Psi, out=XPsi)
+    np.add(eye, XPsi, out=Phi)
+    np.multiply(B, h, out=Bh)
+    np.matmul(Psi, Bh, out=Gamma)
+    for _ in range(doublings):
+        np.matmul(Phi, Gamma, out=PhiGamma)
+        Gamma += PhiGamma
+        np.matmul(Phi, Phi, out=XPsi)
+        Phi[...] = XPsi
