@@ -172,10 +172,10 @@ def preview_lq(Phi, Gamma, w, Q, R, *, compiled: bool | None = None) -> PreviewL
         ``compiled`` not True, False or None, or True without the kernel; as
         :func:`r50lib.riccati.dlqr`, when the last stage has no stabilizing solution.
     """
-    w = as_finite_array(w, "w", ndim=2)
+    w = _stages(w, "w", (None, None))
     n, nx = w.shape
-    Phi = as_finite_array(Phi, "Phi", shape=(n + 1, nx, nx))
-    Gamma = as_finite_array(Gamma, "Gamma", shape=(n + 1, nx, None))
+    Phi = _stages(Phi, "Phi", (n + 1, nx, nx))
+    Gamma = _stages(Gamma, "Gamma", (n + 1, nx, None))
     nu = Gamma.shape[2]
     Q = as_finite_array(Q, "Q", shape=(nx, nx))
     R = as_finite_array(R, "R", shape=(nu, nu))
@@ -204,6 +204,18 @@ def preview_lq(Phi, Gamma, w, Q, R, *, compiled: bool | None = None) -> PreviewL
         P = 0.5 * (P + P.T)
         Ps[k], ss[k] = P, s
     return PreviewLQ(K, u_ff, Ps, ss, K_end)
+
+
+def _stages(value, name: str, shape) -> np.ndarray:
+    """:func:`r50lib._validation.as_finite_array` of ``value`` with ``shape``, but no copy
+    of a finite float array of that shape already (the stages of a long reference take
+    tens of MB)."""
+    arr = np.asarray(value)
+    if (arr.dtype == np.float64 and arr.ndim == len(shape)
+            and all(s is None or s == a for s, a in zip(shape, arr.shape, strict=True))
+            and np.isfinite(arr).all()):
+        return arr
+    return as_finite_array(value, name, shape=shape)
 
 
 def _kernel(compiled):
