@@ -11,7 +11,8 @@ arithmetic and no Python-level call: from the cost-to-go ``(P_k+1, s_k+1)`` of s
     P_k = sym(Q + Phi_k' P_k+1 (Phi_k - Gamma_k K_k)),
 
 ``sym(M) = (M + M') / 2``; the small system by Cholesky (``R`` is positive definite,
-``Gamma' P Gamma`` semidefinite), the products in BLAS. The NumPy loop of
+``Gamma' P Gamma`` semidefinite), the products as plain loops (at 17 states and 4 inputs
+as fast as calls into BLAS, and compiled in less than half the time). The NumPy loop of
 :func:`r50lib.lq.preview_lq` stays the reference: the tests require the two to agree to
 1e-12 relative. The module holds one concept, that recursion compiled, and the probe that
 says whether it runs here.
@@ -43,6 +44,26 @@ _jit = _numba.jit
 
 
 @_jit
+def _product(A, B, out, transpose):
+    """``out = A B``, or ``A' B`` with ``transpose``: (r, c) from 2-D arrays."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = 0.0
+    if transpose:
+        for c in range(A.shape[0]):
+            for i in range(out.shape[0]):
+                a = A[c, i]
+                for j in range(out.shape[1]):
+                    out[i, j] += a * B[c, j]
+    else:
+        for i in range(out.shape[0]):
+            for c in range(A.shape[1]):
+                a = A[i, c]
+                for j in range(out.shape[1]):
+                    out[i, j] += a * B[c, j]
+
+
+@_jit
 def backward(Phi, Gamma, w, Q, R, K, u_ff, P, s):
     """The recursion (module docstring) for ``k = n - 1, ..., 0``, in place.
 
@@ -57,14 +78,22 @@ def backward(Phi, Gamma, w, Q, R, K, u_ff, P, s):
     S, X, y = np.empty((nu, nu)), np.empty((nu, nx)), np.empty(nu)
     closed, PC, M = np.empty((nx, nx)), np.empty((nx, nx)), np.empty((nx, nx))
     for k in range(n - 1, -1, -1):
-        F, G, Pk = Phi[k], Gamma[k], P[k + 1]
-        np.dot(Pk, G, PG)
-        np.dot(Pk, w[k], m)
-        m += s[k + 1]
-        np.dot(G.T, PG, S)
-        S += R
-        np.dot(PG.T, F, X)
-        np.dot(G.T, m, y)
+        F, G, Pk, sk = Phi[k], Gamma[k], P[k + 1], s[k + 1]
+        _product(Pk, G, PG, False)
+        for i in range(nx):
+            v = sk[i]
+            for c in range(nx):
+                v += Pk[i, c] * w[k, c]
+            m[i] = v
+        _product(G, PG, S, True)
+        for i in range(nu):
+            v = 0.0
+            for c in range(nx):
+                v += G[c, i] * m[c]
+            y[i] = v
+            for j in range(nu):
+                S[i, j] += R[i, j]
+        _product(PG, F, X, True)
         # S = L L' in place (its lower triangle), then [X, y] <- S^-1 [X, y].
         for j in range(nu):
             d = S[j, j]
@@ -95,15 +124,21 @@ def backward(Phi, Gamma, w, Q, R, K, u_ff, P, s):
             y[i] *= inv
             for j in range(nx):
                 X[i, j] *= inv
-        K[k] = X
-        u_ff[k] = -y
-        np.dot(G, X, closed)
+        for i in range(nu):
+            u_ff[k, i] = -y[i]
+            for j in range(nx):
+                K[k, i, j] = X[i, j]
+        _product(G, X, closed, False)
         for i in range(nx):
             for j in range(nx):
                 closed[i, j] = F[i, j] - closed[i, j]
-        np.dot(closed.T, m, s[k])
-        np.dot(Pk, closed, PC)
-        np.dot(F.T, PC, M)
+        for j in range(nx):
+            s[k, j] = 0.0
+        for c in range(nx):
+            for j in range(nx):
+                s[k, j] += closed[c, j] * m[c]
+        _product(Pk, closed, PC, False)
+        _product(F, PC, M, True)
         Pnew = P[k]
         for i in range(nx):
             for j in range(i, nx):
