@@ -60,7 +60,7 @@ def _relative(got, want) -> float:
 @pytest.mark.parametrize("nx, nu", [(17, 4), (6, 3), (5, 1), (1, 1)])
 @pytest.mark.parametrize("radius", [0.9, 1.05], ids=["stable", "unstable"])
 def test_the_recursion_is_the_reference(nx, nu, radius, seed):
-    # Measured: at most 3.3e-15 relative here (six seeds), 2.5e-14 on the truth model's
+    # Measured: at most 3.3e-15 relative here (six seeds), 2.4e-14 on the truth model's
     # linearization along rectangle_circle at dt = 0.01 s.
     problem = random_problem(seed, nx, nu, 200, radius)
     fast = lq.preview_lq(*problem, compiled=True)
