@@ -180,7 +180,7 @@ from r50lib import bounded, qp, tracking, trajectories
 from r50lib.model import r50
 loaded = "numba" in sys.modules
 start = time.perf_counter()
-qp._kernels().KERNELS.usable()
+qp._KERNELS.usable()
 print(loaded, time.perf_counter() - start)
 """
 
@@ -359,7 +359,7 @@ def main(argv=None) -> None:
     if args.repeat < 1:
         parser.error("--repeat must be >= 1")
     print(kernel())
-    print(f"QP kernels: {'compiled (numba)' if qp._kernels().KERNELS.usable() else 'NumPy reference'}")
+    print(f"QP kernels: {'compiled (numba)' if qp._KERNELS.usable() else 'NumPy reference'}")
     if not args.skip_first:
         bench_first_call()
     d = case3()

@@ -237,7 +237,7 @@ def main(argv=None) -> int:
     blas = ", ".join(f"{i['internal_api']} {i.get('version')} ({i.get('architecture')} kernel)"
                      for i in threadpool_info() if i["user_api"] == "blas")
     print(f"BLAS: {blas}; OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}; QP "
-          f"kernels: {'compiled (numba)' if qp._kernels().KERNELS.usable() else 'NumPy reference'}")
+          f"kernels: {'compiled (numba)' if qp._KERNELS.usable() else 'NumPy reference'}")
     heli = R50()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", qp.ConvergenceWarning)    # counted in the output

@@ -17,10 +17,9 @@ as fast as calls into BLAS, and compiled in less than half the time). The NumPy 
 1e-12 relative. The module holds one concept, that recursion compiled, and the probe that
 says whether it runs here.
 
-When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
-numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says
-once that the preview LQ solution runs on the slower reference path, and nothing here is
-called.
+:mod:`r50lib.lq` imports this module at its first solution that may run compiled, when
+numba loads (:func:`r50lib._numba.load`), and uses it when :func:`probe` passes; otherwise
+the preview LQ solution says once that it runs on the slower reference path.
 """
 
 from __future__ import annotations
@@ -31,14 +30,7 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "backward"]
-
-#: True when the compiled recursion is used by :func:`r50lib.lq.preview_lq`.
-AVAILABLE = _numba.numba is not None
-#: Why the recursion is not used (empty when it is).
-REASON = _numba.REASON
-
-_checked = False
+__all__ = ["probe", "backward"]
 
 _jit = _numba.jit
 
@@ -145,22 +137,7 @@ def backward(Phi, Gamma, w, Q, R, K, u_ff, P, s):
                 Pnew[i, j] = Pnew[j, i] = 0.5 * ((Q[i, j] + M[i, j]) + (Q[j, i] + M[j, i]))
 
 
-def usable() -> bool:
-    """Whether the recursion runs here: :data:`AVAILABLE`, and the kernel compiled (or
-    loaded from the cache) and run once on a tiny problem, at the first call.
-
-    A numba that imports but cannot compile it turns :data:`AVAILABLE` off with its
-    reason, so :func:`r50lib.lq.preview_lq` takes the reference path.
-    """
-    global _checked, AVAILABLE, REASON
-    if AVAILABLE and not _checked:
-        _checked = True
-        REASON = _numba.probe(_probe)
-        AVAILABLE = not REASON
-    return AVAILABLE
-
-
-def _probe() -> None:
+def probe() -> None:
     """One stage of ``x_k+1 = x_k + u_k + w`` with ``Q = R = 1`` from the discrete ARE of
     ``Phi = Gamma = 1``, ``P_1 = (1 + sqrt 5) / 2``, ``s_1 = 0``: by hand, ``K_0 = P_1 /
     (1 + P_1)``, ``u_ff_0 = -K_0 w``, ``s_0 = (1 - K_0) P_1 w``, ``P_0 = 1 + (1 - K_0) P_1``."""
@@ -175,8 +152,3 @@ def _probe() -> None:
                        rtol=1e-12, atol=0.0):
         raise RuntimeError("the probe's one-stage solution is wrong")
 
-
-def warn_slow() -> None:
-    """Say once per process that the preview LQ solution runs on its NumPy reference path."""
-    _numba.warn_slow("r50lib's preview LQ solution", REASON,
-                     "install numba for the compiled Riccati recursion")

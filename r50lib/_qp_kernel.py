@@ -14,10 +14,10 @@ is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
 (``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the
 passes apply it by triangular solves.
 
-When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
-numpy, or ``R50LIB_NO_NUMBA`` set), or the kernels fail their probe, :data:`KERNELS` says
-why, the solver says once that it runs on the slower reference path, and nothing here is
-called. Compiled code is cached on disk as :func:`r50lib._numba.jit` says.
+:mod:`r50lib.qp` imports this module at its first solve that may run compiled, when numba
+loads (:func:`r50lib._numba.load`), and uses it when :func:`probe` passes; otherwise the
+solver says once that it runs on the slower reference path. Compiled code is cached on
+disk as :func:`r50lib._numba.jit` says.
 """
 
 from __future__ import annotations
@@ -26,15 +26,15 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["KERNELS", "factor", "gains", "backward", "forward", "backward_shared",
+__all__ = ["probe", "factor", "gains", "backward", "forward", "backward_shared",
            "forward_shared"]
 
 
 def _load():
-    if _numba.numba is None:
-        return None, None, _numba.REASON
+    numba, reason = _numba.load()
+    if numba is None:
+        return None, None, reason
     try:
-        numba = _numba.numba
         from numba.np.linalg import _BLAS, _LAPACK
 
         # BLAS and LAPACK as numba's own np.dot and np.linalg.cholesky call them (scipy's
@@ -51,8 +51,11 @@ _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 
 
-def _probe() -> None:
-    """Every kernel on a problem of 2 states, 1 input, 2 blocks of 2 stages (:data:`KERNELS`)."""
+def probe() -> None:
+    """Every kernel on a problem of 2 states, 1 input, 2 blocks of 2 stages; raises if any
+    fails (:class:`r50lib._numba.Kernels`)."""
+    if _reason:
+        raise RuntimeError(_reason)
     n, m, length, count = 2, 1, 2, 2
     mu, M, N = m * length, m * length + n, length * count
     T = np.ones((1, n, M))
@@ -73,11 +76,6 @@ def _probe() -> None:
     forward(*stages, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
-
-
-#: Whether the kernels run here, for :mod:`r50lib.qp` (probed at its first solve).
-KERNELS = _numba.Kernels("r50lib.qp", "install numba for the compiled block recursion", _probe,
-                         _reason)
 
 
 _jit = _numba.jit

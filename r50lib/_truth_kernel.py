@@ -17,10 +17,9 @@ for a wind shared by every row or W = S, and (0, 3) for calm. Over a sample it i
 in time, as :func:`r50lib.flight.integrate` interpolates a record on its grid: ``start +
 (s / substeps) slope`` at the stage time ``s`` (in substeps) of the sample.
 
-When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
-numpy, or ``R50LIB_NO_NUMBA`` set), or the kernels fail their probe, :data:`KERNELS` says
-why, the truth model says once that it runs on the slower reference path, and nothing
-here is called.
+:mod:`r50lib.sampled` imports this module at its first step that may run compiled, when
+numba loads (:func:`r50lib._numba.load`), and uses it when :func:`probe` passes; otherwise
+the truth model says once that it runs on the slower reference path.
 """
 
 from __future__ import annotations
@@ -31,7 +30,7 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["KERNELS", "derivative", "rk4_stages", "rk4_sample"]
+__all__ = ["probe", "derivative", "rk4_stages", "rk4_sample"]
 
 _NSTATES, _NINPUTS = 17, 4
 _IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IW, _IR, _IPSI = 0, 1, 2, 3, 4, 5, 8, 9, 13
@@ -173,7 +172,7 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     return out
 
 
-def _probe() -> None:
+def probe() -> None:
     """Every kernel on one row of a model with one zero coefficient, calm and in a zero
     wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
     x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``."""
@@ -189,6 +188,3 @@ def _probe() -> None:
             and np.allclose(fall, [0.5 * h * h] * 2 + [2.0 * h * h] * 2, rtol=1e-12, atol=0.0)):
         raise RuntimeError("the probe's free fall is wrong")
 
-
-#: Whether the kernels run here, for :mod:`r50lib.sampled` (probed at its first step).
-KERNELS = _numba.Kernels("r50lib's truth model", "install numba for the compiled RK4 step", _probe)

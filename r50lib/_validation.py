@@ -65,16 +65,6 @@ def as_progress(value, name: str = "progress"):
     return value
 
 
-def as_optional_bool(value, name: str) -> bool | None:
-    """Return ``value`` if it is True, False or None (a numpy bool as a bool); otherwise
-    raise a ValueError naming ``name``."""
-    if value is None:
-        return None
-    if not isinstance(value, bool | np.bool_):
-        raise ValueError(f"{name} must be True, False or None, got {value!r}")
-    return bool(value)
-
-
 def _admits_bool(kind) -> bool:
     kinds = kind if isinstance(kind, tuple) else (kind,)
     return bool in kinds

@@ -41,7 +41,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import riccati
+from . import _numba, riccati
 from ._validation import as_finite_array, as_finite_float
 from .limits import to_bounds
 from .model import STATE_NAMES
@@ -179,7 +179,7 @@ def preview_lq(Phi, Gamma, w, Q, R, *, compiled: bool | None = None) -> PreviewL
     nu = Gamma.shape[2]
     Q = as_finite_array(Q, "Q", shape=(nx, nx))
     R = as_finite_array(R, "R", shape=(nu, nu))
-    kernel = _kernel(compiled)
+    kernel = _KERNELS.module(compiled)
     K_end, P = riccati.dlqr(Phi[-1], Gamma[-1], Q, R)
     if kernel is not None:
         K, u_ff = np.empty((n, nu, nx)), np.empty((n, nu))
@@ -218,28 +218,12 @@ def _stages(value, name: str, shape) -> np.ndarray:
     return as_finite_array(value, name, shape=shape)
 
 
-def _kernel(compiled):
-    """The compiled recursion's module when :func:`preview_lq` runs in it (``compiled`` of
-    :func:`preview_lq`), else None. Imported at the first solution, not with this module:
-    ``import r50lib`` does not load numba."""
-    global _lq_kernel
-    if not (compiled is None or compiled is True):
-        if not isinstance(compiled, bool | np.bool_):
-            raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
-        if not compiled:
-            return None
-    if _lq_kernel is not None:
-        return _lq_kernel
-    from . import _lq_kernel as module
-    if module.usable():
-        _lq_kernel = module
-        return module
-    if compiled:
-        raise ValueError(f"compiled=True needs the compiled kernel, which is not available: "
-                         f"{module.REASON}")
-    module.warn_slow()
-    return None
+def _load_kernel():
+    from . import _lq_kernel
+    return _lq_kernel
 
 
-#: The compiled recursion's module once it is known to run here (:func:`_kernel`).
-_lq_kernel = None
+#: The compiled recursion (:mod:`r50lib._lq_kernel`), imported at the first solution that
+#: may run in it: ``import r50lib`` does not load numba.
+_KERNELS = _numba.Kernels("r50lib's preview LQ solution", "install numba for the compiled Riccati "
+                          "recursion", _load_kernel)

@@ -78,7 +78,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from ._validation import as_finite_array, as_optional_bool, as_weight, as_weight_stack
+from . import _numba
+from ._validation import as_finite_array, as_weight, as_weight_stack
 from .digits import bound, number
 
 __all__ = ["BLOCK_INVARIANT", "BLOCK_VARYING", "BoxLQ", "BoxLQSolution", "ConvergenceWarning",
@@ -606,17 +607,25 @@ _WINDOWS: dict[int, tuple[BoxLQ, int]] = {}
 _STORES: dict[int, dict[int, _BlockStore]] = {}
 
 
-def _kernels():
-    """The compiled kernels' module, imported at the first solve that may use it: importing
-    this module (and so :mod:`r50lib`) does not load numba."""
+def _load_kernels():
     from . import _qp_kernel
     return _qp_kernel
 
 
+#: The compiled block recursion (:mod:`r50lib._qp_kernel`), imported at the first solve that
+#: may run in it: ``import r50lib`` does not load numba.
+_KERNELS = _numba.Kernels("r50lib.qp", "install numba for the compiled block recursion",
+                          _load_kernels)
+
+
+def _kernels():
+    """The compiled kernels' module, once :func:`_compiled` chose it."""
+    return _KERNELS.module(True)
+
+
 def _compiled(compiled: bool | None) -> bool:
     """Whether a factorization runs in the compiled kernels: ``compiled`` of :func:`solve`."""
-    compiled = as_optional_bool(compiled, "compiled")
-    return compiled is not False and _kernels().KERNELS.chosen(compiled)
+    return _KERNELS.module(compiled) is not None
 
 
 def _inv_upper(U: np.ndarray) -> np.ndarray:

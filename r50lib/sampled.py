@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_finite_array, as_finite_float, as_optional_bool
+from . import _numba
+from ._validation import as_finite_array, as_finite_float
 from .discretize import zoh_stack
 from .frames import UP
 from .model import NINPUTS
@@ -64,7 +65,7 @@ def rk4_step(heli, x, u, h, wind=(None, None, None), *, compiled: bool | None = 
     -------
     (..., 17) numpy.ndarray
     """
-    kernel = _kernel(compiled) if isinstance(heli, R50) else None
+    kernel = _KERNELS.module(compiled) if isinstance(heli, R50) else None
     if kernel is not None:
         rows = _rows(heli, x, u, wind)
         if rows is not None:
@@ -99,7 +100,7 @@ def rk4_sample(heli, x, u, h, substeps: int, wind=None, *, compiled: bool | None
     -------
     (..., 17) numpy.ndarray
     """
-    kernel = _kernel(compiled) if isinstance(heli, R50) else None
+    kernel = _KERNELS.module(compiled) if isinstance(heli, R50) else None
     if kernel is not None:
         rows = _rows(heli, x, u, (None,) * 3 if wind is None else (wind[0], wind[0], wind[1]))
         if rows is not None:
@@ -123,29 +124,19 @@ def runs_compiled(heli, compiled: bool | None = None) -> bool:
     ValueError
         ``compiled`` not True, False or None, or True without the kernels.
     """
-    kernel = _kernel(compiled)
+    kernel = _KERNELS.module(compiled)
     return kernel is not None and isinstance(heli, R50)
 
 
-def _kernel(compiled):
-    """The compiled kernels' module when a step of an :class:`R50` runs in them (``compiled``
-    of :func:`rk4_step`), else None. Imported at the first step, not with this module:
-    ``import r50lib`` does not load numba."""
-    global _truth_kernel
-    compiled = as_optional_bool(compiled, "compiled")
-    if compiled is None and _truth_kernel is not None:
-        return _truth_kernel
-    if compiled is False:
-        return None
-    from . import _truth_kernel as module
-    if not module.KERNELS.chosen(compiled):
-        return None
-    _truth_kernel = module
-    return module
+def _load_kernel():
+    from . import _truth_kernel
+    return _truth_kernel
 
 
-#: The compiled kernels' module once they are known to run here (:func:`_kernel`).
-_truth_kernel = None
+#: The compiled truth model (:mod:`r50lib._truth_kernel`), imported at the first step that
+#: may run in it: ``import r50lib`` does not load numba.
+_KERNELS = _numba.Kernels("r50lib's truth model", "install numba for the compiled RK4 step",
+                          _load_kernel)
 _CALM = np.zeros((0, 3))
 
 

@@ -19,12 +19,12 @@ import textwrap
 import numpy as np
 import pytest
 
-from r50lib import _lq_kernel, controller, flight, lq, tracker
+from r50lib import controller, flight, lq, tracker
 from r50lib import trajectories as tr
 from r50lib.nonlinear import NSTATES, R50
 
-pytestmark = pytest.mark.skipif(not _lq_kernel.usable(),
-                                reason=f"the compiled kernel is not available: {_lq_kernel.REASON}")
+pytestmark = pytest.mark.skipif(not lq._KERNELS.usable(),
+                                reason=f"the compiled kernel is not available: {lq._KERNELS.reason}")
 
 
 def random_problem(seed, nx, nu, n, radius):
@@ -162,7 +162,7 @@ def test_without_numba_the_reference_path_solves_the_same_and_says_so_once(varia
                            timeout=600, check=True).stdout.splitlines()
     assert json.loads(lines[0]) == [False, False]   # import r50lib loads neither
     out = json.loads(lines[1])
-    assert out["loaded"] and out["same"]
+    assert out["loaded"] is not bool(variable) and out["same"]   # imported only where numba runs
     mine = lq.preview_lq(*problem, compiled=not variable)
     for there, here in zip(out["first"], mine, strict=True):
         if variable:                            # the reference loop, as here

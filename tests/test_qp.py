@@ -10,18 +10,22 @@ import pytest
 import scipy.sparse as sp
 from qp_reference import riccati_lq, simulate
 
-from r50lib import _numba, _qp_kernel, qp
+from r50lib import _numba, qp
 from r50lib.generic_qp import solve_clarabel, solve_osqp, sparse_qp
+
+
+def _no_kernels():
+    raise ImportError("the reference path is asked for")
 
 
 @pytest.fixture(autouse=True, params=["compiled", "reference"])
 def path(request, monkeypatch):
     """Every test runs on the compiled kernels and on the NumPy reference path."""
     if request.param == "reference":
-        monkeypatch.setattr(_qp_kernel.KERNELS, "reason", "the reference path is asked for")
+        monkeypatch.setattr(qp, "_KERNELS", _numba.Kernels("r50lib.qp", "", _no_kernels))
         monkeypatch.setattr(_numba, "_warned", {"r50lib.qp"})  # the slow-path notice, once
-    elif not _qp_kernel.KERNELS.usable():
-        pytest.skip(f"the compiled kernels are not available: {_qp_kernel.KERNELS.reason}")
+    elif not qp._KERNELS.usable():
+        pytest.skip(f"the compiled kernels are not available: {qp._KERNELS.reason}")
     return request.param
 
 

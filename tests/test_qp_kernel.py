@@ -20,8 +20,8 @@ from test_qp import random_ltv_problem, random_problem
 
 from r50lib import _numba, _qp_kernel, qp
 
-pytestmark = pytest.mark.skipif(not _qp_kernel.KERNELS.usable(),
-                                reason=f"the compiled kernels are not available: {_qp_kernel.KERNELS.reason}")
+pytestmark = pytest.mark.skipif(not qp._KERNELS.usable(),
+                                reason=f"the compiled kernels are not available: {qp._KERNELS.reason}")
 
 
 def _relative(a, b) -> float:
@@ -132,7 +132,7 @@ _WITHOUT = textwrap.dedent("""
         refused = "no"
     except ValueError as exc:
         refused = str(exc)
-    print(_qp_kernel.KERNELS.usable(), first.converged and second.converged, len(notes))
+    print(qp._KERNELS.usable(), first.converged and second.converged, len(notes))
     print(notes[0] if notes else "")
     print(refused)
 """)
@@ -205,13 +205,13 @@ def test_kernels_that_fail_to_compile_leave_the_reference_path(monkeypatch):
         raise TypeError("no such signature")
 
     monkeypatch.setattr(_qp_kernel, "factor", broken)
-    for name, value in (("_probed", False), ("reason", "")):
-        monkeypatch.setattr(_qp_kernel.KERNELS, name, value)
+    monkeypatch.setattr(qp, "_KERNELS", _numba.Kernels(
+        "r50lib.qp", "install numba for the compiled block recursion", lambda: _qp_kernel))
     monkeypatch.setattr(_numba, "_warned", set())
     problem = random_problem(12)
     with pytest.warns(RuntimeWarning, match=r"reference path: its compiled kernels fail here "
                                            r"\(TypeError: no such signature\)"):
         sol = qp.solve(problem, tol=1e-10)
-    assert sol.converged and not _qp_kernel.KERNELS.usable()
+    assert sol.converged and not qp._KERNELS.usable()
     expected = qp.solve(problem, tol=1e-10, compiled=False)
     np.testing.assert_array_equal(sol.u, expected.u)

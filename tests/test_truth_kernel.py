@@ -23,8 +23,8 @@ from r50lib import trajectories as tr
 from r50lib.nonlinear import NSTATES, R50
 
 pytestmark = pytest.mark.skipif(
-    not _truth_kernel.KERNELS.usable(),
-    reason=f"the compiled kernels are not available: {_truth_kernel.KERNELS.reason}")
+    not sampled._KERNELS.usable(),
+    reason=f"the compiled kernels are not available: {sampled._KERNELS.reason}")
 
 HELI = R50()
 SCALED = HELI.scaled({"X_u": [0.8, 1.0, 1.3, 0.9, 1.1], "M_a": [1.2, 1.0, 0.7, 1.05, 0.95],
@@ -265,7 +265,7 @@ def test_without_numba_the_reference_path_flies_the_same_and_says_so_once(variab
                            text=True, timeout=600, check=True).stdout.splitlines()
     assert json.loads(lines[0]) is False           # import r50lib does not load the kernels
     out = json.loads(lines[1])
-    assert out["loaded"]
+    assert out["loaded"] is not bool(variable)    # the kernels are imported only where numba runs
     ref = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, DT, hold=1.0, max_accel=1.0)
     law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
     here = [flight.fly(HELI, law, ref, wind=[1.0, 2.0, 0.0]).states, flight.fly(HELI, law, ref).states]
