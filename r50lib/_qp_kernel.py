@@ -26,27 +26,41 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "gains", "backward", "forward",
+__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "backward", "forward",
            "backward_shared", "forward_shared"]
 
 
 def _load():
     if _numba.numba is None:
-        return None, None, None, _numba.REASON
+        return None, None, None, None, None, _numba.REASON
     try:
         numba = _numba.numba
+        from llvmlite import binding
+        from numba.core import types
+        from numba.core.extending import get_cython_function_address
         from numba.np.linalg import _BLAS, _LAPACK
 
         # BLAS and LAPACK as numba's own np.dot and np.linalg.cholesky call them (scipy's
         # libraries), without their copies and exceptions.
         gemm = _BLAS().numba_xxgemm(numba.float64)
         potrf = _LAPACK().numba_xxpotrf(numba.float64)
+        # The symmetric rank-k update and the triangular solve of the same BLAS, which
+        # numba does not wrap: scipy's Fortran-convention entry points (every argument by
+        # pointer), linked by a symbol name so that the compiled code can be cached.
+        char, int_, real = (types.CPointer(t) for t in (types.int8, types.int32, types.float64))
+        for name in ("dsyrk", "dtrsm"):
+            binding.add_symbol(f"r50lib_{name}",
+                               get_cython_function_address("scipy.linalg.cython_blas", name))
+        syrk = types.ExternalFunction("r50lib_dsyrk", types.void(char, char, int_, int_, real, real,
+                                                                 int_, real, real, int_))
+        trsm = types.ExternalFunction("r50lib_dtrsm", types.void(char, char, char, char, int_,
+                                                                 int_, real, real, int_, real, int_))
     except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
-        return None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
-    return numba, gemm, potrf, ""
+        return None, None, None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
+    return numba, gemm, potrf, syrk, trsm, ""
 
 
-_numba_module, _gemm, _potrf, REASON = _load()
+_numba_module, _gemm, _potrf, _syrk, _trsm, REASON = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 #: True when the compiled kernels are used by :mod:`r50lib.qp`.
@@ -77,20 +91,19 @@ def _probe() -> None:
     mu, M, N = m * length, m * length + n, length * count
     T = np.ones((1, n, M))
     C0 = np.eye(M)[None]
-    F, P = np.empty((count, M, M)), np.zeros((count + 1, n, n))
-    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, F, P[:count]) != -1:
+    F, K, P = np.empty((count, M, M)), np.empty((count, mu, n)), np.zeros((count + 1, n, n))
+    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, F, K, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
-    gains(F, n)
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
     Y, ends, p, sall = np.empty((count, mu)), np.empty((count, n)), np.zeros((count + 1, n)), \
         np.zeros((count + 1, n))
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
     backward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
-    forward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    forward_shared(Phi, Gamma, Hz, T, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False), T, False)
     backward(*stages, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
-    forward(*stages, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    forward(*stages, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
 
@@ -104,7 +117,7 @@ _jit = _numba.jit
 
 
 @_jit
-def factor(T, C0, tv, sigma, root, first, F, P):
+def factor(T, C0, tv, sigma, root, first, F, K, P):
     """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
 
     Parameters
@@ -125,6 +138,8 @@ def factor(T, C0, tv, sigma, root, first, F, P):
         The block to start from.
     F : (count, mu + n, mu + n) numpy.ndarray
         Out: the upper factors (only their upper triangles are meaningful).
+    K : (count, mu, n) numpy.ndarray
+        Out: the feedback gains ``K = F_UU^-1 F_Us``.
     P : (count, n, n) numpy.ndarray
         Out: the cost-to-go Hessians at the block starts.
 
@@ -142,22 +157,36 @@ def factor(T, C0, tv, sigma, root, first, F, P):
     Y = np.empty((n, M))
     one = np.ones(1)
     zero = np.zeros(1)
+    # The by-pointer arguments of dsyrk and dtrsm: "L", "N", "R" and M, n, mu.
+    flags = np.array([ord("L"), ord("N"), ord("R")], np.int8)
+    dims = np.array([M, n, mu], np.int32)
+    lower, plain, right = flags[0:].ctypes, flags[1:].ctypes, flags[2:].ctypes
+    rows, cols, inputs = dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes
     for i in range(first, -1, -1):
         ti = i if tv else 0
         W = F[i]
-        W[:, :] = C0[ti]
+        # The upper triangle of C0, the part that dsyrk and dpotrf read and write.
+        for r in range(M):
+            for c in range(r, M):
+                W[r, c] = C0[ti, r, c]
         # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
-        # its transpose: Y^T = T^T R^T and W^T += Y^T Y.
+        # its transpose: Y^T = T^T R^T and W^T += Y^T Y, in the lower triangle that dpotrf
+        # reads (a symmetric rank-n update, half the products of a general one).
         _gemm(_KIND, _N, _N, M, n, n, one.ctypes, T[ti].ctypes, M, root.ctypes, n, zero.ctypes,
               Y.ctypes, M)
-        _gemm(_KIND, _N, _T, M, M, n, one.ctypes, Y.ctypes, M, Y.ctypes, M, one.ctypes,
-              W.ctypes, M)
+        _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, W.ctypes, rows)
         for c in range(mu):
             W[c, c] += sigma[i, c]
         # W = F' F: LAPACK's lower factor of W^T is F^T, i.e. F in the upper triangle.
         info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
         if info != 0:
             return i if info > mu else -2 - i
+        # K = F_UU^-1 F_Us: in LAPACK's view K^T L = F_Us^T with L = F_UU^T, lower.
+        for r in range(mu):
+            for a in range(n):
+                K[i, r, a] = W[r, mu + a]
+        _trsm(right, lower, plain, plain, cols, inputs, one.ctypes, W.ctypes, rows, K[i].ctypes,
+              cols)
         # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
         for a in range(n):
             for c in range(n):
@@ -174,23 +203,15 @@ def factor(T, C0, tv, sigma, root, first, F, P):
 
 
 @_jit
-def gains(F, n):
-    """The feedback ``K = F_UU^-1 F_Us`` of every block (count, mu, n), by back substitution."""
-    count, M = F.shape[0], F.shape[1]
-    mu = M - n
-    K = np.empty((count, mu, n))
-    for i in range(count):
-        for r in range(mu - 1, -1, -1):
-            for a in range(n):
-                K[i, r, a] = F[i, r, mu + a]
-            for c in range(r + 1, mu):
-                f = F[i, r, c]
-                for a in range(n):
-                    K[i, r, a] -= f * K[i, c, a]
-            d = F[i, r, r]
-            for a in range(n):
-                K[i, r, a] /= d
-    return K
+def _feedforward(Fi, y):
+    """``y <- F_UU^-1 y`` in place (back substitution by the rows of F): the feedforward
+    ``k = W_UU^-1 (qU + G_l' v)`` from ``y = F_UU^-T (qU + G_l' v)``."""
+    mu = y.shape[0]
+    for r in range(mu - 1, -1, -1):
+        acc = y[r]
+        for c in range(r + 1, mu):
+            acc -= Fi[r, c] * y[c]
+        y[r] = acc / Fi[r, r]
 
 
 @_jit
@@ -199,8 +220,9 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
 
     Per block (last first), with ``rho`` the primal residuals propagated from a zero
     block start: the block gradient ``qU`` and ``qs`` (adjoint recursion inside the
-    block), ``v = P_{b+1} rho_end + p_{b+1}``, ``y = F_UU^-T (qU + G_l' v)`` (stored in
-    ``Yk``) and the cost-to-go gradient ``p_b = A_l' v + qs - F_Us' y``.
+    block), ``v = P_{b+1} rho_end + p_{b+1}``, ``y = F_UU^-T (qU + G_l' v)``, the
+    cost-to-go gradient ``p_b = A_l' v + qs - F_Us' y`` and the feedforward
+    ``k = F_UU^-1 y`` (stored in ``Yk``).
     ``Phi, Gamma, Hz`` are (c, l, ...) stage arrays, per block and stage where
     ``tvs[0..2]``, else (1, 1, ...); ``pall[b0 + count]`` is given on entry.
     """
@@ -268,17 +290,18 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
             for c in range(n):
                 acc += Pall[b + 1, a, c] * rho[length - 1, c]
             v[a] = acc
-        # rhs = qU + G_l' v, then y = F_UU^-T rhs (forward substitution)
+        # rhs = qU + G_l' v, then y = F_UU^-T rhs (forward substitution by the columns of
+        # F_UU^T, the rows of F: contiguous reads)
         for c in range(n):
             x = v[c]
             for q in range(mu):
                 qU[q] += T[ti, c, q] * x
         Fi = F[i]
-        for r in range(mu):
-            acc = qU[r]
-            for c in range(r):
-                acc -= Fi[c, r] * Yk[i, c]
-            Yk[i, r] = acc / Fi[r, r]
+        for c in range(mu):
+            y = qU[c] / Fi[c, c]
+            Yk[i, c] = y
+            for r in range(c + 1, mu):
+                qU[r] -= Fi[c, r] * y
         # p_b = A_l' v + qs - F_Us' y
         for a in range(n):
             pall[b, a] = qs[a]
@@ -290,24 +313,24 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
             x = Yk[i, r]
             for a in range(n):
                 pall[b, a] -= Fi[r, mu + a] * x
+        _feedforward(Fi, Yk[i])
 
 
 @_jit
-def forward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
             sall, dz, du, dlam):
     """Forward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
 
-    Per block, from its start ``s = sall[b]``: the inputs ``U = -F_UU^-1 (F_Us s + y)``,
+    Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)`` (``K`` of
+    :func:`factor`, ``k`` of :func:`backward` in ``Yk``),
     the states inside the block, the next start ``s_{b+1} = A_l s + G_l U + rho_end`` and
     the costates (adjoint recursion from ``P_{b+1} s_{b+1} + p_{b+1}``). Writes the
     stages ``start .. start + count * length`` of ``dz``, ``du`` and ``dlam`` (whose row
     ``k + 1`` is stage ``k``'s next state and costate).
     """
-    count = F.shape[0]
+    count, mu = K.shape[0], K.shape[1]
     n = Phi.shape[2]
     m = Gamma.shape[3]
-    M = F.shape[1]
-    mu = M - n
     U = np.empty(mu)
     x = np.empty(n)
     nxt = np.empty(n)
@@ -316,17 +339,12 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, rp, Pall, pall, b
         b = b0 + i
         k0 = start + i * length
         ti = i if tvT else 0
-        Fi = F[i]
-        # U = -F_UU^-1 (F_Us s + y), back substitution
-        for r in range(mu - 1, -1, -1):
+        # U = -(K s + k)
+        for r in range(mu):
             acc = Yk[i, r]
             for a in range(n):
-                acc += Fi[r, mu + a] * sall[b, a]
-            for c in range(r + 1, mu):
-                acc -= Fi[r, c] * U[c]
-            U[r] = acc / Fi[r, r]
-        for r in range(mu):
-            U[r] = -U[r]
+                acc += K[i, r, a] * sall[b, a]
+            U[r] = -acc
         for j in range(length):
             for q in range(m):
                 du[k0 + j, q] = U[j * m + q]
@@ -428,12 +446,13 @@ def backward_shared(Phi, Gamma, Hz, T, F, start, length, rz, ru, rp, Pall, pall,
             x = v[c]
             for q in range(mu):
                 qU[i, q] += T[0, c, q] * x
+        # y = F_UU^-T rhs by columns of F_UU^T, i.e. rows of F: contiguous reads
         Fi = F[i]
-        for r in range(mu):
-            acc = qU[i, r]
-            for c in range(r):
-                acc -= Fi[c, r] * Yk[i, c]
-            Yk[i, r] = acc / Fi[r, r]
+        for c in range(mu):
+            y = qU[i, c] / Fi[c, c]
+            Yk[i, c] = y
+            for r in range(c + 1, mu):
+                qU[i, r] -= Fi[c, r] * y
         for a in range(n):
             pall[b, a] = qs[i, a]
         for c in range(n):
@@ -444,21 +463,20 @@ def backward_shared(Phi, Gamma, Hz, T, F, start, length, rz, ru, rp, Pall, pall,
             x = Yk[i, r]
             for a in range(n):
                 pall[b, a] -= Fi[r, mu + a] * x
+        _feedforward(Fi, Yk[i])
 
 
 @_jit
-def forward_shared(Phi, Gamma, Hz, T, F, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
                    sall, dz, du, dlam):
     """:func:`forward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
 
     The block starts and inputs are a loop over the blocks; the states and costates
     inside the blocks then run for all blocks at once (one matrix product per stage).
     """
-    count = F.shape[0]
+    count, mu = K.shape[0], K.shape[1]
     n = Phi.shape[0]
     m = Gamma.shape[1]
-    M = F.shape[1]
-    mu = M - n
     cl = count * length
     ld = length * n
     one = np.ones(1)
@@ -466,16 +484,11 @@ def forward_shared(Phi, Gamma, Hz, T, F, start, length, rz, rp, Pall, pall, b0, 
     nxt = np.empty((count, n))
     for i in range(count):
         b = b0 + i
-        Fi = F[i]
-        for r in range(mu - 1, -1, -1):
+        for r in range(mu):
             acc = Yk[i, r]
             for a in range(n):
-                acc += Fi[r, mu + a] * sall[b, a]
-            for c in range(r + 1, mu):
-                acc -= Fi[r, c] * Us[i, c]
-            Us[i, r] = acc / Fi[r, r]
-        for r in range(mu):
-            Us[i, r] = -Us[i, r]
+                acc += K[i, r, a] * sall[b, a]
+            Us[i, r] = -acc
         for a in range(n):
             acc = rho_end[i, a]
             for c in range(mu):

@@ -76,6 +76,7 @@ import weakref
 from dataclasses import dataclass, fields
 
 import numpy as np
+from scipy import linalg
 from scipy.linalg import blas, lapack
 
 from ._validation import as_finite_array, as_weight, as_weight_stack
@@ -696,7 +697,6 @@ class Factorization:
         self.steps, self.n, self.m = steps, n, m
         #: True when the compiled kernels (:mod:`r50lib._qp_kernel`) factored and solve.
         self.compiled = _compiled(compiled)
-        self._K = None
         if terminal is not None and terminal_root is None:
             terminal_root = _terminal_root(terminal)
         if self.compiled:
@@ -707,8 +707,6 @@ class Factorization:
     @property
     def K(self) -> list[np.ndarray]:
         """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group."""
-        if self._K is None:
-            self._K = [_kernels().gains(F, self.n) for F in self.F]
         return self._K
 
     def _factor_compiled(self, sigma, terminal_root):
@@ -716,6 +714,7 @@ class Factorization:
         n, groups, kernels = self.n, self.groups, _kernels()
         nb = sum(grp.count for grp in groups)
         self.F = [np.empty((grp.count, grp.mu + n, grp.mu + n)) for grp in groups]
+        self._K = [np.empty((grp.count, grp.mu, n)) for grp in groups]
         self.P = np.zeros((nb + 1, n, n))
         root = np.zeros((n, n))
         if terminal_root is not None:
@@ -723,19 +722,20 @@ class Factorization:
             root[...] = terminal_root
         sigma = np.ascontiguousarray(sigma, dtype=float)
         end = nb
-        for grp, F in zip(reversed(groups), reversed(self.F), strict=True):
+        for grp, F, K in zip(reversed(groups), reversed(self.F), reversed(self._K), strict=True):
             Phi, Gamma, Hz, tvs, T, C0, tvT = grp.kernel_data()
             sig = sigma[grp.start:grp.stop].reshape(grp.count, grp.mu)
             P = self.P[end - grp.count:end]
             first = grp.count - 1
             while first >= 0:
-                out = kernels.factor(T, C0, tvT, sig, root, first, F, P)
+                out = kernels.factor(T, C0, tvT, sig, root, first, F, K, P)
                 if out == -1:
                     break
                 if out < -1:
                     raise np.linalg.LinAlgError("the condensed Newton matrix is not positive definite")
                 k0 = grp.start + out * grp.length
                 R = self._semidefinite(F[out], grp, out, root.T, True, sigma[k0:k0 + grp.length])
+                K[out] = linalg.solve_triangular(F[out, :grp.mu, :grp.mu], F[out, :grp.mu, grp.mu:])
                 P[out] = R.T @ R
                 root[...], first = R, out - 1
             end -= grp.count
@@ -868,10 +868,10 @@ class Factorization:
             grp = self.groups[g]
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
             if any(tvs) or tvT:
-                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
+                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self._K[g], grp.start, grp.length,
                                    rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz, du, dlam)
             else:
-                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
+                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self._K[g], grp.start,
                                           grp.length, rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz,
                                           du, dlam)
         dlam[0] = p[0]
