@@ -11,8 +11,12 @@ conventions of the reference: a block's Newton matrix ``W = C0 + T' P T + diag(S
 is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, read in
 C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
 is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
-(``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the
-passes apply it by triangular solves.
+(``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is formed with the
+factor (a triangular solve per block) and applied by the forward pass; the backward
+pass applies ``F_UU^-T`` and ``F_UU^-1`` by substitution. A solve is three kernels:
+:func:`terms` (the within-block part of the right-hand side that does not involve the
+inputs), :func:`backward` and :func:`forward`; a second right-hand side that differs only
+in its input part (the interior point's corrector) reuses the first one's terms.
 
 When numba is not loaded (:mod:`r50lib._numba`: not installed, not importable with this
 numpy, or ``R50LIB_NO_NUMBA`` set), :data:`AVAILABLE` is False, :func:`warn_slow` says once
@@ -26,8 +30,8 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "backward", "forward",
-           "backward_shared", "forward_shared"]
+__all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "factor", "terms", "terms_shared",
+           "backward", "forward", "forward_shared"]
 
 
 def _load():
@@ -95,15 +99,16 @@ def _probe() -> None:
     if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, F, K, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
-    Y, ends, p, sall = np.empty((count, mu)), np.empty((count, n)), np.zeros((count + 1, n)), \
-        np.zeros((count + 1, n))
+    qU, qs, ends = np.empty((count, mu)), np.empty((count, n)), np.empty((count, n))
+    Y, p, sall = np.empty((count, mu)), np.zeros((count + 1, n)), np.zeros((count + 1, n))
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
-    backward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
+    terms_shared(Phi, Gamma, Hz, 0, length, rz, rp, qU, qs, ends)
+    backward(T, False, F, 0, ru, P, p, 0, qU, qs, ends, Y)
     forward_shared(Phi, Gamma, Hz, T, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
-    stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False), T, False)
-    backward(*stages, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
-    forward(*stages, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False))
+    terms(*stages, 0, length, rz, rp, qU, qs, ends)
+    forward(*stages, T, False, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
 
@@ -215,33 +220,24 @@ def _feedforward(Fi, y):
 
 
 @_jit
-def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pall, b0, Yk, rho_end):
-    """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
+def terms(Phi, Gamma, Hz, tvs, start, length, rz, rp, qU, qs, rho_end):
+    """The block terms of a right-hand side ``(rz, rp)`` over one group (no input part).
 
-    Per block (last first), with ``rho`` the primal residuals propagated from a zero
-    block start: the block gradient ``qU`` and ``qs`` (adjoint recursion inside the
-    block), ``v = P_{b+1} rho_end + p_{b+1}``, ``y = F_UU^-T (qU + G_l' v)``, the
-    cost-to-go gradient ``p_b = A_l' v + qs - F_Us' y`` and the feedforward
-    ``k = F_UU^-1 y`` (stored in ``Yk``).
-    ``Phi, Gamma, Hz`` are (c, l, ...) stage arrays, per block and stage where
-    ``tvs[0..2]``, else (1, 1, ...); ``pall[b0 + count]`` is given on entry.
+    Per block, with ``rho`` the primal residuals propagated from a zero block start
+    (``rho_0 = r_0``, ``rho_j = Phi_j rho_{j-1} + r_j``) and ``a`` the adjoint recursion
+    inside the block (``a_j = Hz_j rho_j + rz_j + Phi_{j+1}' a_{j+1}``): ``rho_end`` (the
+    last ``rho``), ``qs = Phi_0' a_0`` and ``qU = [Gamma_j' a_j]`` (count, mu), the block
+    gradient without ``ru``. ``Phi, Gamma, Hz`` are (c, l, ...) stage arrays, per block and
+    stage where ``tvs[0..2]``, else (1, 1, ...).
     """
-    count = F.shape[0]
+    count = qU.shape[0]
     n = Phi.shape[2]
     m = Gamma.shape[3]
-    M = F.shape[1]
-    mu = M - n
     rho = np.empty((length, n))
     adj = np.empty((length, n))
     g = np.empty(n)
-    qU = np.empty(mu)
-    qs = np.empty(n)
-    v = np.empty(n)
-    for i in range(count - 1, -1, -1):
-        b = b0 + i
+    for i in range(count):
         k0 = start + i * length
-        ti = i if tvT else 0
-        # rho_0 = r_0, rho_j = Phi_j rho_{j-1} + r_j
         for a in range(n):
             rho[0, a] = rp[k0, a]
         for j in range(1, length):
@@ -251,7 +247,6 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
                 for c in range(n):
                     acc += Pj[a, c] * rho[j - 1, c]
                 rho[j, a] = acc
-        # adjoint: a_j = Hz_j rho_j + rz_j + Phi_{j+1}' a_{j+1}; qs = Phi_0' a_0
         for j in range(length - 1, -1, -1):
             Hj = Hz[i if tvs[2] else 0, j if tvs[2] else 0]
             for a in range(n):
@@ -269,51 +264,106 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
                 adj[j, a] = g[a]
         P0 = Phi[i if tvs[0] else 0, 0]
         for a in range(n):
-            qs[a] = 0.0
+            qs[i, a] = 0.0
+            rho_end[i, a] = rho[length - 1, a]
         for c in range(n):
             x = adj[0, c]
             for a in range(n):
-                qs[a] += P0[c, a] * x
+                qs[i, a] += P0[c, a] * x
         for j in range(length):
             Gj = Gamma[i if tvs[1] else 0, j if tvs[1] else 0]
             for q in range(m):
-                qU[j * m + q] = ru[k0 + j, q]
+                qU[i, j * m + q] = 0.0
             for c in range(n):
                 x = adj[j, c]
                 for q in range(m):
-                    qU[j * m + q] += Gj[c, q] * x
-        # v = P_{b+1} rho_end + p_{b+1}
+                    qU[i, j * m + q] += Gj[c, q] * x
+
+
+@_jit
+def terms_shared(Phi, Gamma, Hz, start, length, rz, rp, qU, qs, rho_end):
+    """:func:`terms` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``):
+    the recursions run for all blocks of the group at once, one matrix product per stage
+    of a block (BLAS)."""
+    count = qU.shape[0]
+    n = Phi.shape[0]
+    m = Gamma.shape[1]
+    cl = count * length
+    ld = length * n
+    one = np.ones(1)
+    zero = np.zeros(1)
+    # Rows i * length + j are stage j of block i (column-major: n x count, leading dim ld).
+    rho = rp[start:start + cl].copy()
+    for j in range(1, length):
+        _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, rho[j - 1:].ctypes, ld,
+              one.ctypes, rho[j:].ctypes, ld)
+    adj = rz[start:start + cl].copy()
+    _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, rho.ctypes, n, one.ctypes,
+          adj.ctypes, n)
+    for j in range(length - 2, -1, -1):
+        _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj[j + 1:].ctypes, ld,
+              one.ctypes, adj[j:].ctypes, ld)
+    _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj.ctypes, ld, zero.ctypes,
+          qs.ctypes, n)
+    _gemm(_KIND, _N, _N, m, cl, n, one.ctypes, Gamma.ctypes, m, adj.ctypes, n, zero.ctypes,
+          qU.ctypes, m)
+    for i in range(count):
         for a in range(n):
-            rho_end[i, a] = rho[length - 1, a]
+            rho_end[i, a] = rho[i * length + length - 1, a]
+
+
+@_jit
+def backward(T, tvT, F, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
+    """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group, from the
+    block terms of :func:`terms` and the input part ``ru`` of the right-hand side.
+
+    Per block (last first): ``v = P_{b+1} rho_end + p_{b+1}``, the block gradient
+    ``q = qU + [ru_j]`` and ``y = F_UU^-T (q + G_l' v)``, the cost-to-go gradient
+    ``p_b = A_l' v + qs - F_Us' y`` and the feedforward ``k = F_UU^-1 y`` (stored in
+    ``Yk``); ``pall[b0 + count]`` is given on entry.
+    """
+    count, mu = qU.shape[0], qU.shape[1]
+    n = qs.shape[1]
+    m = ru.shape[1]
+    length = mu // m
+    rhs = np.empty(mu)
+    v = np.empty(n)
+    for i in range(count - 1, -1, -1):
+        b = b0 + i
+        k0 = start + i * length
+        ti = i if tvT else 0
         for a in range(n):
             acc = pall[b + 1, a]
             for c in range(n):
-                acc += Pall[b + 1, a, c] * rho[length - 1, c]
+                acc += Pall[b + 1, a, c] * rho_end[i, c]
             v[a] = acc
-        # rhs = qU + G_l' v, then y = F_UU^-T rhs (forward substitution by the columns of
-        # F_UU^T, the rows of F: contiguous reads)
+        for j in range(length):
+            for q in range(m):
+                rhs[j * m + q] = qU[i, j * m + q] + ru[k0 + j, q]
         for c in range(n):
             x = v[c]
             for q in range(mu):
-                qU[q] += T[ti, c, q] * x
+                rhs[q] += T[ti, c, q] * x
+        # y = F_UU^-T rhs, forward substitution by the columns of F_UU^T, the rows of F
+        # (contiguous reads)
         Fi = F[i]
+        y = Yk[i]
         for c in range(mu):
-            y = qU[c] / Fi[c, c]
-            Yk[i, c] = y
+            x = rhs[c] / Fi[c, c]
+            y[c] = x
             for r in range(c + 1, mu):
-                qU[r] -= Fi[c, r] * y
-        # p_b = A_l' v + qs - F_Us' y
+                rhs[r] -= Fi[c, r] * x
         for a in range(n):
-            pall[b, a] = qs[a]
+            pall[b, a] = qs[i, a]
         for c in range(n):
             x = v[c]
             for a in range(n):
                 pall[b, a] += T[ti, c, mu + a] * x
         for r in range(mu):
-            x = Yk[i, r]
+            x = y[r]
             for a in range(n):
                 pall[b, a] -= Fi[r, mu + a] * x
-        _feedforward(Fi, Yk[i])
+        _feedforward(Fi, y)
 
 
 @_jit
@@ -395,75 +445,6 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b
                         g[a] += Pn[c, a] * y
             for a in range(n):
                 dlam[k0 + j + 1, a] = g[a]
-
-
-@_jit
-def backward_shared(Phi, Gamma, Hz, T, F, start, length, rz, ru, rp, Pall, pall, b0, Yk, rho_end):
-    """:func:`backward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
-
-    The within-block recursions run for all blocks of the group at once, one matrix
-    product per stage of a block (BLAS), and only the block recursion is a loop.
-    """
-    count = F.shape[0]
-    n = Phi.shape[0]
-    m = Gamma.shape[1]
-    M = F.shape[1]
-    mu = M - n
-    cl = count * length
-    ld = length * n
-    one = np.ones(1)
-    zero = np.zeros(1)
-    # Rows i * length + j are stage j of block i (column-major: n x count, leading dim ld).
-    rho = rp[start:start + cl].copy()
-    for j in range(1, length):
-        _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, rho[j - 1:].ctypes, ld,
-              one.ctypes, rho[j:].ctypes, ld)
-    adj = rz[start:start + cl].copy()
-    _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, rho.ctypes, n, one.ctypes,
-          adj.ctypes, n)
-    for j in range(length - 2, -1, -1):
-        _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj[j + 1:].ctypes, ld,
-              one.ctypes, adj[j:].ctypes, ld)
-    qs = np.empty((count, n))
-    _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj.ctypes, ld, zero.ctypes,
-          qs.ctypes, n)
-    qU = ru[start:start + cl].copy()
-    _gemm(_KIND, _N, _N, m, cl, n, one.ctypes, Gamma.ctypes, m, adj.ctypes, n, one.ctypes,
-          qU.ctypes, m)
-    qU = qU.reshape((count, mu))
-    v = np.empty(n)
-    for i in range(count - 1, -1, -1):
-        b = b0 + i
-        last = i * length + length - 1
-        for a in range(n):
-            rho_end[i, a] = rho[last, a]
-        for a in range(n):
-            acc = pall[b + 1, a]
-            for c in range(n):
-                acc += Pall[b + 1, a, c] * rho[last, c]
-            v[a] = acc
-        for c in range(n):
-            x = v[c]
-            for q in range(mu):
-                qU[i, q] += T[0, c, q] * x
-        # y = F_UU^-T rhs by columns of F_UU^T, i.e. rows of F: contiguous reads
-        Fi = F[i]
-        for c in range(mu):
-            y = qU[i, c] / Fi[c, c]
-            Yk[i, c] = y
-            for r in range(c + 1, mu):
-                qU[i, r] -= Fi[c, r] * y
-        for a in range(n):
-            pall[b, a] = qs[i, a]
-        for c in range(n):
-            x = v[c]
-            for a in range(n):
-                pall[b, a] += T[0, c, mu + a] * x
-        for r in range(mu):
-            x = Yk[i, r]
-            for a in range(n):
-                pall[b, a] -= Fi[r, mu + a] * x
-        _feedforward(Fi, Yk[i])
 
 
 @_jit

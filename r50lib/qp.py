@@ -697,6 +697,7 @@ class Factorization:
         self.steps, self.n, self.m = steps, n, m
         #: True when the compiled kernels (:mod:`r50lib._qp_kernel`) factored and solve.
         self.compiled = _compiled(compiled)
+        self._last = None                   # the last solve's (rz, rp, block terms)
         if terminal is not None and terminal_root is None:
             terminal_root = _terminal_root(terminal)
         if self.compiled:
@@ -836,29 +837,53 @@ class Factorization:
         -------
         dz : (N + 1, n), du : (N, m), dlam : (N + 1, n)
         """
-        if self.compiled:
-            return self._solve_compiled(rz, ru, rp)
-        return self._solve_reference(rz, ru, rp)
+        rz, rp = (np.ascontiguousarray(a, dtype=float) for a in (rz, rp))
+        self._last = (rz, rp, self._terms(rz, rp) if self.compiled else None)
+        return self.resolve(ru)
 
-    def _solve_compiled(self, rz, ru, rp):
-        """The two passes of :meth:`_solve_reference` in the compiled kernels."""
+    def resolve(self, ru: np.ndarray):
+        """:meth:`solve` again with the last call's ``rz`` and ``rp`` and a new ``ru``.
+
+        The compiled path reuses the within-block terms of that right-hand side (the
+        residuals propagated inside every block and the adjoint recursion over them), so
+        only the block recursion and the forward pass run again.
+        """
+        if self._last is None:
+            raise ValueError("resolve needs an earlier solve of this factorization")
+        rz, rp, terms = self._last
+        if not self.compiled:
+            return self._solve_reference(rz, ru, rp)
+        return self._solve_compiled(rz, np.ascontiguousarray(ru, dtype=float), rp, terms)
+
+    def _terms(self, rz, rp):
+        """The block terms ``(qU, qs, rho_end)`` of ``(rz, rp)``, per group
+        (:func:`r50lib._qp_kernel.terms`)."""
+        n, kernels, out = self.n, _kernels(), []
+        for grp in self.groups:
+            Phi, Gamma, Hz, tvs, _, _, _ = grp.kernel_data()
+            qU, qs, ends = np.empty((grp.count, grp.mu)), np.empty((grp.count, n)), np.empty((grp.count, n))
+            if any(tvs):
+                kernels.terms(Phi, Gamma, Hz, tvs, grp.start, grp.length, rz, rp, qU, qs, ends)
+            else:
+                kernels.terms_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], grp.start, grp.length, rz, rp,
+                                     qU, qs, ends)
+            out.append((qU, qs, ends))
+        return out
+
+    def _solve_compiled(self, rz, ru, rp, terms):
+        """The two passes of :meth:`_solve_reference` in the compiled kernels, from the block
+        terms of ``(rz, rp)``."""
         n, m, steps, kernels = self.n, self.m, self.steps, _kernels()
-        rz, ru, rp = (np.ascontiguousarray(a, dtype=float) for a in (rz, ru, rp))
         nb = self.P.shape[0] - 1
         p = np.zeros((nb + 1, n))
-        Ys, ends, firsts = [None] * len(self.groups), [None] * len(self.groups), []
+        Ys, firsts = [None] * len(self.groups), []
         b0 = nb
         for g in range(len(self.groups) - 1, -1, -1):
             grp = self.groups[g]
             b0 -= grp.count
-            Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
-            Ys[g], ends[g] = np.empty((grp.count, grp.mu)), np.empty((grp.count, n))
-            if any(tvs) or tvT:
-                kernels.backward(Phi, Gamma, Hz, tvs, T, tvT, self.F[g], grp.start, grp.length,
-                                    rz, ru, rp, self.P, p, b0, Ys[g], ends[g])
-            else:
-                kernels.backward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.F[g], grp.start,
-                                           grp.length, rz, ru, rp, self.P, p, b0, Ys[g], ends[g])
+            _, _, _, _, T, _, tvT = grp.kernel_data()
+            Ys[g] = np.empty((grp.count, grp.mu))
+            kernels.backward(T, tvT, self.F[g], grp.start, ru, self.P, p, b0, *terms[g], Ys[g])
             firsts.append(b0)
         s = np.zeros((nb + 1, n))
         dz = np.zeros((steps + 1, n))
@@ -867,13 +892,14 @@ class Factorization:
         for g, b0 in zip(range(len(self.groups)), reversed(firsts), strict=True):
             grp = self.groups[g]
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
+            ends = terms[g][2]
             if any(tvs) or tvT:
                 kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self._K[g], grp.start, grp.length,
-                                   rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz, du, dlam)
+                                rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du, dlam)
             else:
                 kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self._K[g], grp.start,
-                                          grp.length, rz, rp, self.P, p, b0, Ys[g], ends[g], s, dz,
-                                          du, dlam)
+                                       grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du,
+                                       dlam)
         dlam[0] = p[0]
         return dz, du, dlam
 
@@ -1026,12 +1052,17 @@ _WARM_STEPS = 5
 _PINNED = 1e100
 
 
-def _direction(fac, residuals, point, targets):
-    """Newton direction; ``targets`` are the complementarity residuals ``s w - sigma mu``."""
+def _direction(fac, residuals, point, targets, again: bool = False):
+    """Newton direction; ``targets`` are the complementarity residuals ``s w - sigma mu``.
+
+    ``again``: the last direction of ``fac`` had the same ``residuals`` (only the targets
+    changed, which enter the input part of the right-hand side: :meth:`Factorization.resolve`).
+    """
     r_u, r_z, r_p = residuals[:3]
     sl, su, wl, wu = point
     c_l, c_u = targets
-    dz, du, dlam = fac.solve(r_z, r_u + c_l / sl - c_u / su, r_p)
+    ru = r_u + c_l / sl - c_u / su
+    dz, du, dlam = fac.resolve(ru) if again else fac.solve(r_z, ru, r_p)
     dwl = -(c_l + wl * du) / sl
     dwu = -(c_u - wu * du) / su
     return dz, du, dlam, dwl, dwu
@@ -1302,7 +1333,8 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
             second = 1.0 if a >= _SECOND_ORDER_MIN_STEP else 0.0
             dz, du, dlam, dwl, dwu = _direction(fac, residuals, point,
                                                 (sl * wl + second * du * dwl - sigma * mu,
-                                                 su * wu - second * du * dwu - sigma * mu))
+                                                 su * wu - second * du * dwu - sigma * mu),
+                                                again=True)
             a = min(1.0, _TO_BOUNDARY * _step_length(((sl, du), (su, -du), (wl, dwl), (wu, dwu))))
             u += a * du
             sl += a * du

@@ -74,6 +74,36 @@ def test_the_pinned_inputs_of_an_active_set_step_agree():
         assert _relative(a, b) <= 1e-12
 
 
+@pytest.mark.parametrize("block", [1, 3, qp.BLOCK_VARYING, qp.BLOCK_INVARIANT])
+@pytest.mark.parametrize("kind", ["lti terminal", "ltv", "ltv shared stages"])
+def test_a_second_input_part_agrees_with_the_reference_and_a_fresh_solve(kind, block):
+    # The corrector's solve (Factorization.resolve) reuses the block terms of the last
+    # (rz, rp): it must give the reference's step and the step of a full solve.
+    N = 97
+    if kind == "lti terminal":
+        problem = random_problem(13, n=6, m=3, N=N, terminal=True)
+    else:
+        problem = random_ltv_problem(14, n=6, m=3, N=N)
+        if kind == "ltv shared stages":          # the models shared, only the block Hessians vary
+            problem = qp.BoxLQ(**{**problem.__dict__, "Phi": problem.Phi[0], "Gamma": problem.Gamma[0],
+                                  "Hz": problem.Hz[0]})
+    sigma, rhs = _draws(problem, 15)
+    ru2 = np.random.default_rng(16).normal(size=rhs[1].shape)
+    cond = qp.Condenser.for_problem(problem, block)
+    HN = None if problem.terminal is None else problem.terminal[0]
+    fast, reference = (cond.factor(sigma, HN, compiled=c) for c in (True, False))
+    for fac in (fast, reference):
+        with pytest.raises(ValueError, match="resolve needs an earlier solve"):
+            fac.resolve(ru2)
+        fac.solve(*rhs)
+    again = fast.resolve(ru2)
+    fresh = fast.solve(rhs[0], ru2, rhs[2])
+    expected = reference.resolve(ru2)
+    for a, b, c in zip(again, fresh, expected, strict=True):
+        assert _relative(a, c) <= 1e-12
+        np.testing.assert_array_equal(a, b)         # the same kernels on the same terms
+
+
 @pytest.mark.parametrize("kind", ["lti", "ltv"])
 def test_whole_solves_take_the_same_iterations_to_the_same_answer(kind):
     if kind == "lti":
