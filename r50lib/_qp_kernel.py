@@ -11,9 +11,11 @@ conventions of the reference: a block's Newton matrix ``W = C0 + T' P T + diag(S
 is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, read in
 C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
 is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
-(``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is formed with the
-factor (a triangular solve per block) and applied by the forward pass; the backward
-pass applies ``F_UU^-T`` and ``F_UU^-1`` by substitution. A solve is three kernels:
+(``Y = F_ss T``). Each block is factored in one workspace, which stays in cache; what
+the two passes need of it is kept: ``F_UU`` packed by rows and the feedback
+``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` (one triangular solve per block). The backward pass
+applies ``F_UU^-T`` and ``F_UU^-1`` by substitution, the forward pass ``K``. A solve is
+three kernels:
 :func:`terms` (the within-block part of the right-hand side that does not involve the
 inputs), :func:`backward` and :func:`forward`; a second right-hand side that differs only
 in its input part (the interior point's corrector) reuses the first one's terms.
@@ -95,8 +97,9 @@ def _probe() -> None:
     mu, M, N = m * length, m * length + n, length * count
     T = np.ones((1, n, M))
     C0 = np.eye(M)[None]
-    F, K, P = np.empty((count, M, M)), np.empty((count, mu, n)), np.zeros((count + 1, n, n))
-    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, F, K, P[:count]) != -1:
+    W, FU = np.empty((M, M)), np.empty((count, mu * (mu + 1) // 2))
+    K, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
+    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, W, FU, K, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
     qU, qs, ends = np.empty((count, mu)), np.empty((count, n)), np.empty((count, n))
@@ -104,7 +107,7 @@ def _probe() -> None:
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
     terms_shared(Phi, Gamma, Hz, 0, length, rz, rp, qU, qs, ends)
-    backward(T, False, F, 0, ru, P, p, 0, qU, qs, ends, Y)
+    backward(T, False, FU, K, 0, ru, P, p, 0, qU, qs, ends, Y)
     forward_shared(Phi, Gamma, Hz, T, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False))
     terms(*stages, 0, length, rz, rp, qU, qs, ends)
@@ -122,7 +125,7 @@ _jit = _numba.jit
 
 
 @_jit
-def factor(T, C0, tv, sigma, root, first, F, K, P):
+def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
     """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
 
     Parameters
@@ -141,8 +144,11 @@ def factor(T, C0, tv, sigma, root, first, F, K, P):
         triangular).
     first : int
         The block to start from.
-    F : (count, mu + n, mu + n) numpy.ndarray
-        Out: the upper factors (only their upper triangles are meaningful).
+    W : (mu + n, mu + n) numpy.ndarray
+        Workspace: each block's Newton matrix, factored in place (the upper triangle of
+        ``F``; on a breakdown, that block's).
+    FU : (count, mu (mu + 1) / 2) numpy.ndarray
+        Out: the upper-triangular ``F_UU`` of every block, packed by rows (:func:`_row`).
     K : (count, mu, n) numpy.ndarray
         Out: the feedback gains ``K = F_UU^-1 F_Us``.
     P : (count, n, n) numpy.ndarray
@@ -169,7 +175,6 @@ def factor(T, C0, tv, sigma, root, first, F, K, P):
     rows, cols, inputs = dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes
     for i in range(first, -1, -1):
         ti = i if tv else 0
-        W = F[i]
         # The upper triangle of C0, the part that dsyrk and dpotrf read and write.
         for r in range(M):
             for c in range(r, M):
@@ -186,8 +191,12 @@ def factor(T, C0, tv, sigma, root, first, F, K, P):
         info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
         if info != 0:
             return i if info > mu else -2 - i
-        # K = F_UU^-1 F_Us: in LAPACK's view K^T L = F_Us^T with L = F_UU^T, lower.
+        # F_UU packed, and K = F_UU^-1 F_Us: in LAPACK's view K^T L = F_Us^T with
+        # L = F_UU^T, lower.
         for r in range(mu):
+            at = _row(r, mu)
+            for c in range(r, mu):
+                FU[i, at + c] = W[r, c]
             for a in range(n):
                 K[i, r, a] = W[r, mu + a]
         _trsm(right, lower, plain, plain, cols, inputs, one.ctypes, W.ctypes, rows, K[i].ctypes,
@@ -208,15 +217,10 @@ def factor(T, C0, tv, sigma, root, first, F, K, P):
 
 
 @_jit
-def _feedforward(Fi, y):
-    """``y <- F_UU^-1 y`` in place (back substitution by the rows of F): the feedforward
-    ``k = W_UU^-1 (qU + G_l' v)`` from ``y = F_UU^-T (qU + G_l' v)``."""
-    mu = y.shape[0]
-    for r in range(mu - 1, -1, -1):
-        acc = y[r]
-        for c in range(r + 1, mu):
-            acc -= Fi[r, c] * y[c]
-        y[r] = acc / Fi[r, r]
+def _row(r, mu):
+    """Where row ``r`` of a packed upper triangle of order ``mu`` would hold column 0: its
+    entry ``(r, c)``, ``c >= r``, is at ``_row(r, mu) + c``."""
+    return r * mu - (r * (r + 1)) // 2
 
 
 @_jit
@@ -313,14 +317,14 @@ def terms_shared(Phi, Gamma, Hz, start, length, rz, rp, qU, qs, rho_end):
 
 
 @_jit
-def backward(T, tvT, F, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
+def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
     """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group, from the
     block terms of :func:`terms` and the input part ``ru`` of the right-hand side.
 
     Per block (last first): ``v = P_{b+1} rho_end + p_{b+1}``, the block gradient
-    ``q = qU + [ru_j]`` and ``y = F_UU^-T (q + G_l' v)``, the cost-to-go gradient
-    ``p_b = A_l' v + qs - F_Us' y`` and the feedforward ``k = F_UU^-1 y`` (stored in
-    ``Yk``); ``pall[b0 + count]`` is given on entry.
+    ``q = qU + [ru_j] + G_l' v``, the cost-to-go gradient ``p_b = A_l' v + qs - K' q``
+    and the feedforward ``k = W_UU^-1 q = F_UU^-1 F_UU^-T q`` (stored in ``Yk``; ``FU``
+    and ``K`` of :func:`factor`); ``pall[b0 + count]`` is given on entry.
     """
     count, mu = qU.shape[0], qU.shape[1]
     n = qs.shape[1]
@@ -344,15 +348,6 @@ def backward(T, tvT, F, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
             x = v[c]
             for q in range(mu):
                 rhs[q] += T[ti, c, q] * x
-        # y = F_UU^-T rhs, forward substitution by the columns of F_UU^T, the rows of F
-        # (contiguous reads)
-        Fi = F[i]
-        y = Yk[i]
-        for c in range(mu):
-            x = rhs[c] / Fi[c, c]
-            y[c] = x
-            for r in range(c + 1, mu):
-                rhs[r] -= Fi[c, r] * x
         for a in range(n):
             pall[b, a] = qs[i, a]
         for c in range(n):
@@ -360,10 +355,25 @@ def backward(T, tvT, F, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
             for a in range(n):
                 pall[b, a] += T[ti, c, mu + a] * x
         for r in range(mu):
-            x = y[r]
+            x = rhs[r]
             for a in range(n):
-                pall[b, a] -= Fi[r, mu + a] * x
-        _feedforward(Fi, y)
+                pall[b, a] -= K[i, r, a] * x
+        # k: forward substitution by the columns of F_UU^T (the packed rows of F_UU), then
+        # back substitution by its rows, in place
+        Fi = FU[i]
+        y = Yk[i]
+        for c in range(mu):
+            at = _row(c, mu)
+            x = rhs[c] / Fi[at + c]
+            y[c] = x
+            for r in range(c + 1, mu):
+                rhs[r] -= Fi[at + r] * x
+        for r in range(mu - 1, -1, -1):
+            at = _row(r, mu)
+            acc = y[r]
+            for c in range(r + 1, mu):
+                acc -= Fi[at + c] * y[c]
+            y[r] = acc / Fi[at + r]
 
 
 @_jit

@@ -714,7 +714,7 @@ class Factorization:
         """The recursion of :meth:`_factor_reference` in the compiled kernel."""
         n, groups, kernels = self.n, self.groups, _kernels()
         nb = sum(grp.count for grp in groups)
-        self.F = [np.empty((grp.count, grp.mu + n, grp.mu + n)) for grp in groups]
+        self.FU = [np.empty((grp.count, grp.mu * (grp.mu + 1) // 2)) for grp in groups]
         self._K = [np.empty((grp.count, grp.mu, n)) for grp in groups]
         self.P = np.zeros((nb + 1, n, n))
         root = np.zeros((n, n))
@@ -723,20 +723,23 @@ class Factorization:
             root[...] = terminal_root
         sigma = np.ascontiguousarray(sigma, dtype=float)
         end = nb
-        for grp, F, K in zip(reversed(groups), reversed(self.F), reversed(self._K), strict=True):
+        for grp, FU, K in zip(reversed(groups), reversed(self.FU), reversed(self._K), strict=True):
             Phi, Gamma, Hz, tvs, T, C0, tvT = grp.kernel_data()
+            W = np.empty((grp.mu + n, grp.mu + n))
             sig = sigma[grp.start:grp.stop].reshape(grp.count, grp.mu)
             P = self.P[end - grp.count:end]
             first = grp.count - 1
             while first >= 0:
-                out = kernels.factor(T, C0, tvT, sig, root, first, F, K, P)
+                out = kernels.factor(T, C0, tvT, sig, root, first, W, FU, K, P)
                 if out == -1:
                     break
                 if out < -1:
                     raise np.linalg.LinAlgError("the condensed Newton matrix is not positive definite")
                 k0 = grp.start + out * grp.length
-                R = self._semidefinite(F[out], grp, out, root.T, True, sigma[k0:k0 + grp.length])
-                K[out] = linalg.solve_triangular(F[out, :grp.mu, :grp.mu], F[out, :grp.mu, grp.mu:])
+                R = self._semidefinite(W, grp, out, root.T, True, sigma[k0:k0 + grp.length])
+                FUU = W[:grp.mu, :grp.mu]
+                FU[out] = FUU[np.triu_indices(grp.mu)]
+                K[out] = linalg.solve_triangular(FUU, W[:grp.mu, grp.mu:])
                 P[out] = R.T @ R
                 root[...], first = R, out - 1
             end -= grp.count
@@ -883,7 +886,8 @@ class Factorization:
             b0 -= grp.count
             _, _, _, _, T, _, tvT = grp.kernel_data()
             Ys[g] = np.empty((grp.count, grp.mu))
-            kernels.backward(T, tvT, self.F[g], grp.start, ru, self.P, p, b0, *terms[g], Ys[g])
+            kernels.backward(T, tvT, self.FU[g], self._K[g], grp.start, ru, self.P, p, b0, *terms[g],
+                             Ys[g])
             firsts.append(b0)
         s = np.zeros((nb + 1, n))
         dz = np.zeros((steps + 1, n))
