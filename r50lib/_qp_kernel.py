@@ -11,8 +11,14 @@ conventions of the reference: a block's Newton matrix ``W = C0 + T' P T + diag(S
 is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, read in
 C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
 is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
-(``Y = F_ss T``). The feedback ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the
-passes apply it by triangular solves.
+(``Y = F_ss T``). Each block is factored in one workspace, which stays in cache; what
+the two passes need of it is kept: ``F_UU`` packed by rows and the feedback
+``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` (one triangular solve per block). The backward pass
+applies ``F_UU^-T`` and ``F_UU^-1`` by substitution, the forward pass ``K``. A solve is
+three kernels:
+:func:`terms` (the within-block part of the right-hand side that does not involve the
+inputs), :func:`backward` and :func:`forward`; a second right-hand side that differs only
+in its input part (the interior point's corrector) reuses the first one's terms.
 
 :mod:`r50lib.qp` imports this module at its first solve that may run compiled, when numba
 loads (:func:`r50lib._numba.load`), and uses it when :func:`probe` passes; otherwise the
@@ -26,27 +32,40 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["probe", "factor", "gains", "backward", "forward", "backward_shared",
-           "forward_shared"]
+__all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared"]
 
 
 def _load():
     numba, reason = _numba.load()
     if numba is None:
-        return None, None, reason
+        return None, None, None, None, reason
     try:
+        from llvmlite import binding
+        from numba.core import types
+        from numba.core.extending import get_cython_function_address
         from numba.np.linalg import _BLAS, _LAPACK
 
         # BLAS and LAPACK as numba's own np.dot and np.linalg.cholesky call them (scipy's
         # libraries), without their copies and exceptions.
         gemm = _BLAS().numba_xxgemm(numba.float64)
         potrf = _LAPACK().numba_xxpotrf(numba.float64)
+        # The symmetric rank-k update and the triangular solve of the same BLAS, which
+        # numba does not wrap: scipy's Fortran-convention entry points (every argument by
+        # pointer), linked by a symbol name so that the compiled code can be cached.
+        char, int_, real = (types.CPointer(t) for t in (types.int8, types.int32, types.float64))
+        for name in ("dsyrk", "dtrsm"):
+            binding.add_symbol(f"r50lib_{name}",
+                               get_cython_function_address("scipy.linalg.cython_blas", name))
+        syrk = types.ExternalFunction("r50lib_dsyrk", types.void(char, char, int_, int_, real, real,
+                                                                 int_, real, real, int_))
+        trsm = types.ExternalFunction("r50lib_dtrsm", types.void(char, char, char, char, int_,
+                                                                 int_, real, real, int_, real, int_))
     except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
-        return None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
-    return gemm, potrf, ""
+        return None, None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
+    return gemm, potrf, syrk, trsm, ""
 
 
-_gemm, _potrf, _reason = _load()
+_gemm, _potrf, _syrk, _trsm, _reason = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 
@@ -60,20 +79,21 @@ def probe() -> None:
     mu, M, N = m * length, m * length + n, length * count
     T = np.ones((1, n, M))
     C0 = np.eye(M)[None]
-    F, P = np.empty((count, M, M)), np.zeros((count + 1, n, n))
-    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, F, P[:count]) != -1:
+    W, FU = np.empty((M, M)), np.empty((count, mu * (mu + 1) // 2))
+    K, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
+    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, W, FU, K, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
-    gains(F, n)
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
-    Y, ends, p, sall = np.empty((count, mu)), np.empty((count, n)), np.zeros((count + 1, n)), \
-        np.zeros((count + 1, n))
+    qU, qs, ends = np.empty((count, mu)), np.empty((count, n)), np.empty((count, n))
+    Y, p, sall = np.empty((count, mu)), np.zeros((count + 1, n)), np.zeros((count + 1, n))
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
-    backward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
-    forward_shared(Phi, Gamma, Hz, T, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
-    stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False), T, False)
-    backward(*stages, F, 0, length, rz, ru, rp, P, p, 0, Y, ends)
-    forward(*stages, F, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    terms_shared(Phi, Gamma, Hz, 0, length, rz, rp, qU, qs, ends)
+    backward(T, False, FU, K, 0, ru, P, p, 0, qU, qs, ends, Y)
+    forward_shared(Phi, Gamma, Hz, T, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False))
+    terms(*stages, 0, length, rz, rp, qU, qs, ends)
+    forward(*stages, T, False, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
 
@@ -82,7 +102,7 @@ _jit = _numba.jit
 
 
 @_jit
-def factor(T, C0, tv, sigma, root, first, F, P):
+def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
     """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
 
     Parameters
@@ -101,8 +121,13 @@ def factor(T, C0, tv, sigma, root, first, F, P):
         triangular).
     first : int
         The block to start from.
-    F : (count, mu + n, mu + n) numpy.ndarray
-        Out: the upper factors (only their upper triangles are meaningful).
+    W : (mu + n, mu + n) numpy.ndarray
+        Workspace: each block's Newton matrix, factored in place (the upper triangle of
+        ``F``; on a breakdown, that block's).
+    FU : (count, mu (mu + 1) / 2) numpy.ndarray
+        Out: the upper-triangular ``F_UU`` of every block, packed by rows (:func:`_row`).
+    K : (count, mu, n) numpy.ndarray
+        Out: the feedback gains ``K = F_UU^-1 F_Us``.
     P : (count, n, n) numpy.ndarray
         Out: the cost-to-go Hessians at the block starts.
 
@@ -120,22 +145,39 @@ def factor(T, C0, tv, sigma, root, first, F, P):
     Y = np.empty((n, M))
     one = np.ones(1)
     zero = np.zeros(1)
+    # The by-pointer arguments of dsyrk and dtrsm: "L", "N", "R" and M, n, mu.
+    flags = np.array([ord("L"), ord("N"), ord("R")], np.int8)
+    dims = np.array([M, n, mu], np.int32)
+    lower, plain, right = flags[0:].ctypes, flags[1:].ctypes, flags[2:].ctypes
+    rows, cols, inputs = dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes
     for i in range(first, -1, -1):
         ti = i if tv else 0
-        W = F[i]
-        W[:, :] = C0[ti]
+        # The upper triangle of C0, the part that dsyrk and dpotrf read and write.
+        for r in range(M):
+            for c in range(r, M):
+                W[r, c] = C0[ti, r, c]
         # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
-        # its transpose: Y^T = T^T R^T and W^T += Y^T Y.
+        # its transpose: Y^T = T^T R^T and W^T += Y^T Y, in the lower triangle that dpotrf
+        # reads (a symmetric rank-n update, half the products of a general one).
         _gemm(_KIND, _N, _N, M, n, n, one.ctypes, T[ti].ctypes, M, root.ctypes, n, zero.ctypes,
               Y.ctypes, M)
-        _gemm(_KIND, _N, _T, M, M, n, one.ctypes, Y.ctypes, M, Y.ctypes, M, one.ctypes,
-              W.ctypes, M)
+        _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, W.ctypes, rows)
         for c in range(mu):
             W[c, c] += sigma[i, c]
         # W = F' F: LAPACK's lower factor of W^T is F^T, i.e. F in the upper triangle.
         info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
         if info != 0:
             return i if info > mu else -2 - i
+        # F_UU packed, and K = F_UU^-1 F_Us: in LAPACK's view K^T L = F_Us^T with
+        # L = F_UU^T, lower.
+        for r in range(mu):
+            at = _row(r, mu)
+            for c in range(r, mu):
+                FU[i, at + c] = W[r, c]
+            for a in range(n):
+                K[i, r, a] = W[r, mu + a]
+        _trsm(right, lower, plain, plain, cols, inputs, one.ctypes, W.ctypes, rows, K[i].ctypes,
+              cols)
         # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
         for a in range(n):
             for c in range(n):
@@ -152,52 +194,31 @@ def factor(T, C0, tv, sigma, root, first, F, P):
 
 
 @_jit
-def gains(F, n):
-    """The feedback ``K = F_UU^-1 F_Us`` of every block (count, mu, n), by back substitution."""
-    count, M = F.shape[0], F.shape[1]
-    mu = M - n
-    K = np.empty((count, mu, n))
-    for i in range(count):
-        for r in range(mu - 1, -1, -1):
-            for a in range(n):
-                K[i, r, a] = F[i, r, mu + a]
-            for c in range(r + 1, mu):
-                f = F[i, r, c]
-                for a in range(n):
-                    K[i, r, a] -= f * K[i, c, a]
-            d = F[i, r, r]
-            for a in range(n):
-                K[i, r, a] /= d
-    return K
+def _row(r, mu):
+    """Where row ``r`` of a packed upper triangle of order ``mu`` would hold column 0: its
+    entry ``(r, c)``, ``c >= r``, is at ``_row(r, mu) + c``."""
+    return r * mu - (r * (r + 1)) // 2
 
 
 @_jit
-def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pall, b0, Yk, rho_end):
-    """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
+def terms(Phi, Gamma, Hz, tvs, start, length, rz, rp, qU, qs, rho_end):
+    """The block terms of a right-hand side ``(rz, rp)`` over one group (no input part).
 
-    Per block (last first), with ``rho`` the primal residuals propagated from a zero
-    block start: the block gradient ``qU`` and ``qs`` (adjoint recursion inside the
-    block), ``v = P_{b+1} rho_end + p_{b+1}``, ``y = F_UU^-T (qU + G_l' v)`` (stored in
-    ``Yk``) and the cost-to-go gradient ``p_b = A_l' v + qs - F_Us' y``.
-    ``Phi, Gamma, Hz`` are (c, l, ...) stage arrays, per block and stage where
-    ``tvs[0..2]``, else (1, 1, ...); ``pall[b0 + count]`` is given on entry.
+    Per block, with ``rho`` the primal residuals propagated from a zero block start
+    (``rho_0 = r_0``, ``rho_j = Phi_j rho_{j-1} + r_j``) and ``a`` the adjoint recursion
+    inside the block (``a_j = Hz_j rho_j + rz_j + Phi_{j+1}' a_{j+1}``): ``rho_end`` (the
+    last ``rho``), ``qs = Phi_0' a_0`` and ``qU = [Gamma_j' a_j]`` (count, mu), the block
+    gradient without ``ru``. ``Phi, Gamma, Hz`` are (c, l, ...) stage arrays, per block and
+    stage where ``tvs[0..2]``, else (1, 1, ...).
     """
-    count = F.shape[0]
+    count = qU.shape[0]
     n = Phi.shape[2]
     m = Gamma.shape[3]
-    M = F.shape[1]
-    mu = M - n
     rho = np.empty((length, n))
     adj = np.empty((length, n))
     g = np.empty(n)
-    qU = np.empty(mu)
-    qs = np.empty(n)
-    v = np.empty(n)
-    for i in range(count - 1, -1, -1):
-        b = b0 + i
+    for i in range(count):
         k0 = start + i * length
-        ti = i if tvT else 0
-        # rho_0 = r_0, rho_j = Phi_j rho_{j-1} + r_j
         for a in range(n):
             rho[0, a] = rp[k0, a]
         for j in range(1, length):
@@ -207,7 +228,6 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
                 for c in range(n):
                     acc += Pj[a, c] * rho[j - 1, c]
                 rho[j, a] = acc
-        # adjoint: a_j = Hz_j rho_j + rz_j + Phi_{j+1}' a_{j+1}; qs = Phi_0' a_0
         for j in range(length - 1, -1, -1):
             Hj = Hz[i if tvs[2] else 0, j if tvs[2] else 0]
             for a in range(n):
@@ -225,67 +245,129 @@ def backward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, ru, rp, Pall, pa
                 adj[j, a] = g[a]
         P0 = Phi[i if tvs[0] else 0, 0]
         for a in range(n):
-            qs[a] = 0.0
+            qs[i, a] = 0.0
+            rho_end[i, a] = rho[length - 1, a]
         for c in range(n):
             x = adj[0, c]
             for a in range(n):
-                qs[a] += P0[c, a] * x
+                qs[i, a] += P0[c, a] * x
         for j in range(length):
             Gj = Gamma[i if tvs[1] else 0, j if tvs[1] else 0]
             for q in range(m):
-                qU[j * m + q] = ru[k0 + j, q]
+                qU[i, j * m + q] = 0.0
             for c in range(n):
                 x = adj[j, c]
                 for q in range(m):
-                    qU[j * m + q] += Gj[c, q] * x
-        # v = P_{b+1} rho_end + p_{b+1}
+                    qU[i, j * m + q] += Gj[c, q] * x
+
+
+@_jit
+def terms_shared(Phi, Gamma, Hz, start, length, rz, rp, qU, qs, rho_end):
+    """:func:`terms` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``):
+    the recursions run for all blocks of the group at once, one matrix product per stage
+    of a block (BLAS)."""
+    count = qU.shape[0]
+    n = Phi.shape[0]
+    m = Gamma.shape[1]
+    cl = count * length
+    ld = length * n
+    one = np.ones(1)
+    zero = np.zeros(1)
+    # Rows i * length + j are stage j of block i (column-major: n x count, leading dim ld).
+    rho = rp[start:start + cl].copy()
+    for j in range(1, length):
+        _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, rho[j - 1:].ctypes, ld,
+              one.ctypes, rho[j:].ctypes, ld)
+    adj = rz[start:start + cl].copy()
+    _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, rho.ctypes, n, one.ctypes,
+          adj.ctypes, n)
+    for j in range(length - 2, -1, -1):
+        _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj[j + 1:].ctypes, ld,
+              one.ctypes, adj[j:].ctypes, ld)
+    _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj.ctypes, ld, zero.ctypes,
+          qs.ctypes, n)
+    _gemm(_KIND, _N, _N, m, cl, n, one.ctypes, Gamma.ctypes, m, adj.ctypes, n, zero.ctypes,
+          qU.ctypes, m)
+    for i in range(count):
         for a in range(n):
-            rho_end[i, a] = rho[length - 1, a]
+            rho_end[i, a] = rho[i * length + length - 1, a]
+
+
+@_jit
+def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
+    """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group, from the
+    block terms of :func:`terms` and the input part ``ru`` of the right-hand side.
+
+    Per block (last first): ``v = P_{b+1} rho_end + p_{b+1}``, the block gradient
+    ``q = qU + [ru_j] + G_l' v``, the cost-to-go gradient ``p_b = A_l' v + qs - K' q``
+    and the feedforward ``k = W_UU^-1 q = F_UU^-1 F_UU^-T q`` (stored in ``Yk``; ``FU``
+    and ``K`` of :func:`factor`); ``pall[b0 + count]`` is given on entry.
+    """
+    count, mu = qU.shape[0], qU.shape[1]
+    n = qs.shape[1]
+    m = ru.shape[1]
+    length = mu // m
+    rhs = np.empty(mu)
+    v = np.empty(n)
+    for i in range(count - 1, -1, -1):
+        b = b0 + i
+        k0 = start + i * length
+        ti = i if tvT else 0
         for a in range(n):
             acc = pall[b + 1, a]
             for c in range(n):
-                acc += Pall[b + 1, a, c] * rho[length - 1, c]
+                acc += Pall[b + 1, a, c] * rho_end[i, c]
             v[a] = acc
-        # rhs = qU + G_l' v, then y = F_UU^-T rhs (forward substitution)
+        for j in range(length):
+            for q in range(m):
+                rhs[j * m + q] = qU[i, j * m + q] + ru[k0 + j, q]
         for c in range(n):
             x = v[c]
             for q in range(mu):
-                qU[q] += T[ti, c, q] * x
-        Fi = F[i]
-        for r in range(mu):
-            acc = qU[r]
-            for c in range(r):
-                acc -= Fi[c, r] * Yk[i, c]
-            Yk[i, r] = acc / Fi[r, r]
-        # p_b = A_l' v + qs - F_Us' y
+                rhs[q] += T[ti, c, q] * x
         for a in range(n):
-            pall[b, a] = qs[a]
+            pall[b, a] = qs[i, a]
         for c in range(n):
             x = v[c]
             for a in range(n):
                 pall[b, a] += T[ti, c, mu + a] * x
         for r in range(mu):
-            x = Yk[i, r]
+            x = rhs[r]
             for a in range(n):
-                pall[b, a] -= Fi[r, mu + a] * x
+                pall[b, a] -= K[i, r, a] * x
+        # k: forward substitution by the columns of F_UU^T (the packed rows of F_UU), then
+        # back substitution by its rows, in place
+        Fi = FU[i]
+        y = Yk[i]
+        for c in range(mu):
+            at = _row(c, mu)
+            x = rhs[c] / Fi[at + c]
+            y[c] = x
+            for r in range(c + 1, mu):
+                rhs[r] -= Fi[at + r] * x
+        for r in range(mu - 1, -1, -1):
+            at = _row(r, mu)
+            acc = y[r]
+            for c in range(r + 1, mu):
+                acc -= Fi[at + c] * y[c]
+            y[r] = acc / Fi[at + r]
 
 
 @_jit
-def forward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
             sall, dz, du, dlam):
     """Forward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
 
-    Per block, from its start ``s = sall[b]``: the inputs ``U = -F_UU^-1 (F_Us s + y)``,
+    Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)`` (``K`` of
+    :func:`factor`, ``k`` of :func:`backward` in ``Yk``),
     the states inside the block, the next start ``s_{b+1} = A_l s + G_l U + rho_end`` and
     the costates (adjoint recursion from ``P_{b+1} s_{b+1} + p_{b+1}``). Writes the
     stages ``start .. start + count * length`` of ``dz``, ``du`` and ``dlam`` (whose row
     ``k + 1`` is stage ``k``'s next state and costate).
     """
-    count = F.shape[0]
+    count, mu = K.shape[0], K.shape[1]
     n = Phi.shape[2]
     m = Gamma.shape[3]
-    M = F.shape[1]
-    mu = M - n
     U = np.empty(mu)
     x = np.empty(n)
     nxt = np.empty(n)
@@ -294,17 +376,12 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, rp, Pall, pall, b
         b = b0 + i
         k0 = start + i * length
         ti = i if tvT else 0
-        Fi = F[i]
-        # U = -F_UU^-1 (F_Us s + y), back substitution
-        for r in range(mu - 1, -1, -1):
+        # U = -(K s + k)
+        for r in range(mu):
             acc = Yk[i, r]
             for a in range(n):
-                acc += Fi[r, mu + a] * sall[b, a]
-            for c in range(r + 1, mu):
-                acc -= Fi[r, c] * U[c]
-            U[r] = acc / Fi[r, r]
-        for r in range(mu):
-            U[r] = -U[r]
+                acc += K[i, r, a] * sall[b, a]
+            U[r] = -acc
         for j in range(length):
             for q in range(m):
                 du[k0 + j, q] = U[j * m + q]
@@ -358,85 +435,16 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, F, start, length, rz, rp, Pall, pall, b
 
 
 @_jit
-def backward_shared(Phi, Gamma, Hz, T, F, start, length, rz, ru, rp, Pall, pall, b0, Yk, rho_end):
-    """:func:`backward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
-
-    The within-block recursions run for all blocks of the group at once, one matrix
-    product per stage of a block (BLAS), and only the block recursion is a loop.
-    """
-    count = F.shape[0]
-    n = Phi.shape[0]
-    m = Gamma.shape[1]
-    M = F.shape[1]
-    mu = M - n
-    cl = count * length
-    ld = length * n
-    one = np.ones(1)
-    zero = np.zeros(1)
-    # Rows i * length + j are stage j of block i (column-major: n x count, leading dim ld).
-    rho = rp[start:start + cl].copy()
-    for j in range(1, length):
-        _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, rho[j - 1:].ctypes, ld,
-              one.ctypes, rho[j:].ctypes, ld)
-    adj = rz[start:start + cl].copy()
-    _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, rho.ctypes, n, one.ctypes,
-          adj.ctypes, n)
-    for j in range(length - 2, -1, -1):
-        _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj[j + 1:].ctypes, ld,
-              one.ctypes, adj[j:].ctypes, ld)
-    qs = np.empty((count, n))
-    _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, adj.ctypes, ld, zero.ctypes,
-          qs.ctypes, n)
-    qU = ru[start:start + cl].copy()
-    _gemm(_KIND, _N, _N, m, cl, n, one.ctypes, Gamma.ctypes, m, adj.ctypes, n, one.ctypes,
-          qU.ctypes, m)
-    qU = qU.reshape((count, mu))
-    v = np.empty(n)
-    for i in range(count - 1, -1, -1):
-        b = b0 + i
-        last = i * length + length - 1
-        for a in range(n):
-            rho_end[i, a] = rho[last, a]
-        for a in range(n):
-            acc = pall[b + 1, a]
-            for c in range(n):
-                acc += Pall[b + 1, a, c] * rho[last, c]
-            v[a] = acc
-        for c in range(n):
-            x = v[c]
-            for q in range(mu):
-                qU[i, q] += T[0, c, q] * x
-        Fi = F[i]
-        for r in range(mu):
-            acc = qU[i, r]
-            for c in range(r):
-                acc -= Fi[c, r] * Yk[i, c]
-            Yk[i, r] = acc / Fi[r, r]
-        for a in range(n):
-            pall[b, a] = qs[i, a]
-        for c in range(n):
-            x = v[c]
-            for a in range(n):
-                pall[b, a] += T[0, c, mu + a] * x
-        for r in range(mu):
-            x = Yk[i, r]
-            for a in range(n):
-                pall[b, a] -= Fi[r, mu + a] * x
-
-
-@_jit
-def forward_shared(Phi, Gamma, Hz, T, F, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
                    sall, dz, du, dlam):
     """:func:`forward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
 
     The block starts and inputs are a loop over the blocks; the states and costates
     inside the blocks then run for all blocks at once (one matrix product per stage).
     """
-    count = F.shape[0]
+    count, mu = K.shape[0], K.shape[1]
     n = Phi.shape[0]
     m = Gamma.shape[1]
-    M = F.shape[1]
-    mu = M - n
     cl = count * length
     ld = length * n
     one = np.ones(1)
@@ -444,16 +452,11 @@ def forward_shared(Phi, Gamma, Hz, T, F, start, length, rz, rp, Pall, pall, b0, 
     nxt = np.empty((count, n))
     for i in range(count):
         b = b0 + i
-        Fi = F[i]
-        for r in range(mu - 1, -1, -1):
+        for r in range(mu):
             acc = Yk[i, r]
             for a in range(n):
-                acc += Fi[r, mu + a] * sall[b, a]
-            for c in range(r + 1, mu):
-                acc -= Fi[r, c] * Us[i, c]
-            Us[i, r] = acc / Fi[r, r]
-        for r in range(mu):
-            Us[i, r] = -Us[i, r]
+                acc += K[i, r, a] * sall[b, a]
+            Us[i, r] = -acc
         for a in range(n):
             acc = rho_end[i, a]
             for c in range(mu):
