@@ -1,12 +1,16 @@
-"""Compiled state derivative and Runge-Kutta step of the truth model, with numba.
+"""Compiled sample of a batch of flights on the truth model, with numba: its step and its law.
 
 The quasi-nonlinear R-50 of :mod:`r50lib.nonlinear` (its module docstring gives the
 equations) and the classical fourth-order Runge-Kutta step with the input held
 (:func:`r50lib.sampled.rk4_step`) run here as plain loops over the rows of a batch,
 compiled by numba, so that a step costs its arithmetic and no Python-level call. The
 NumPy implementation (:meth:`r50lib.nonlinear.R50.f_unchecked`) stays the reference: the
-tests require the two to agree to 1e-12 relative. The module holds one concept, that
-model and step compiled, and the probe that says whether they run here.
+tests require the two to agree to 1e-12 relative. The law that closes the loop of a
+batch at each sample, the flight-worthy tracker's (:meth:`r50lib.tracker.Tracker.__call__`,
+whose NumPy arithmetic stays its reference), runs here too (:func:`tracker_law`): with
+the step, it is the whole per-sample arithmetic of a batch of tracker flights. The
+module holds one concept, that sample compiled, and the probe that says whether it runs
+here.
 
 The model comes in its sparse form (``R50._sparse``): the nonzero coefficients of the
 aerodynamic and rotor matrix ``[A B]`` (the hover linear model with gravity and the
@@ -31,7 +35,7 @@ import numpy as np
 from . import _numba
 
 __all__ = ["AVAILABLE", "REASON", "usable", "warn_slow", "derivative", "rk4_stages",
-           "rk4_sample"]
+           "rk4_sample", "tracker_law"]
 
 #: True when the compiled kernels are used by :mod:`r50lib.sampled`.
 AVAILABLE = _numba.numba is not None
@@ -179,6 +183,54 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     return out
 
 
+@_jit
+def tracker_law(x, plan_x, plan_u, gains_t, xi, first, limit, climb, lower, upper, dt):
+    """The flight-worthy tracker's law at sample k for every row (:mod:`r50lib.tracker`).
+
+    ``u = clip(u*_k - [e; xi] K_k^T)`` with ``e = x - x*_k`` whose horizontal position
+    error is scaled to a norm of at most ``limit`` and whose vertical one is clipped to
+    ``+/- climb`` (ft); the integral then moves by ``dt`` times the limited position
+    error unless an input was clipped. A row with a NaN keeps it (as NumPy's minimum and
+    maximum do), and counts as clipped.
+
+    Parameters: ``x`` (S, 17); ``plan_x`` (17,), ``plan_u`` (4,) and ``gains_t`` (20, 4)
+    of sample k; ``xi`` (S, 3) the integral before it (not read when ``first``, k = 0:
+    then zero); ``lower``, ``upper`` (4,) rad. Returns ``u`` (S, 4) and the next integral
+    (S, 3).
+    """
+    S = x.shape[0]
+    u = np.empty((S, _NINPUTS))
+    xi_next = np.empty((S, 3))
+    seen = np.empty(_NSTATES + 3)
+    for s in range(S):
+        for i in range(_NSTATES):
+            seen[i] = x[s, i] - plan_x[i]
+        for i in range(3):
+            seen[_NSTATES + i] = 0.0 if first else xi[s, i]
+        n, e, d = seen[14], seen[15], seen[16]
+        norm = math.sqrt(n * n + e * e)
+        if norm != norm:
+            scale = norm
+        else:
+            scale = min(1.0, limit / max(norm, 1e-300))
+        seen[14], seen[15] = n * scale, e * scale
+        if d == d:
+            seen[16] = min(max(d, -climb), climb)
+        free = True
+        for j in range(_NINPUTS):
+            product = 0.0
+            for i in range(_NSTATES + 3):
+                product += seen[i] * gains_t[i, j]
+            wanted = plan_u[j] - product
+            clipped = min(max(wanted, lower[j]), upper[j]) if wanted == wanted else wanted
+            u[s, j] = clipped
+            free = free and clipped == wanted
+        gate = 1.0 if free else 0.0
+        for i in range(3):
+            xi_next[s, i] = seen[_NSTATES + i] + gate * (dt * seen[14 + i])
+    return u, xi_next
+
+
 def usable() -> bool:
     """Whether the kernels run here: :data:`AVAILABLE`, and every kernel compiled (or
     loaded from the cache) and run once on a tiny problem, at the first call.
@@ -197,7 +249,8 @@ def usable() -> bool:
 def _probe() -> None:
     """Every kernel on one row of a model with one zero coefficient, calm and in a zero
     wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
-    x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``."""
+    x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``; and the tracker's law on a
+    unit gain, where the error limit acts."""
     coef, rows, cols, g = np.zeros((1, 1)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1)
     x, u, h = np.zeros((1, _NSTATES)), np.zeros((1, _NINPUTS)), 0.5
     calm, wind = np.zeros((0, 3)), np.zeros((1, 3))
@@ -209,6 +262,16 @@ def _probe() -> None:
     if not (abs(slope[0, _IU] + 1.0) < 1e-12
             and np.allclose(fall, [0.5 * h * h] * 2 + [2.0 * h * h] * 2, rtol=1e-12, atol=0.0)):
         raise RuntimeError("the probe's free fall is wrong")
+    # The law with a unit gain on N: 3 ft north of the plan is seen as 1 ft (the limit),
+    # u = 0.5 - 1 = -0.5 within the bounds, and the integral moves by dt times 1 ft.
+    gains_t = np.zeros((_NSTATES + 3, _NINPUTS))
+    gains_t[14, 0] = 1.0
+    x[0, 14] = 3.0
+    law, xi = tracker_law(x, np.zeros(_NSTATES), np.full(_NINPUTS, 0.5), gains_t,
+                          np.zeros((1, 3)), True, 1.0, 0.5, np.full(_NINPUTS, -1.0),
+                          np.ones(_NINPUTS), h)
+    if not (law[0, 0] == -0.5 and law[0, 1] == 0.5 and xi[0, 0] == h and xi[0, 1] == 0.0):
+        raise RuntimeError("the probe's tracker law is wrong")
 
 
 def warn_slow() -> None:

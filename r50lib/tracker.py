@@ -101,6 +101,20 @@ ERROR_LIMIT = (1.0, 0.5)
 COURSE_MIN_SPEED = 0.5
 
 _WEIGHT_KEYS = ("plan_Q", "plan_R", "regulator_Q", "regulator_R")
+_NO_ROWS = np.zeros((0, 3))
+#: The compiled kernels' module once looked up (:func:`_compiled_law`; False: not here).
+_kernels = None
+
+
+def _compiled_law():
+    """The compiled kernels' module (:mod:`r50lib._truth_kernel`) when they run here, else
+    None (the batched law is then flown in NumPy, :meth:`Tracker._batch`). Imported at the
+    first batched sample, not with this module: ``import r50lib`` does not load numba."""
+    global _kernels
+    if _kernels is None:
+        from . import _truth_kernel
+        _kernels = _truth_kernel if _truth_kernel.usable() else False
+    return _kernels or None
 
 
 def _heading_rotation(psi) -> np.ndarray:
@@ -180,6 +194,7 @@ class Tracker(Controller):
         K[:, :, 17:20] = K[:, :, 17:20] @ rot
         self.sample_gains = K
         self._gains_t = np.ascontiguousarray(np.swapaxes(K, -1, -2))
+        self._limits = tuple(float(v) for v in self.error_limit)
         self._xi = None
 
     def _details(self) -> list[str]:
@@ -291,6 +306,30 @@ class Tracker(Controller):
         k = self._sample(t)
         if x.ndim == 1:
             return self._one(k, x)
+        kernels = _compiled_law()
+        if kernels is None:
+            return self._batch(k, x)
+        if x.dtype != np.float64 or not x.flags.c_contiguous:
+            x = np.ascontiguousarray(x, dtype=float)
+        u, self._xi = kernels.tracker_law(x.reshape(-1, NSTATES), self.plan_x[k], self.plan_u[k],
+                                          self._gains_t[k], self._xi_rows(k, x), k == 0,
+                                          *self._limits, self.lower, self.upper, self.dt)
+        self._xi = self._xi.reshape(x.shape[:-1] + (3,))
+        return u.reshape(x.shape[:-1] + (NINPUTS,))
+
+    def _xi_rows(self, k: int, x: np.ndarray) -> np.ndarray:
+        """The integral before sample ``k`` as rows (S, 3) for the compiled law (not read at
+        k = 0)."""
+        if k == 0:
+            return _NO_ROWS
+        xi = self._xi
+        if xi.shape != x.shape[:-1] + (3,):
+            xi = np.broadcast_to(xi, x.shape[:-1] + (3,))
+        return np.ascontiguousarray(xi, dtype=float).reshape(-1, 3)
+
+    def _batch(self, k: int, x: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` of a batch (``x`` (..., 17)) in NumPy: the reference of the
+        compiled law (:func:`r50lib._truth_kernel.tracker_law`)."""
         dx = x - self.plan_x[k]
         xi = np.zeros(dx.shape[:-1] + (3,)) if k == 0 else self._xi
         seen = dx.copy()

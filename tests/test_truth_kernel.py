@@ -207,6 +207,42 @@ def test_the_tracker_flies_one_aircraft_as_a_batch_of_one(hop_tracker):
         np.testing.assert_allclose(after, hop_tracker.integral[0], rtol=1e-13, atol=1e-15)
 
 
+def test_the_compiled_tracker_law_is_the_single_flight_law_row_by_row(hop_tracker):
+    """The batched law in the kernels (:func:`r50lib._truth_kernel.tracker_law`) against
+    the tracker flown one row at a time (``Tracker._one``) and against its NumPy batch:
+    rows near the plan, beyond the error limits, on an input limit, and a row of NaN."""
+    rng = np.random.default_rng(8)
+    S = 40
+    limited = saturated = free = 0
+    for k in (0, 1, 57, 150, HOP.t.size - 2):
+        x = hop_tracker.plan_x[k] + 0.02 * _states(rng, (S,)) / 20.0
+        x[:, 14:17] = hop_tracker.plan_x[k, 14:17] + rng.normal(scale=[2.0, 2.0, 1.0], size=(S, 3))
+        x[:8, 14:17] = hop_tracker.plan_x[k, 14:17] + rng.normal(scale=0.1, size=(8, 3))
+        x[8:12, 2:4] += 5.0                       # rates that put the cyclic on its limits
+        x[-1] = np.nan
+        xi = rng.normal(scale=0.2, size=(S, 3))
+        hop_tracker._next, hop_tracker._xi = k, xi.copy()
+        got = hop_tracker(HOP.t[k], x)
+        got_xi = hop_tracker.integral
+        hop_tracker._next, hop_tracker._xi = k, xi.copy()
+        batch = hop_tracker._batch(k, x)
+        np.testing.assert_allclose(got, batch, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(got_xi, hop_tracker.integral, rtol=1e-13, atol=1e-15)
+        for s in range(S):
+            hop_tracker._next, hop_tracker._xi = k, xi[s].copy()
+            one = hop_tracker(HOP.t[k], x[s])
+            np.testing.assert_allclose(got[s], one, rtol=1e-13, atol=1e-15)
+            np.testing.assert_allclose(got_xi[s], hop_tracker.integral, rtol=1e-13, atol=1e-15)
+        assert np.isnan(got[-1]).all() and np.isnan(got_xi[-1]).all()
+        error = np.hypot(*(x[:-1, 14:16] - hop_tracker.plan_x[k, 14:16]).T)
+        limited += int((error > hop_tracker.error_limit[0]).sum())
+        on_limit = ((got[:-1] == hop_tracker.lower) | (got[:-1] == hop_tracker.upper)).any(axis=1)
+        saturated += int(on_limit.sum())
+        free += int((~on_limit & (error < hop_tracker.error_limit[0])).sum())
+    assert limited and saturated and free      # every branch of the law was taken
+    hop_tracker.reset()
+
+
 def test_bad_compiled_is_refused_before_any_work(hop_tracker):
     calls = []
 
