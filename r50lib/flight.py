@@ -277,10 +277,9 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
             if not batch:
                 if not np.abs(x).max() <= DIVERGENCE_THRESHOLD:
                     break
-            else:
-                gone = ~(np.abs(x) <= DIVERGENCE_THRESHOLD).all(axis=-1)
-                if gone.any():
-                    x = np.where(gone[..., None], np.nan, x)
+            elif not (x.max() <= DIVERGENCE_THRESHOLD and -x.min() <= DIVERGENCE_THRESHOLD):
+                gone = ~(np.abs(x) <= DIVERGENCE_THRESHOLD).all(axis=-1)   # a row, or NaN
+                x = np.where(gone[..., None], np.nan, x)
             if keep:
                 states[k + 1] = x
     if keep:

@@ -462,13 +462,12 @@ def _fingerprint(problem: _Problem, samples: int, sigma: float, chunk_size: int,
 
 class _Measures:
     """The observer of :func:`r50lib.flight.integrate`: the measures of a batch of flights,
-    from blocks of samples by the kernels of :mod:`r50lib.metrics`. A block is stored
-    flight by flight, ``(rows, block, 3)``, so that they reduce it along contiguous rows."""
+    from blocks of samples by the kernels of :mod:`r50lib.metrics`."""
 
     def __init__(self, position: np.ndarray, lower, upper, rows: int):
         self.position, self.lower, self.upper = position, lower, upper
-        self.flown = np.empty((rows, _BLOCK, 3))
-        self.inputs = np.empty((rows, _BLOCK, 4))
+        self.flown = np.empty((_BLOCK, rows, 3))
+        self.inputs = np.empty((_BLOCK, rows, 4))
         self.filled = 0
         self.start = 0
         self.squares = np.zeros((rows, 3))
@@ -478,24 +477,29 @@ class _Measures:
         self.diverged_at = np.full(rows, -1)
 
     def __call__(self, k: int, x: np.ndarray, u: np.ndarray | None) -> None:
-        np.multiply(x[:, POSITION_INDEX], UP, out=self.flown[:, self.filled])
+        np.multiply(x[:, POSITION_INDEX], UP, out=self.flown[self.filled])
         if u is not None:
-            self.inputs[:, self.filled] = u
+            self.inputs[self.filled] = u
         self.filled += 1
         if self.filled == _BLOCK or u is None:
             self._flush(last=u is None)
 
     def _flush(self, last: bool) -> None:
         m = self.filled
-        flown = self.flown[:, :m]                                  # (rows, m, 3)
+        flown = np.swapaxes(self.flown[:m], 0, 1)                  # (rows, m, 3)
         target = self.position[self.start:self.start + m]
         self.squares += m * metrics.mse(flown, target)
-        np.maximum(self.max_error, np.linalg.norm(flown - target, axis=-1).max(axis=-1),
-                   out=self.max_error)
-        first = metrics.divergence_index(flown)
-        new = (first >= 0) & (self.diverged_at < 0)
-        self.diverged_at[new] = self.start + first[new]
-        inputs = self.inputs[:, :m - last]                         # (rows, m or m - 1, 4)
+        # The largest norm is the root of the largest sum of squares (the root is monotonic
+        # and correctly rounded): one root per flight, not one per sample.
+        squared = np.square(flown - target)
+        np.maximum(self.max_error, np.sqrt((squared[..., 0] + squared[..., 1] + squared[..., 2])
+                                           .max(axis=-1)), out=self.max_error)
+        limit = metrics.DIVERGENCE_THRESHOLD
+        if not (flown.max() <= limit and -flown.min() <= limit):
+            first = metrics.divergence_index(flown)      # some flight diverged (or is NaN)
+            new = (first >= 0) & (self.diverged_at < 0)
+            self.diverged_at[new] = self.start + first[new]
+        inputs = np.swapaxes(self.inputs[:m - last], 0, 1)        # (rows, m or m - 1, 4)
         if inputs.shape[1]:
             np.maximum(self.peak, metrics.peak_abs(inputs), out=self.peak)
             self.saturated += metrics.saturation_mask(inputs, self.lower, self.upper).sum(axis=-1)
