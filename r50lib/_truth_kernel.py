@@ -201,7 +201,7 @@ def tracker_law(x, plan_x, plan_u, gains_t, xi, first, limit, climb, lower, uppe
     S = x.shape[0]
     u = np.empty((S, _NINPUTS))
     xi_next = np.empty((S, 3))
-    seen = np.empty(_NSTATES + 3)
+    seen, product = np.empty(_NSTATES + 3), np.empty(_NINPUTS)
     for s in range(S):
         for i in range(_NSTATES):
             seen[i] = x[s, i] - plan_x[i]
@@ -216,12 +216,14 @@ def tracker_law(x, plan_x, plan_u, gains_t, xi, first, limit, climb, lower, uppe
         seen[14], seen[15] = n * scale, e * scale
         if d == d:
             seen[16] = min(max(d, -climb), climb)
+        for j in range(_NINPUTS):
+            product[j] = 0.0
+        for i in range(_NSTATES + 3):
+            for j in range(_NINPUTS):
+                product[j] += seen[i] * gains_t[i, j]
         free = True
         for j in range(_NINPUTS):
-            product = 0.0
-            for i in range(_NSTATES + 3):
-                product += seen[i] * gains_t[i, j]
-            wanted = plan_u[j] - product
+            wanted = plan_u[j] - product[j]
             clipped = min(max(wanted, lower[j]), upper[j]) if wanted == wanted else wanted
             u[s, j] = clipped
             free = free and clipped == wanted
