@@ -32,7 +32,8 @@ inertial. Each study is :func:`r50lib.robustness.monte_carlo` in a process pool 
    thread each): the table must be identical.
 
 The BLAS library and kernel that ran are printed (threadpoolctl), and whether the truth
-model ran compiled (:mod:`r50lib._truth_kernel`, numba) or on its NumPy reference path. Missed targets are
+model and the tracker's batched law ran compiled (:mod:`r50lib._truth_kernel`, numba) or on
+their NumPy reference path. Missed targets are
 reported as missed, with the number; the exit status is 1 if any is.
 """
 
@@ -84,7 +85,7 @@ def main(argv=None) -> int:
     ok = True
     path = "compiled (numba)" if sampled.runs_compiled(heli) else "NumPy reference"
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())} "
-          f"({os.cpu_count()} cores); BLAS: {_blas()}; truth model: {path}")
+          f"({os.cpu_count()} cores); BLAS: {_blas()}; truth model and tracker law: {path}")
     start = time.perf_counter()
     ctl = tracker.tracker(heli, ref, DT)
     design_s = time.perf_counter() - start

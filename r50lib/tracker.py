@@ -303,6 +303,10 @@ class Tracker(Controller):
         return metrics.spectral_radius(self.sampled_loops(heli)).max(axis=0)
 
     def __call__(self, t, x):
+        """The input at the sample ``t`` (module docstring, step 2) for one flight, ``x``
+        (17,), or a batch, (S, 17): a batch in the compiled kernels when they run here
+        (:func:`r50lib._truth_kernel.tracker_law`), else in NumPy (:meth:`_batch`), which
+        agree to rounding."""
         k = self._sample(t)
         if x.ndim == 1:
             return self._one(k, x)
