@@ -2,7 +2,7 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_robustness.py [--samples 1000] [--workers 2]
+    python benchmarks/bench_robustness.py [--samples 1000] [--workers 2] [--speed-only]
 
 Every flight is on the quasi-nonlinear R-50 (hover), at dt = 0.01 s, from hover at the
 start, along the **feasible** rectangle (165 s, max_accel = 1 ft/s^2); errors are
@@ -28,6 +28,8 @@ inertial. Each study is :func:`r50lib.robustness.monte_carlo` in a process pool 
    a peer measured in the same run: one flight of the same tracker by ``flight.fly``
    (the single-flight path) times ``samples``. On a shared machine the absolute time is
    noisy; the ratio less so. The load average is printed.
+   ``--speed-only`` runs this and nothing else (to compare two versions of the code
+   side by side on a shared machine).
 4. The same study on a dask.distributed ``LocalCluster`` (``workers`` processes, one
    thread each): the table must be identical.
 
@@ -74,10 +76,26 @@ def _blas() -> str:
                      for i in threadpool_info() if i["user_api"] == "blas")
 
 
+def _speed(heli, ctl, ref, n, workers, wall) -> bool:
+    """Print 3.: the study's wall time against its target and its peer, one flight by
+    ``flight.fly`` times ``n``; whether the target is met."""
+    single = time.perf_counter()
+    flight.fly(heli, ctl, ref, DT)
+    single = time.perf_counter() - single
+    verdict = "ok" if wall <= SPEED_TARGET_S else "TOO SLOW"
+    print(f"\n3. speed: {n} x one {ref.duration:g} s flight ({ref.t.size - 1} steps), tracker, "
+          f"{workers} processes: {wall:.1f} s wall (target <= {SPEED_TARGET_S:g} s) -> {verdict}; "
+          f"peer: flight.fly of one flight {single:.2f} s, x {n} = {n * single:.0f} s "
+          f"(ratio {n * single / wall:.1f}x in favour of the batch)")
+    return wall <= SPEED_TARGET_S
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--speed-only", action="store_true",
+                        help="time the study of 3. and its peer only")
     args = parser.parse_args(argv)
     n, workers = args.samples, args.workers
     heli = R50()
@@ -93,6 +111,13 @@ def main(argv=None) -> int:
     print(f"tracker designed in {design_s:.1f} s; nominal model, calm air: RMS N/E/A "
           f"{calm['rms_n']:.4f}/{calm['rms_e']:.4f}/{calm['rms_a']:.4f} ft, 3-D {calm['rms']:.4f} ft")
 
+    if args.speed_only:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            table, wall = _study(heli, ctl, ref, n, workers, pool, sigma=SIGMA)
+        ok = _speed(heli, ctl, ref, n, workers, wall)
+        print(f"load average at end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+        return 0 if ok else 1
+
     with ProcessPoolExecutor(max_workers=workers) as pool:
         print(f"\n2./3. {n} aircraft at sigma = {100 * SIGMA:g} %, calm air")
         cruise = {k: load_cases()[k].design("cruise") for k in (1, 3)}
@@ -105,10 +130,10 @@ def main(argv=None) -> int:
                             f"{model} design"] = controller.paper_law(designs[number], ref, DT,
                                                                       bounds=bounds)
         first = None
-        for label, ctl in controllers.items():
-            table, wall = _study(heli, ctl, ref, n, workers, pool, sigma=SIGMA)
+        for label, law in controllers.items():
+            table, wall = _study(heli, law, ref, n, workers, pool, sigma=SIGMA)
             first = (table, wall) if first is None else first
-            base = robustness.nominal(heli, ctl, ref)
+            base = robustness.nominal(heli, law, ref)
             s = robustness.summary(table)
             ratio = s.quantiles.loc["q95", "rms"] / base["rms"]
             met = s.stable >= STABLE_TARGET and ratio <= RATIO_TARGET
@@ -127,15 +152,7 @@ def main(argv=None) -> int:
                     f"{p} {r.rho:+.2f} ({r.elasticity:+.2f})" for p, r in ranking.iterrows()))
 
         table, wall = first
-        single = time.perf_counter()
-        flight.fly(heli, ctl, ref, DT)
-        single = time.perf_counter() - single
-        verdict = "ok" if wall <= SPEED_TARGET_S else "TOO SLOW"
-        ok &= wall <= SPEED_TARGET_S
-        print(f"\n3. speed: {n} x one {ref.duration:g} s flight ({ref.t.size - 1} steps), tracker, "
-              f"{workers} processes: {wall:.1f} s wall (target <= {SPEED_TARGET_S:g} s) -> {verdict}; "
-              f"peer: flight.fly of one flight {single:.2f} s, x {n} = {n * single:.0f} s "
-              f"(ratio {n * single / wall:.1f}x in favour of the batch)")
+        ok &= _speed(heli, ctl, ref, n, workers, wall)
 
         print(f"\n1. Turbulence: tracker, nominal model, {n} Dryden records each, 20 ft")
         for intensity, target in GUST_TARGETS_FT.items():
