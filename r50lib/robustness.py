@@ -477,7 +477,7 @@ class _Measures:
         self.diverged_at = np.full(rows, -1)
 
     def __call__(self, k: int, x: np.ndarray, u: np.ndarray | None) -> None:
-        self.flown[self.filled] = x[:, POSITION_INDEX] * UP
+        np.multiply(x[:, POSITION_INDEX], UP, out=self.flown[self.filled])
         if u is not None:
             self.inputs[self.filled] = u
         self.filled += 1
@@ -489,11 +489,16 @@ class _Measures:
         flown = np.swapaxes(self.flown[:m], 0, 1)                  # (rows, m, 3)
         target = self.position[self.start:self.start + m]
         self.squares += m * metrics.mse(flown, target)
-        np.maximum(self.max_error, np.linalg.norm(flown - target, axis=-1).max(axis=-1),
-                   out=self.max_error)
-        first = metrics.divergence_index(flown)
-        new = (first >= 0) & (self.diverged_at < 0)
-        self.diverged_at[new] = self.start + first[new]
+        # The largest norm is the root of the largest sum of squares (the root is monotonic
+        # and correctly rounded): one root per flight, not one per sample.
+        squared = np.square(flown - target)
+        np.maximum(self.max_error, np.sqrt((squared[..., 0] + squared[..., 1] + squared[..., 2])
+                                           .max(axis=-1)), out=self.max_error)
+        limit = metrics.DIVERGENCE_THRESHOLD
+        if not (flown.max() <= limit and -flown.min() <= limit):
+            first = metrics.divergence_index(flown)      # some flight diverged (or is NaN)
+            new = (first >= 0) & (self.diverged_at < 0)
+            self.diverged_at[new] = self.start + first[new]
         inputs = np.swapaxes(self.inputs[:m - last], 0, 1)        # (rows, m or m - 1, 4)
         if inputs.shape[1]:
             np.maximum(self.peak, metrics.peak_abs(inputs), out=self.peak)

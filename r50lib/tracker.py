@@ -66,7 +66,7 @@ from collections.abc import Mapping
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from . import metrics, riccati
+from . import _numba, metrics, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance
 from .controller import Controller, hover_start
 from .discretize import zoh, zoh_stack
@@ -101,6 +101,18 @@ ERROR_LIMIT = (1.0, 0.5)
 COURSE_MIN_SPEED = 0.5
 
 _WEIGHT_KEYS = ("plan_Q", "plan_R", "regulator_Q", "regulator_R")
+_NO_ROWS = np.zeros((0, 3))
+
+
+def _load_kernel():
+    from . import _truth_kernel
+    return _truth_kernel
+
+
+#: The batched law compiled with the truth model (:mod:`r50lib._truth_kernel`), imported at
+#: the first batched sample that may run in it: ``import r50lib`` does not load numba.
+_KERNELS = _numba.Kernels("r50lib's batched tracker law", "install numba for the compiled law",
+                          _load_kernel)
 
 
 def _heading_rotation(psi) -> np.ndarray:
@@ -180,6 +192,7 @@ class Tracker(Controller):
         K[:, :, 17:20] = K[:, :, 17:20] @ rot
         self.sample_gains = K
         self._gains_t = np.ascontiguousarray(np.swapaxes(K, -1, -2))
+        self._limits = tuple(float(v) for v in self.error_limit)
         self._xi = None
 
     def _details(self) -> list[str]:
@@ -288,9 +301,37 @@ class Tracker(Controller):
         return metrics.spectral_radius(self.sampled_loops(heli)).max(axis=0)
 
     def __call__(self, t, x):
+        """The input at the sample ``t`` (module docstring, step 2) for one flight, ``x``
+        (17,), or a batch, (S, 17): a batch in the compiled kernels when they run here
+        (:func:`r50lib._truth_kernel.tracker_law`), else in NumPy (:meth:`_batch`), which
+        agree to rounding."""
         k = self._sample(t)
         if x.ndim == 1:
             return self._one(k, x)
+        kernels = _KERNELS.module()
+        if kernels is None:
+            return self._batch(k, x)
+        if x.dtype != np.float64 or not x.flags.c_contiguous:
+            x = np.ascontiguousarray(x, dtype=float)
+        u, self._xi = kernels.tracker_law(x.reshape(-1, NSTATES), self.plan_x[k], self.plan_u[k],
+                                          self._gains_t[k], self._xi_rows(k, x), k == 0,
+                                          *self._limits, self.lower, self.upper, self.dt)
+        self._xi = self._xi.reshape(x.shape[:-1] + (3,))
+        return u.reshape(x.shape[:-1] + (NINPUTS,))
+
+    def _xi_rows(self, k: int, x: np.ndarray) -> np.ndarray:
+        """The integral before sample ``k`` as rows (S, 3) for the compiled law (not read at
+        k = 0)."""
+        if k == 0:
+            return _NO_ROWS
+        xi = self._xi
+        if xi.shape != x.shape[:-1] + (3,):
+            xi = np.broadcast_to(xi, x.shape[:-1] + (3,))
+        return np.ascontiguousarray(xi, dtype=float).reshape(-1, 3)
+
+    def _batch(self, k: int, x: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` of a batch (``x`` (..., 17)) in NumPy: the reference of the
+        compiled law (:func:`r50lib._truth_kernel.tracker_law`)."""
         dx = x - self.plan_x[k]
         xi = np.zeros(dx.shape[:-1] + (3,)) if k == 0 else self._xi
         seen = dx.copy()
