@@ -21,9 +21,10 @@ for a wind shared by every row or W = S, and (0, 3) for calm. Over a sample it i
 in time, as :func:`r50lib.flight.integrate` interpolates a record on its grid: ``start +
 (s / substeps) slope`` at the stage time ``s`` (in substeps) of the sample.
 
-:mod:`r50lib.sampled` imports this module at its first step that may run compiled, when
-numba loads (:func:`r50lib._numba.load`), and uses it when :func:`probe` passes; otherwise
-the truth model says once that it runs on the slower reference path.
+:mod:`r50lib.sampled` (for the step) and :mod:`r50lib.tracker` (for the law) import this
+module at their first call that may run compiled, when numba loads
+(:func:`r50lib._numba.load`), and use it when :func:`probe` passes; otherwise each says once
+that it runs on its slower reference path.
 """
 
 from __future__ import annotations
