@@ -35,7 +35,8 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["probe", "derivative", "rk4_stages", "rk4_sample", "tracker_law"]
+__all__ = ["probe", "derivative", "rk4_stages", "rk4_sample", "tracker_law", "fly_paper_law",
+           "fly_tracker"]
 
 _NSTATES, _NINPUTS = 17, 4
 _IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IW, _IR, _IPSI = 0, 1, 2, 3, 4, 5, 8, 9, 13
@@ -148,6 +149,22 @@ def rk4_stages(coef, rows, cols, g, x, u, h, w0, wh, w1):
 
 
 @_jit
+def _sample_row(coef, rows, cols, g, x, u, h, substeps, windy, start, slope, w0, wh, w1, xu,
+                k1, k2, k3, k4, xs):
+    """``substeps`` RK4 steps of one row in place (``x`` (17,)), ``u`` held, the wind
+    ``start + (s / substeps) slope`` at stage time ``s`` (``start``, ``slope`` (3,); not
+    read when calm); ``w0, wh, w1`` (3,) are scratch."""
+    for j in range(substeps):
+        if windy:
+            a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
+            for i in range(3):
+                w0[i] = start[i] + a * slope[i]
+                wh[i] = start[i] + b * slope[i]
+                w1[i] = start[i] + c * slope[i]
+        _rk4_row(coef, rows, cols, g, x, u, h, windy, w0, wh, w1, xu, k1, k2, k3, k4, xs)
+
+
+@_jit
 def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     """``substeps`` RK4 steps of ``h`` of every row, ``u`` held: one sample period.
 
@@ -162,19 +179,49 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     k4, xs = np.empty(_NSTATES), np.empty(_NSTATES)
     w0, wh, w1 = np.zeros(3), np.zeros(3), np.zeros(3)
     M, W = coef.shape[0], start.shape[0]
+    calm = np.zeros(3)
     for s in range(S):
         m = s if M > 1 else 0
         w = s if W > 1 else 0
-        for j in range(substeps):
-            if W:
-                a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
-                for i in range(3):
-                    w0[i] = start[w, i] + a * slope[w, i]
-                    wh[i] = start[w, i] + b * slope[w, i]
-                    w1[i] = start[w, i] + c * slope[w, i]
-            _rk4_row(coef[m], rows, cols, g[m], out[s], u[s], h, W > 0, w0, wh, w1,
-                     xu, k1, k2, k3, k4, xs)
+        _sample_row(coef[m], rows, cols, g[m], out[s], u[s], h, substeps, W > 0,
+                    start[w] if W else calm, slope[w] if W else calm, w0, wh, w1, xu,
+                    k1, k2, k3, k4, xs)
     return out
+
+
+@_jit
+def _tracker_row(x, plan_x, plan_u, gains_t, xi, first, limit, climb, lower, upper, dt, u,
+                 xi_next, seen, product):
+    """The tracker's law (:func:`tracker_law`) for one row: ``u`` (4,) and ``xi_next`` (3,)
+    from ``x`` (17,) and ``xi`` (3,, not read when ``first``); ``seen`` (20,) and
+    ``product`` (4,) are scratch."""
+    for i in range(_NSTATES):
+        seen[i] = x[i] - plan_x[i]
+    for i in range(3):
+        seen[_NSTATES + i] = 0.0 if first else xi[i]
+    n, e, d = seen[14], seen[15], seen[16]
+    norm = math.sqrt(n * n + e * e)
+    if norm != norm:
+        scale = norm
+    else:
+        scale = min(1.0, limit / max(norm, 1e-300))
+    seen[14], seen[15] = n * scale, e * scale
+    if d == d:
+        seen[16] = min(max(d, -climb), climb)
+    for j in range(_NINPUTS):
+        product[j] = 0.0
+    for i in range(_NSTATES + 3):
+        for j in range(_NINPUTS):
+            product[j] += seen[i] * gains_t[i, j]
+    free = True
+    for j in range(_NINPUTS):
+        wanted = plan_u[j] - product[j]
+        clipped = min(max(wanted, lower[j]), upper[j]) if wanted == wanted else wanted
+        u[j] = clipped
+        free = free and clipped == wanted
+    gate = 1.0 if free else 0.0
+    for i in range(3):
+        xi_next[i] = seen[_NSTATES + i] + gate * (dt * seen[14 + i])
 
 
 @_jit
@@ -196,42 +243,133 @@ def tracker_law(x, plan_x, plan_u, gains_t, xi, first, limit, climb, lower, uppe
     u = np.empty((S, _NINPUTS))
     xi_next = np.empty((S, 3))
     seen, product = np.empty(_NSTATES + 3), np.empty(_NINPUTS)
+    none = np.zeros(3)
     for s in range(S):
-        for i in range(_NSTATES):
-            seen[i] = x[s, i] - plan_x[i]
-        for i in range(3):
-            seen[_NSTATES + i] = 0.0 if first else xi[s, i]
-        n, e, d = seen[14], seen[15], seen[16]
-        norm = math.sqrt(n * n + e * e)
-        if norm != norm:
-            scale = norm
-        else:
-            scale = min(1.0, limit / max(norm, 1e-300))
-        seen[14], seen[15] = n * scale, e * scale
-        if d == d:
-            seen[16] = min(max(d, -climb), climb)
-        for j in range(_NINPUTS):
-            product[j] = 0.0
-        for i in range(_NSTATES + 3):
-            for j in range(_NINPUTS):
-                product[j] += seen[i] * gains_t[i, j]
-        free = True
-        for j in range(_NINPUTS):
-            wanted = plan_u[j] - product[j]
-            clipped = min(max(wanted, lower[j]), upper[j]) if wanted == wanted else wanted
-            u[s, j] = clipped
-            free = free and clipped == wanted
-        gate = 1.0 if free else 0.0
-        for i in range(3):
-            xi_next[s, i] = seen[_NSTATES + i] + gate * (dt * seen[14 + i])
+        _tracker_row(x[s], plan_x, plan_u, gains_t, none if first else xi[s], first, limit,
+                     climb, lower, upper, dt, u[s], xi_next[s], seen, product)
     return u, xi_next
+
+
+@_jit
+def _scratch():
+    """The work rows of one flight's samples: ``xu`` (18,), ``k1 .. k4``, ``xs`` (17,),
+    ``w0, wh, w1`` (3,)."""
+    return (np.empty(_NSTATES + 1), np.empty(_NSTATES), np.empty(_NSTATES), np.empty(_NSTATES),
+            np.empty(_NSTATES), np.empty(_NSTATES), np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+@_jit
+def _fly_sample(coef, rows, cols, g, x, u, h, substeps, start, slope, k, threshold, work):
+    """Sample ``k`` of a flight in place (``x`` (17,), ``u`` (4,) held), with the wind of
+    :func:`fly_paper_law`; whether every state is still within ``threshold`` (False for a
+    NaN)."""
+    xu, k1, k2, k3, k4, xs, w0, wh, w1 = work
+    W = start.shape[0]
+    w = k if W > 1 else 0
+    if W:
+        _sample_row(coef[0], rows, cols, g[0], x, u, h, substeps, True, start[w], slope[w],
+                    w0, wh, w1, xu, k1, k2, k3, k4, xs)
+    else:
+        _sample_row(coef[0], rows, cols, g[0], x, u, h, substeps, False, w0, w0, w0, wh, w1,
+                    xu, k1, k2, k3, k4, xs)
+    for i in range(_NSTATES):
+        if not abs(x[i]) <= threshold:
+            return False
+    return True
+
+
+@_jit
+def fly_paper_law(coef, rows, cols, g, x0, h, substeps, start, slope, threshold, k0, xyz, keT,
+                  kxT, saturate, lower, upper, dt, position, velocity, states, inputs):
+    """One flight of the paper's law (:class:`r50lib.controller.PaperLaw`) on one model.
+
+    At sample k (the law's sample ``k0 + k``) the law integrates the body velocities
+    ``u, v, w`` into its position by the trapezoidal rule (from the measured N, E, D at
+    its sample 0), ``u_k = -(xyz_k - position) keT - x[:14] kxT`` (eq. 33, ``keT`` =
+    ``(eta K_e)^T`` (3, 4), ``kxT`` = ``K_x^T`` (14, 4)), clipped to ``lower, upper``
+    when ``saturate`` (eq. 56; a NaN stays); then :func:`_fly_sample`. The wind of
+    sample k is row k of ``start`` and ``slope`` ((W, 3): W = 0 calm, 1 constant, or one
+    per sample). ``states`` (N + 1, 17) and ``inputs`` (N, 4) are filled from the start
+    (NaN in, left so after a divergence: a state beyond ``threshold`` or NaN stops the
+    flight after its sample). ``position``, ``velocity`` (3,) are the law's before the
+    flight (not read when ``k0`` = 0).
+
+    Returns the samples flown, the last state (17,), and the law's position and velocity
+    after its last sample.
+    """
+    work = _scratch()
+    x = x0.copy()
+    states[0] = x
+    pos, vel = position.copy(), velocity.copy()
+    flown = 0
+    for k in range(inputs.shape[0]):
+        n = k0 + k
+        for i in range(3):
+            v = x[_IU] if i == 0 else (x[_IV] if i == 1 else x[_IW])
+            if n == 0:
+                pos[i] = x[14 + i]
+            else:
+                pos[i] = pos[i] + (0.5 * dt) * (vel[i] + v)
+            vel[i] = v
+        u = inputs[k]
+        for j in range(_NINPUTS):
+            total = 0.0
+            for i in range(3):
+                total += -(xyz[n, i] - pos[i]) * keT[i, j]
+            feedback = 0.0
+            for i in range(14):
+                feedback += x[i] * kxT[i, j]
+            value = total - feedback
+            if saturate and value == value:
+                value = min(max(value, lower[j]), upper[j])
+            u[j] = value
+        flown = k + 1
+        if not _fly_sample(coef, rows, cols, g, x, u, h, substeps, start, slope, k, threshold,
+                           work):
+            break
+        states[k + 1] = x
+    return flown, x, pos, vel
+
+
+@_jit
+def fly_tracker(coef, rows, cols, g, x0, h, substeps, start, slope, threshold, k0, plan_x,
+                plan_u, gains_t, xi, limit, climb, lower, upper, dt, states, inputs):
+    """One flight of the flight-worthy tracker (:class:`r50lib.tracker.Tracker`) on one model.
+
+    At sample k (the tracker's sample ``k0 + k``) the law of :func:`tracker_law` (its
+    plan and gain of that sample, ``plan_x`` (steps, 17), ``plan_u`` (steps, 4),
+    ``gains_t`` (steps, 20, 4)), then :func:`_fly_sample`; the wind, ``states``,
+    ``inputs`` and the divergence stop as for :func:`fly_paper_law`. ``xi`` (3,) is the
+    integral before the flight (not read when ``k0`` = 0).
+
+    Returns the samples flown, the last state (17,) and the integral after the last sample.
+    """
+    work = _scratch()
+    seen, product = np.empty(_NSTATES + 3), np.empty(_NINPUTS)
+    x = x0.copy()
+    states[0] = x
+    now, after = xi.copy(), np.empty(3)
+    flown = 0
+    for k in range(inputs.shape[0]):
+        n = k0 + k
+        u = inputs[k]
+        _tracker_row(x, plan_x[n], plan_u[n], gains_t[n], now, n == 0, limit, climb, lower,
+                     upper, dt, u, after, seen, product)
+        now, after = after, now
+        flown = k + 1
+        if not _fly_sample(coef, rows, cols, g, x, u, h, substeps, start, slope, k, threshold,
+                           work):
+            break
+        states[k + 1] = x
+    return flown, x, now
 
 
 def probe() -> None:
     """Every kernel on one row of a model with one zero coefficient, calm and in a zero
     wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
     x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``; and the tracker's law on a
-    unit gain, where the error limit acts."""
+    unit gain, where the error limit acts; and two samples of that fall flown by each
+    law with a zero gain."""
     coef, rows, cols, g = np.zeros((1, 1)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1)
     x, u, h = np.zeros((1, _NSTATES)), np.zeros((1, _NINPUTS)), 0.5
     calm, wind = np.zeros((0, 3)), np.zeros((1, 3))
@@ -253,4 +391,27 @@ def probe() -> None:
                           np.ones(_NINPUTS), h)
     if not (law[0, 0] == -0.5 and law[0, 1] == 0.5 and xi[0, 0] == h and xi[0, 1] == 0.0):
         raise RuntimeError("the probe's tracker law is wrong")
+    # Whole flights of two samples of the free fall, each law with a zero gain (u = 0):
+    # the paper's law integrates u = 0, then -g h, into its position (trapezoidal rule),
+    # and the tracker integrates the 3 ft north of its plan, less the g t^2 / 2 the hover
+    # thrust (along the body's z axis, now pointing south) carries it south.
+    x[0, 14] = 0.0
+    states, inputs = np.full((3, _NSTATES), np.nan), np.full((2, _NINPUTS), np.nan)
+    flown, _, position, _ = fly_paper_law(coef, rows, cols, g, x[0], h, 1, calm, calm, 1e9, 0,
+                                          np.zeros((2, 3)), np.zeros((3, _NINPUTS)),
+                                          np.zeros((14, _NINPUTS)), True, -np.ones(_NINPUTS),
+                                          np.ones(_NINPUTS), h, np.zeros(3), np.zeros(3),
+                                          states, inputs)
+    plan_x = np.zeros((2, _NSTATES))
+    plan_x[:, 14] = -3.0
+    later = np.full((3, _NSTATES), np.nan), np.full((2, _NINPUTS), np.nan)
+    done, _, xi = fly_tracker(coef, rows, cols, g, x[0], h, 1, wind, wind, 1e9, 0, plan_x,
+                              np.zeros((2, _NINPUTS)), np.zeros((2, _NSTATES + 3, _NINPUTS)),
+                              np.zeros(3), 10.0, 0.5, -np.ones(_NINPUTS), np.ones(_NINPUTS), h,
+                              *later)
+    if not (flown == done == 2 and np.all(inputs == 0.0) and position[0] == -0.5 * h * h
+            and np.allclose(states[1:, 16], [0.5 * h * h, 2.0 * h * h], rtol=1e-12, atol=0.0)
+            and np.allclose(later[0][1:, 16], states[1:, 16], rtol=1e-12, atol=0.0)
+            and abs(xi[0] - h * (6.0 - 0.5 * h * h)) < 1e-12):
+        raise RuntimeError("the probe's flights are wrong")
 

@@ -191,6 +191,40 @@ class Controller:
         self._next = k + 1
         return k
 
+    def _next_samples(self, t: np.ndarray) -> int | None:
+        """The sample ``k`` of ``t[0]`` when the times ``t[:-1]`` are this controller's next
+        samples in order, each as :meth:`_sample` accepts it (so that a flight may run
+        them in one compiled call); None otherwise (a flight then calls the controller
+        sample by sample, which refuses the first wrong time)."""
+        times = t[:-1]
+        k0 = self._next
+        if times.size == 0 or k0 + times.size > self.steps:
+            return None
+        k = np.arange(k0, k0 + times.size)
+        if not (np.array_equal(np.rint((times - self.t0) / self.dt), k)
+                and np.all(np.abs(self.t0 + k * self.dt - times) <= 1e-6 * self.dt)):
+            return None
+        return k0
+
+    def _fly_compiled(self, kernels, model, t, x0, h, substeps, start, slope, threshold,
+                      states, inputs) -> tuple[int, np.ndarray] | None:
+        """A whole flight of :func:`r50lib.flight.integrate` in one compiled call
+        (:mod:`r50lib._truth_kernel`), for a controller whose law is compiled there.
+
+        ``model`` is ``R50._sparse``; ``x0`` (17,); ``h`` and ``substeps`` the RK4 steps
+        of a sample; ``start``, ``slope`` (W, 3) the wind (W = 0 calm, 1 constant, or one
+        per sample); ``threshold`` the divergence stop; ``states`` (N + 1, 17) and
+        ``inputs`` (N, 4), full of NaN, are filled as the flight goes. The controller's
+        state afterwards is the one the samples called one by one leave.
+
+        Returns
+        -------
+        (int, (17,) numpy.ndarray) or None
+            The samples flown and the last state; None when this controller has no
+            compiled law or cannot fly ``t`` in one call (nothing is done).
+        """
+        return None
+
     def _common(self) -> dict:
         return {"format": _FORMAT, "format_version": FORMAT_VERSION, "kind": self.kind,
                 "label": self.label, "dt": self.dt,
@@ -251,6 +285,7 @@ class PaperLaw(Controller):
         self._ke = self.K[:, :3] * self.eta
         self._kx = self.K[:, 3:]
         self._keT, self._kxT = self._ke.T, self._kx.T
+        self._kernel_gains = (np.ascontiguousarray(self._keT), np.ascontiguousarray(self._kxT))
         self._position = None
         self._velocity = None
 
@@ -276,6 +311,22 @@ class PaperLaw(Controller):
         if self.bounds == "saturate":
             u = np.minimum(np.maximum(u, self.lower), self.upper)
         return u
+
+    def _fly_compiled(self, kernels, model, t, x0, h, substeps, start, slope, threshold,
+                      states, inputs):
+        """:meth:`Controller._fly_compiled`: the law of :meth:`__call__` flown in
+        :func:`r50lib._truth_kernel.fly_paper_law`."""
+        k0 = self._next_samples(t)
+        if k0 is None or (k0 and np.shape(self._position) != (3,)):
+            return None
+        before = (np.zeros(3), np.zeros(3)) if k0 == 0 else (
+            np.array(self._position, float), np.array(self._velocity, float))
+        flown, x, self._position, self._velocity = kernels.fly_paper_law(
+            *model, x0, h, substeps, start, slope, threshold, k0,
+            np.ascontiguousarray(self.xyz), *self._kernel_gains, self.bounds == "saturate",
+            self.lower, self.upper, self.dt, *before, states, inputs)
+        self._next = k0 + flown
+        return flown, x
 
     def sampled_model(self, heli: R50) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The pieces of :meth:`sampled_loop` before it is closed.

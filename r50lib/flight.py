@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from typing import ClassVar
@@ -47,6 +46,7 @@ from .frames import UP, wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
 from .model import INPUT_NAMES, NINPUTS, STATE_INDEX, VELOCITY_INDEX
 from .nonlinear import NL_STATE_NAMES, NSTATES, POSITION_INDEX, R50
+from .sampled import _kernel as _step_kernel
 from .sampled import rk4_sample, rk4_step, runs_compiled
 from .tracking import TrackingDesign
 from .trajectories import Reference
@@ -154,12 +154,13 @@ def min_substeps(heli, dt) -> int:
     return max(1, math.ceil(dt * fastest_mode(heli) / RK4_RADIUS - 1e-9))
 
 
-def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> tuple[str, Callable] | None:
-    """The wind over each sample of the grid ``t``: None (calm), ``("linear", at)`` with
-    ``at(k)`` the wind at the start of sample k and its change over it (a constant or a
-    record on the grid, linear in time in between: :func:`r50lib.sampled.rk4_sample`), or
-    ``("stages", stages)`` with ``stages(k, j, m)`` the wind at the three RK4 stage times
-    of substep j of m of sample k (a callable, evaluated there).
+def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> tuple | None:
+    """The wind over each sample of the grid ``t``: None (calm), ``("linear", at, rows)``
+    with ``at(k)`` the wind at the start of sample k and its change over it (a constant or
+    a record on the grid, linear in time in between: :func:`r50lib.sampled.rk4_sample`)
+    and ``rows`` those as two arrays (W, ...) with the sample first (W = 1 for a
+    constant), or ``("stages", stages, None)`` with ``stages(k, j, m)`` the wind at the
+    three RK4 stage times of substep j of m of sample k (a callable, evaluated there).
 
     ``wind`` is None, a constant (3,), an array on the grid ``t`` ((N+1, 3), or
     (S, N+1, 3) for a batch) or a callable ``wind(t)`` returning (3,) or (S, 3).
@@ -186,11 +187,11 @@ def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> tuple[str, Ca
             t0 = float(t[k]) + dt * j / m
             return at(t0), at(t0 + 0.5 * dt / m), at(t0 + dt / m)
 
-        return "stages", stages
+        return "stages", stages, None
     arr = as_finite_array(wind, "wind")
     if arr.shape == (3,):
         still = np.zeros(3)
-        return "linear", lambda k: (arr, still)
+        return "linear", lambda k: (arr, still), (arr[None], still[None])
     grid_shapes = [(n, 3)] + ([batch[:1] + (n, 3)] if batch else [])
     if arr.shape not in grid_shapes:
         raise ValueError(f"wind must be None, a constant (3,), an array on the flight's grid "
@@ -198,7 +199,7 @@ def _wind_schedule(wind, t: np.ndarray, batch: tuple[int, ...]) -> tuple[str, Ca
                          f"got shape {arr.shape}")
     grid = np.ascontiguousarray(np.moveaxis(arr, -2, 0))     # (N+1, ..., 3)
     slope = np.diff(grid, axis=0)
-    return "linear", lambda k: (grid[k], slope[k])
+    return "linear", lambda k: (grid[k], slope[k]), (grid, slope)
 
 
 def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=None, *,
@@ -260,7 +261,17 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         states = np.full((steps + 1,) + x.shape, np.nan)
         inputs = np.full((steps,) + batch + (NINPUTS,), np.nan)
         states[0] = x
-    kind, over = schedule if schedule is not None else ("linear", None)
+    kind, over, rows = schedule if schedule is not None else ("linear", None, (_CALM, _CALM))
+    if not batch and kind == "linear" and compiled:
+        flown = _fly_compiled(truth, controller, t, x, h, substeps, rows)
+        if flown is not None:
+            states, inputs, x, done = flown
+            if keep:
+                return states, inputs
+            for k in range(done):
+                observer(k, states[k], inputs[k])
+            observer(steps, x, None)
+            return x
     with np.errstate(over="ignore", invalid="ignore"), threadpool_limits(limits=1, user_api="blas"):
         for k in range(steps):
             u = np.asarray(controller(float(t[k]), x), float)
@@ -286,6 +297,29 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         return states, inputs
     observer(steps, x, None)
     return x
+
+_CALM = np.zeros((0, 3))
+
+
+def _fly_compiled(truth: R50, controller, t, x0, h, substeps, wind):
+    """One flight of :func:`integrate` in one compiled call, when the controller's law is
+    compiled (``controller._fly_compiled``, :meth:`r50lib.controller.Controller.
+    _fly_compiled`): ``(states, inputs, last state, samples flown)``, or None (nothing
+    done) for a controller without one."""
+    fly_compiled = getattr(controller, "_fly_compiled", None)
+    if fly_compiled is None:
+        return None
+    steps = t.size - 1
+    states = np.full((steps + 1, NSTATES), np.nan)
+    inputs = np.full((steps, NINPUTS), np.nan)
+    start, slope = (np.ascontiguousarray(w, dtype=float) for w in wind)
+    flown = fly_compiled(_step_kernel(truth), truth._sparse, t, np.ascontiguousarray(x0),
+                         h, substeps, start, slope, DIVERGENCE_THRESHOLD, states, inputs)
+    if flown is None:
+        return None
+    done, x = flown
+    return states, inputs, x, done
+
 
 # ---------------------------------------------------------------------------------
 # Results.

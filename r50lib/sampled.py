@@ -124,8 +124,14 @@ def runs_compiled(heli, compiled: bool | None = None) -> bool:
     ValueError
         ``compiled`` not True, False or None, or True without the kernels.
     """
+    return _kernel(heli, compiled) is not None
+
+
+def _kernel(heli, compiled: bool | None = None):
+    """The kernel module (:mod:`r50lib._truth_kernel`) where the steps of ``heli`` run in
+    it, for ``compiled`` as :func:`runs_compiled` takes it; else None."""
     kernel = _KERNELS.module(compiled)
-    return kernel is not None and isinstance(heli, R50)
+    return kernel if isinstance(heli, R50) else None
 
 
 def _load_kernel():

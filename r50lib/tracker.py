@@ -364,6 +364,22 @@ class Tracker(Controller):
         self._xi = xi + free * (self.dt * seen[POSITION_INDEX])
         return u
 
+    def _fly_compiled(self, kernels, model, t, x0, h, substeps, start, slope, threshold,
+                      states, inputs):
+        """:meth:`r50lib.controller.Controller._fly_compiled`: the law of :meth:`_one`
+        flown in :func:`r50lib._truth_kernel.fly_tracker`."""
+        k0 = self._next_samples(t)
+        if k0 is None or (k0 and np.shape(self._xi) != (3,)):
+            return None
+        xi = np.zeros(3) if k0 == 0 else np.array(self._xi, float)
+        limit, climb = self._limits
+        flown, x, self._xi = kernels.fly_tracker(
+            *model, x0, h, substeps, start, slope, threshold, k0,
+            np.ascontiguousarray(self.plan_x), np.ascontiguousarray(self.plan_u), self._gains_t,
+            xi, limit, climb, self.lower, self.upper, self.dt, states, inputs)
+        self._next = k0 + flown
+        return flown, x
+
     def _to_dict(self) -> dict:
         return {**self._common(), "feedforward": self.feedforward,
                 "heading_mode": self.heading_mode,

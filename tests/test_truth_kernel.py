@@ -313,3 +313,143 @@ def test_without_numba_the_reference_path_flies_the_same_and_says_so_once(variab
         assert "compiled=True needs the compiled kernels" in out["refused"]
     else:
         assert out["notes"] == [] and out["refused"] == "no"
+
+
+def _law_state(ctl):
+    """What a controller keeps between samples: its sample counter and its integrals."""
+    if isinstance(ctl, tracker.Tracker):
+        return ctl._next, [None if ctl._xi is None else np.array(ctl._xi)]
+    return ctl._next, [None if v is None else np.array(v) for v in (ctl._position, ctl._velocity)]
+
+
+def _same_law_state(got, want, atol):
+    assert got[0] == want[0]
+    for a, b in zip(got[1], want[1], strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=atol)
+
+
+def _hop_laws(hop_tracker):
+    """The tracker and the paper's law, unbounded and saturated by eq. 56 (Case 3 weights on
+    the hover model, whose inputs leave the limits)."""
+    hover = tracking.design(model.r50("hover"), eta=5, Q=1, R=1)
+    return {"tracker": hop_tracker,
+            "paper": controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), HOP),
+            "paper_saturated": controller.paper_law(hover, HOP, bounds="saturate")}
+
+
+@pytest.mark.parametrize("law", ["tracker", "paper", "paper_saturated"])
+def test_a_whole_compiled_flight_is_the_reference_flown_sample_by_sample(hop_tracker, law):
+    """:func:`r50lib.flight.integrate` flies a controller with a compiled law in one call
+    (its ``_fly_compiled``): calm, a constant wind, a record on the grid, several substeps,
+    with an observer; the same states, inputs and controller state as the NumPy samples."""
+    ctl = _hop_laws(hop_tracker)[law]
+    x0 = controller.hover_start(HOP) + np.r_[np.zeros(14), 0.4, -0.3, 0.2]
+    t = HOP.t
+    gust = np.column_stack([2.0 * np.sin(t), np.cos(0.5 * t), 0.2 * t])
+    saturated = 0
+    for kw in ({}, {"wind": [0.0, 6.0, -1.0]}, {"wind": gust}, {"substeps": 3}):
+        got, u_got = _fly(ctl, HELI, x0, True, **kw)
+        after = _law_state(ctl)
+        want, u_want = _fly(ctl, HELI, x0, False, **kw)
+        assert np.isfinite(got).all()
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(u_got, u_want, rtol=0, atol=1e-10)
+        _same_law_state(after, _law_state(ctl), 1e-9)
+        saturated += int(((u_got == ctl.lower) | (u_got == ctl.upper)).any(axis=1).sum())
+        seen = []
+        ctl.reset()
+        last = flight.integrate(HELI, ctl, t, x0, compiled=True,
+                                observer=lambda k, x, u, seen=seen: seen.append((k, x.copy(), u)),
+                                **kw)
+        assert [k for k, _, _ in seen] == list(range(t.size))
+        np.testing.assert_array_equal(np.array([x for _, x, _ in seen]), got)
+        np.testing.assert_array_equal(np.array([u for _, _, u in seen[:-1]]), u_got)
+        assert seen[-1][2] is None and np.array_equal(last, got[-1])
+    assert (saturated > 0) is (law != "paper")     # the bounded laws meet their limits
+
+
+@pytest.mark.parametrize("law", ["tracker", "paper", "paper_saturated"])
+def test_one_compiled_sample_is_the_reference_to_rounding(hop_tracker, law):
+    """A flight of one sample from random states far from the plan, the controller part
+    way along its plan with its integrals set: the law's branches (error limits, inputs on
+    their limits, the integral frozen) each to 1e-12 relative."""
+    rng = np.random.default_rng(11)
+    ctl = _hop_laws(hop_tracker)[law]
+    branches = set()
+    for trial in range(60):
+        k = int(rng.integers(0, HOP.t.size - 1))
+        x = ctl.reference_position[k] * [1, 1, -1]
+        near = trial % 3 == 0
+        x0 = np.r_[_states(rng)[:14] * (0.002 if near or trial % 2 else 0.05),
+                   x + rng.normal(scale=0.05 if near else 1.0, size=3)]
+        if law == "tracker" and near:
+            x0[:14] += ctl.plan_x[k, :14]
+        memory = ([rng.normal(scale=0.3, size=3)] if law == "tracker" else
+                  [x + rng.normal(size=3), rng.normal(size=3)])
+        if near and law == "tracker":
+            memory = [0.01 * memory[0]]
+        runs = []
+        for compiled in (True, False):
+            ctl.reset()
+            ctl._next = k
+            if k and law == "tracker":
+                ctl._xi = memory[0].copy()
+            elif k:
+                ctl._position, ctl._velocity = memory[0].copy(), memory[1].copy()
+            states, u = flight.integrate(HELI, ctl, HOP.t[k:k + 2], x0, compiled=compiled)
+            runs.append((states, u, _law_state(ctl)))
+        (x_c, u_c, s_c), (x_r, u_r, s_r) = runs
+        _close(x_c, x_r)
+        _close(u_c, u_r)
+        assert s_c[0] == s_r[0] == k + 1
+        for a, b in zip(s_c[1], s_r[1], strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+        clipped = bool(((u_r == ctl.lower) | (u_r == ctl.upper)).any())
+        branches.add(("clipped" if clipped else "free",
+                      law == "tracker" and bool(np.hypot(*(x0[14:16] - ctl.plan_x[k, 14:16]))
+                                                > ctl.error_limit[0])))
+    wanted = {"tracker": {("free", False), ("clipped", True), ("free", True)},
+              "paper": {("free", False)}, "paper_saturated": {("clipped", False)}}[law]
+    assert wanted <= branches
+
+
+def test_a_compiled_flight_stops_where_the_reference_stops():
+    """A law that diverges (the Case 3 gain with its sign turned), one whose input is NaN
+    at once (an infinite gain on a zero error), and one beyond the threshold in the first
+    sample: both paths stop after the same sample, NaN from there on, and leave the
+    controller at the same sample."""
+    design = tracking.design(model.r50("hover"), eta=5, Q=1, R=1)
+    x0 = controller.hover_start(HOP) + np.r_[0.5, np.zeros(16)]
+    turned = controller.paper_law(design, HOP)
+    turned.K, turned._ke, turned._kx = -turned.K, -turned._ke, -turned._kx
+    turned._keT, turned._kxT = turned._ke.T, turned._kx.T
+    turned._kernel_gains = (np.ascontiguousarray(turned._keT), np.ascontiguousarray(turned._kxT))
+    nan = controller.paper_law(design, HOP, bounds="saturate")
+    nan._kernel_gains = (np.full((3, 4), np.inf), nan._kernel_gains[1])
+    nan._keT = nan._kernel_gains[0]
+    huge = controller.paper_law(design, HOP)
+    huge._kernel_gains = tuple(1e12 * g for g in huge._kernel_gains)
+    huge._keT, huge._kxT = huge._kernel_gains
+    stops = []
+    for law in (turned, nan, huge):
+        runs = [_fly(law, HELI, x0, compiled) + (law._next,) for compiled in (True, False)]
+        (x_c, u_c, n_c), (x_r, u_r, n_r) = runs
+        lost = [int(np.flatnonzero(np.isnan(x).any(axis=1))[0]) for x in (x_c, x_r)]
+        assert lost[0] == lost[1] == n_c == n_r < HOP.t.size - 1
+        assert np.isnan(x_c[lost[0]:]).all() and np.isnan(u_c[lost[0]:]).all()
+        np.testing.assert_allclose(x_c[:lost[0]], x_r[:lost[0]], rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(np.isnan(u_c), np.isnan(u_r))
+        stops.append(lost[0])
+    assert stops[0] > 10 and stops[1] == stops[2] == 1
+
+
+def test_times_other_than_the_controllers_samples_fly_sample_by_sample(hop_tracker):
+    """A grid the controller is not planned for is flown sample by sample (the compiled
+    flight declines it), so the controller refuses it at its first wrong time, as before."""
+    t = HOP.t.copy()
+    t[40:] += 0.5 * DT
+    for law in _hop_laws(hop_tracker).values():
+        law.reset()
+        with pytest.raises(ValueError, match=r"expects its next sample t = 0\.4 s \(k = 40\)"):
+            flight.integrate(HELI, law, t, controller.hover_start(HOP), compiled=True)
+        assert law._next == 40
