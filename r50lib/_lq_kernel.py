@@ -1,4 +1,4 @@
-"""Compiled time-varying Riccati recursion of the preview LQ solution, with numba.
+"""Compiled time-varying Riccati recursion of the preview LQ solution, and its rollout, with numba.
 
 The backward recursion of :func:`r50lib.lq.preview_lq` (its module docstring gives the
 problem) runs here as one compiled loop over the stages, so that a stage costs its
@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["probe", "backward"]
+__all__ = ["probe", "backward", "rollout"]
 
 _jit = _numba.jit
 
@@ -137,10 +137,49 @@ def backward(Phi, Gamma, w, Q, R, K, u_ff, P, s):
                 Pnew[i, j] = Pnew[j, i] = 0.5 * ((Q[i, j] + M[i, j]) + (Q[j, i] + M[j, i]))
 
 
+@_jit
+def rollout(Phi, Gamma, w, K, u_ff, K_end, x_target, u_target, x0, x, u):
+    """The solution rolled out from ``x0`` along its linearization about the target
+    (:meth:`r50lib.lq.PreviewLQ.rollout`): ``x`` (n + 1, nx) and ``u`` (n + 1, nu) filled
+    with ``u_k = u_target_k + u_ff_k - K_k dx_k`` (``u_n`` with ``K_end`` and no
+    feedforward), ``dx_k+1 = Phi_k dx_k + Gamma_k (u_k - u_target_k) + w_k`` and
+    ``x_k = x_target_k + dx_k``, ``dx_0 = x0 - x_target_0``."""
+    n = w.shape[0]
+    nx, nu = Gamma.shape[1], Gamma.shape[2]
+    dx, nxt, du = np.empty(nx), np.empty(nx), np.empty(nu)
+    for i in range(nx):
+        dx[i] = x0[i] - x_target[0, i]
+        x[0, i] = x_target[0, i] + dx[i]
+    for k in range(n):
+        for j in range(nu):
+            v = 0.0
+            for i in range(nx):
+                v += K[k, j, i] * dx[i]
+            u[k, j] = u_target[k, j] + u_ff[k, j] - v
+            du[j] = u[k, j] - u_target[k, j]
+        for i in range(nx):
+            a = 0.0
+            for c in range(nx):
+                a += Phi[k, i, c] * dx[c]
+            b = 0.0
+            for j in range(nu):
+                b += Gamma[k, i, j] * du[j]
+            nxt[i] = a + b + w[k, i]
+        for i in range(nx):
+            dx[i] = nxt[i]
+            x[k + 1, i] = x_target[k + 1, i] + dx[i]
+    for j in range(nu):
+        v = 0.0
+        for i in range(nx):
+            v += K_end[j, i] * dx[i]
+        u[n, j] = u_target[n, j] - v
+
+
 def probe() -> None:
     """One stage of ``x_k+1 = x_k + u_k + w`` with ``Q = R = 1`` from the discrete ARE of
     ``Phi = Gamma = 1``, ``P_1 = (1 + sqrt 5) / 2``, ``s_1 = 0``: by hand, ``K_0 = P_1 /
-    (1 + P_1)``, ``u_ff_0 = -K_0 w``, ``s_0 = (1 - K_0) P_1 w``, ``P_0 = 1 + (1 - K_0) P_1``."""
+    (1 + P_1)``, ``u_ff_0 = -K_0 w``, ``s_0 = (1 - K_0) P_1 w``, ``P_0 = 1 + (1 - K_0) P_1``;
+    and that stage rolled out from ``x_0 = 1``."""
     one, w = np.ones((2, 1, 1)), 0.3
     P, s = np.zeros((2, 1, 1)), np.zeros((2, 1))
     P[1, 0, 0] = P1 = 0.5 * (1.0 + math.sqrt(5.0))
@@ -151,4 +190,13 @@ def probe() -> None:
     if not np.allclose(got, [K0, -K0 * w, (1.0 - K0) * P1 * w, 1.0 + (1.0 - K0) * P1],
                        rtol=1e-12, atol=0.0):
         raise RuntimeError("the probe's one-stage solution is wrong")
+    # Rolled out from x0 = 1 about a zero target: u_0 = u_ff_0 - K_0, x_1 = 1 + u_0 + w,
+    # u_1 = -K_end x_1.
+    x, u = np.empty((2, 1)), np.empty((2, 1))
+    rollout(one, one, np.full((1, 1), w), K, u_ff, np.full((1, 1), 0.5), np.zeros((2, 1)),
+            np.zeros((2, 1)), np.ones(1), x, u)
+    u0 = -K0 * w - K0
+    if not np.allclose([x[0, 0], u[0, 0], x[1, 0], u[1, 0]],
+                       [1.0, u0, 1.0 + u0 + w, -0.5 * (1.0 + u0 + w)], rtol=1e-12, atol=0.0):
+        raise RuntimeError("the probe's rollout is wrong")
 

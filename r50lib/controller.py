@@ -1,8 +1,9 @@
 """The controllers of the truth model: their interface, JSON files, and the paper's law.
 
-Every controller is flown on the quasi-nonlinear R-50 (:mod:`r50lib.nonlinear`) by
-:func:`r50lib.flight.fly` and judged in the inertial frame; its design model is a
-different, linear one.
+The module holds one concept, the controller of the truth model: its interface, its
+file, and the paper's law as one. Every controller is flown on the quasi-nonlinear
+R-50 (:mod:`r50lib.nonlinear`) by :func:`r50lib.flight.fly` and judged in the inertial
+frame; its design model is a different, linear one.
 
 **The controller interface.** A controller is any object with
 
@@ -25,9 +26,12 @@ different, linear one.
   choices), so that a controller it returns flies within its own bounds.
 
 :class:`Controller` is the base the controllers of r50lib share (the sample clock,
-the bounds, the JSON file). Each subclass has a ``kind``, written in its file, by which
-:func:`load` finds the class again in :data:`KINDS`, the table of every kind (the
-paper's law here, :class:`r50lib.tracker.Tracker`, :class:`r50lib.mpc_tracker.MPCTracker`);
+the bounds, the JSON file, and a whole flight in one compiled call where the law is
+compiled, :meth:`Controller._fly_compiled`: the paper's law and the flight-worthy
+tracker; :func:`r50lib.flight.integrate` calls any other controller sample by sample).
+Each subclass has a ``kind``, written in its file, by which :func:`load` finds the class
+again in :data:`KINDS`, the table of every kind (the paper's law here,
+:class:`r50lib.tracker.Tracker`, :class:`r50lib.mpc_tracker.MPCTracker`);
 :func:`load` imports the class's module when it reads a file of that kind, so a file of
 any kind loads in a fresh interpreter.
 

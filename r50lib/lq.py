@@ -29,10 +29,11 @@ design (both read the maxima with :func:`r50lib.tracking.acceptable_maxima`).
 ``dx_k+1 = Phi_k dx_k + Gamma_k du_k + w_k`` (``w_k`` what the moving target asks beyond
 trim), the time-varying Riccati recursion backward from the discrete ARE of the last
 stage (:func:`r50lib.riccati.dlqr`) and its costate recursion for ``w``: the feedback
-gains, the feedforward and the optimal cost-to-go at every stage. The recursion runs
-compiled (:mod:`r50lib._lq_kernel`, numba, imported at the first solution: ``import
-r50lib`` does not load numba) when numba runs here; the NumPy loop of this module is its
-reference, which it equals to rounding.
+gains, the feedforward and the optimal cost-to-go at every stage; rolled out from a start
+(:meth:`PreviewLQ.rollout`), the states and inputs it plans. The recursion and the rollout
+run compiled (:mod:`r50lib._lq_kernel`, numba, imported at the first solution: ``import
+r50lib`` does not load numba) when numba runs here; the NumPy loops of this module are
+their reference, which they equal to rounding.
 """
 
 from __future__ import annotations
@@ -136,6 +137,51 @@ class PreviewLQ(NamedTuple):
     P: np.ndarray
     s: np.ndarray
     K_end: np.ndarray
+
+    def rollout(self, Phi, Gamma, w, x_target, u_target, x0, *,
+                compiled: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The solution rolled out from ``x0`` along the linearization it was solved on,
+        about the target sequence it linearizes: the states and inputs it plans.
+
+        ``u_k = u_target_k + u_ff_k - K_k dx_k`` (``u_n = u_target_n - K_end dx_n``),
+        ``dx_k+1 = Phi_k dx_k + Gamma_k (u_k - u_target_k) + w_k``, ``x_k = x_target_k +
+        dx_k`` from ``dx_0 = x0 - x_target_0``; unclipped.
+
+        Parameters
+        ----------
+        Phi, Gamma, w : numpy.ndarray
+            As :func:`preview_lq` took them: (n + 1, nx, nx), (n + 1, nx, nu), (n, nx).
+        x_target : (n + 1, nx) numpy.ndarray
+        u_target : (n + 1, nu) numpy.ndarray
+        x0 : (nx,) array_like
+        compiled : bool, optional
+            As for :func:`preview_lq`: in the compiled kernel (:mod:`r50lib._lq_kernel`)
+            or the NumPy loop (the reference), which agree to rounding.
+
+        Returns
+        -------
+        x : (n + 1, nx) numpy.ndarray
+        u : (n + 1, nu) numpy.ndarray
+        """
+        n, nu, nx = self.K.shape
+        x_target = _stages(x_target, "x_target", (n + 1, nx))
+        u_target = _stages(u_target, "u_target", (n + 1, nu))
+        x0 = as_finite_array(x0, "x0", shape=(nx,))
+        kernel = _KERNELS.module(compiled)
+        x, u = np.empty((n + 1, nx)), np.empty((n + 1, nu))
+        if kernel is not None:
+            kernel.rollout(*map(np.ascontiguousarray, (Phi, Gamma, w, self.K, self.u_ff,
+                                                       self.K_end, x_target, u_target, x0)),
+                           x, u)
+            return x, u
+        dx = x0 - x_target[0]
+        x[0] = x_target[0] + dx
+        for k in range(n):
+            u[k] = u_target[k] + self.u_ff[k] - self.K[k] @ dx
+            dx = Phi[k] @ dx + Gamma[k] @ (u[k] - u_target[k]) + w[k]
+            x[k + 1] = x_target[k + 1] + dx
+        u[n] = u_target[n] - self.K_end @ dx
+        return x, u
 
 
 def preview_lq(Phi, Gamma, w, Q, R, *, compiled: bool | None = None) -> PreviewLQ:

@@ -176,6 +176,21 @@ def _rows(heli: R50, x, u, wind):
     return _row_major(x, NSTATES), _row_major(u, NINPUTS), winds, x.shape
 
 
+def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of ``rows`` (n, m), in the order they first appear, and the index
+    of each row's among them (n,): ``points[index] == rows``, in O(n) (a run of equal
+    rows, a leg flown at constant velocity, is one look-up; 0 and -0 are one value)."""
+    new = np.ones(rows.shape[0], bool)
+    new[1:] = (rows[1:] != rows[:-1]).any(axis=1)
+    heads = np.flatnonzero(new)
+    seen: dict[bytes, int] = {}
+    code = np.array([seen.setdefault(row.tobytes(), len(seen)) for row in rows[heads] + 0.0],
+                    dtype=np.intp)
+    first = np.empty(len(seen), dtype=np.intp)
+    first[code[::-1]] = heads[::-1]
+    return rows[first], code[np.cumsum(new) - 1]
+
+
 def linearize_along(heli: R50, x, u, dt) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The truth model linearized and sampled along a sequence of states and inputs.
 
@@ -200,7 +215,7 @@ def linearize_along(heli: R50, x, u, dt) -> tuple[np.ndarray, np.ndarray, np.nda
     dt = as_finite_float(dt, "dt", positive=True)
     # The Jacobian does not depend on N, E, D: discretize each distinct (x[:14], u) once
     # (a path flown at constant velocity repeats them for whole legs).
-    points, index = np.unique(np.hstack([x[:, :14], u]), axis=0, return_inverse=True)
+    points, index = _distinct_rows(np.hstack([x[:, :14], u]))
     A, B = heli.jacobian(np.hstack([points[:, :14], np.zeros((points.shape[0], 3))]),
                          points[:, 14:])
     Phi, Gamma = zoh_stack(A, B, dt)

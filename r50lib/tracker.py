@@ -494,17 +494,7 @@ def _preview_plan(heli: R50, target_x, target_u, x0, dt, Q, R):
     from ``x0``. The inputs are not clipped here: a plan clipped in its own rollout is
     the saturated LQR of eq. (56) again, which can run away; the regulator clips."""
     Phi, Gamma, w = linearize_along(heli, target_x, target_u, dt)
-    n = w.shape[0]
-    lq = preview_lq(Phi, Gamma, w, Q, R)
-    dx = np.asarray(x0, float) - target_x[0]
-    plan_x, plan_u = np.empty((n + 1, NSTATES)), np.empty((n + 1, NINPUTS))
-    plan_x[0] = target_x[0] + dx
-    for k in range(n):
-        plan_u[k] = target_u[k] + lq.u_ff[k] - lq.K[k] @ dx
-        dx = Phi[k] @ dx + Gamma[k] @ (plan_u[k] - target_u[k]) + w[k]
-        plan_x[k + 1] = target_x[k + 1] + dx
-    plan_u[n] = target_u[n] - lq.K_end @ dx
-    return plan_x, plan_u
+    return preview_lq(Phi, Gamma, w, Q, R).rollout(Phi, Gamma, w, target_x, target_u, x0)
 
 
 def tracker(heli: R50, reference: Reference, dt=0.01, *, heading: str = "hold",

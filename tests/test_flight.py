@@ -695,3 +695,20 @@ def test_reprs_of_the_controllers_and_their_flights(tmp_path, hop_tracker):
                            "0 to 15.21 s at dt 0.01 s; ")
     for obj in (law, hop_tracker, flown, fast):
         assert "\n" not in repr(obj) and len(repr(obj)) <= 120
+
+
+def test_the_distinct_rows_of_a_linearization_are_numpys_unique_in_order_of_appearance():
+    """``linearize_along`` discretizes each distinct (x[:14], u) once: the rows found in one
+    pass are those of ``numpy.unique``, each row's index points at its own, and a row
+    repeated after others (a leg flown again) is found again; 0 and -0 are one."""
+    rng = np.random.default_rng(3)
+    legs = rng.normal(size=(6, 5))
+    rows = np.repeat(legs[[0, 1, 2, 1, 3, 0, 4, 5, 5]], rng.integers(1, 9, size=9), axis=0)
+    rows = np.vstack([rows, rng.normal(size=(20, 5)), np.zeros(5), -np.zeros(5)])
+    points, index = sampled._distinct_rows(rows)
+    np.testing.assert_array_equal(points[index], rows)
+    unique = np.unique(rows, axis=0)
+    assert points.shape == unique.shape
+    np.testing.assert_array_equal(points[np.lexsort(points.T[::-1])], unique)
+    first = [int(np.flatnonzero((rows == p).all(axis=1))[0]) for p in points]
+    assert first == sorted(first)

@@ -101,6 +101,58 @@ def test_non_contiguous_arguments_give_the_same_solution():
         assert _relative(a, b) <= 1e-12, name
 
 
+def _targets(rng, n, nx, nu):
+    return rng.normal(size=(n + 1, nx)), rng.normal(size=(n + 1, nu)), rng.normal(size=nx)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("nx, nu", [(17, 4), (5, 1), (1, 1)])
+@pytest.mark.parametrize("radius", [0.9, 1.05], ids=["stable", "unstable"])
+def test_the_rollout_is_the_reference_and_its_own_recursion(nx, nu, radius, seed):
+    """The compiled rollout against the NumPy loop to 1e-12 relative, and each stage of it
+    the recursion it states: ``u_k = u_target_k + u_ff_k - K_k dx_k``, ``dx_k+1 = Phi_k dx_k
+    + Gamma_k (u_k - u_target_k) + w_k``, ``u_n = u_target_n - K_end dx_n``."""
+    problem = random_problem(seed, nx, nu, 200, radius)
+    Phi, Gamma, w = problem[:3]
+    solution = lq.preview_lq(*problem)
+    targets = _targets(np.random.default_rng(seed), 200, nx, nu)
+    fast = solution.rollout(Phi, Gamma, w, *targets, compiled=True)
+    reference = solution.rollout(Phi, Gamma, w, *targets, compiled=False)
+    for a, b in zip(fast, reference, strict=True):
+        assert np.isfinite(a).all() and _relative(a, b) <= 1e-12
+    x, u = fast
+    x_target, u_target, x0 = targets
+    dx, du = x - x_target, u - u_target
+    np.testing.assert_allclose(x[0], x0, rtol=1e-12, atol=1e-12)
+    scale = np.abs(dx).max(axis=1, keepdims=True)[1:]
+    step = np.einsum("kij,kj->ki", Phi[:-1], dx[:-1]) + np.einsum("kij,kj->ki", Gamma[:-1],
+                                                                  du[:-1]) + w
+    assert np.all(np.abs(dx[1:] - step) <= 1e-12 * scale)
+    law = solution.u_ff - np.einsum("kij,kj->ki", solution.K, dx[:-1])
+    np.testing.assert_allclose(du[:-1], law, rtol=1e-10, atol=1e-12 * np.abs(u).max())
+    np.testing.assert_allclose(du[-1], -solution.K_end @ dx[-1], rtol=1e-12, atol=1e-14)
+
+
+def test_the_rollout_takes_non_contiguous_arguments_and_refuses_bad_ones():
+    problem = random_problem(7, 5, 2, 30, 0.9)
+    Phi, Gamma, w = problem[:3]
+    solution = lq.preview_lq(*problem)
+    x_target, u_target, x0 = _targets(np.random.default_rng(7), 30, 5, 2)
+    want = solution.rollout(Phi, Gamma, w, x_target, u_target, x0, compiled=True)
+    got = solution.rollout(np.swapaxes(np.swapaxes(Phi, 1, 2).copy(), 1, 2), Gamma,
+                           np.asfortranarray(w), np.asfortranarray(x_target), u_target,
+                           np.repeat(x0, 2)[::2], compiled=True)
+    for a, b in zip(got, want, strict=True):
+        assert _relative(a, b) <= 1e-12
+    for bad, match in (({"x0": np.zeros(4)}, "x0 must have shape"),
+                       ({"x_target": x_target[:-1]}, "x_target must have shape"),
+                       ({"u_target": np.full((31, 2), np.nan)}, "u_target"),
+                       ({"compiled": "yes"}, "compiled must be True, False or None")):
+        args = {"x_target": x_target, "u_target": u_target, "x0": x0, **bad}
+        with pytest.raises(ValueError, match=match):
+            solution.rollout(Phi, Gamma, w, **args)
+
+
 HOP = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, 0.01, hold=1.0, max_accel=1.0)
 
 
@@ -108,6 +160,8 @@ def test_a_tracker_designed_either_way_flies_the_same_flight(monkeypatch):
     heli = R50()
     fast = tracker.tracker(heli, HOP)
     monkeypatch.setattr(tracker, "preview_lq", functools.partial(lq.preview_lq, compiled=False))
+    monkeypatch.setattr(lq.PreviewLQ, "rollout",
+                        functools.partialmethod(lq.PreviewLQ.rollout, compiled=False))
     reference = tracker.tracker(heli, HOP)
     np.testing.assert_allclose(fast.plan_x, reference.plan_x, rtol=0, atol=1e-9)
     x0 = controller.hover_start(HOP)
