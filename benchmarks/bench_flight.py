@@ -19,8 +19,9 @@ N, E, D states against the reference).
    the regulator is for; no target).
 4. Speed: one 165 s flight (the rectangle) in <= 5 s wall, best of ``--repeat``, with
    peers measured in the same run: the same flight with the truth model on its NumPy
-   reference path (``flight.integrate(..., compiled=False)``; ``flight.fly`` uses the
-   compiled kernels of :mod:`r50lib._truth_kernel` when numba runs here, and says which),
+   reference path (``flight.integrate(..., compiled=False)``, sample by sample;
+   ``flight.fly`` uses the compiled kernels of :mod:`r50lib._truth_kernel` when numba runs
+   here, and says which: the tracker's whole flight in one compiled call),
    ``simulation.simulate`` (the linear Case 1 loop, exact ZOH, same grid), and
    python-control on the same nonlinear model: the first ``--peer-seconds`` of the
    tracker's flight replayed open loop (its inputs held over each sample) through
