@@ -8,9 +8,14 @@ NumPy implementation (:meth:`r50lib.nonlinear.R50.f_unchecked`) stays the refere
 tests require the two to agree to 1e-12 relative. The law that closes the loop of a
 batch at each sample, the flight-worthy tracker's (:meth:`r50lib.tracker.Tracker.__call__`,
 whose NumPy arithmetic stays its reference), runs here too (:func:`tracker_law`): with
-the step, it is the whole per-sample arithmetic of a batch of tracker flights. The
-module holds one concept, that sample compiled, and the probe that says whether it runs
-here.
+the step, it is the whole per-sample arithmetic of a batch of tracker flights. A single
+flight of the tracker or of the paper's law (:class:`r50lib.controller.PaperLaw`, eq. 33,
+saturated by eq. 56) runs here whole, its samples in one compiled loop
+(:func:`fly_tracker`, :func:`fly_paper_law`, called by :func:`r50lib.flight.integrate`
+through the controller's ``_fly_compiled``): the law, the step and the divergence stop of
+each sample, the controller's integrals carried from one to the next as its NumPy
+samples carry them. The module holds one concept, that sample compiled (alone or a
+flight of them), and the probe that says whether it runs here.
 
 The model comes in its sparse form (``R50._sparse``): the nonzero coefficients of the
 aerodynamic and rotor matrix ``[A B]`` (the hover linear model with gravity and the
@@ -21,8 +26,8 @@ for a wind shared by every row or W = S, and (0, 3) for calm. Over a sample it i
 in time, as :func:`r50lib.flight.integrate` interpolates a record on its grid: ``start +
 (s / substeps) slope`` at the stage time ``s`` (in substeps) of the sample.
 
-:mod:`r50lib.sampled` (for the step) and :mod:`r50lib.tracker` (for the law) import this
-module at their first call that may run compiled, when numba loads
+:mod:`r50lib.sampled` (for the step and the flights) and :mod:`r50lib.tracker` (for the
+batched law) import this module at their first call that may run compiled, when numba loads
 (:func:`r50lib._numba.load`), and use it when :func:`probe` passes; otherwise each says once
 that it runs on its slower reference path.
 """

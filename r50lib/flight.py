@@ -231,11 +231,16 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         :func:`fly` does, :func:`min_substeps`).
     observer : callable, optional
         ``observer(k, x_k, u_k)`` for k = 0..N (``u_N`` is None); when given, no history
-        is kept (for long batches), and the final state is returned.
+        is kept (for long batches), and the final state is returned. (A single flight
+        flown in one compiled call shows it its samples after the flight, in order.)
     compiled : bool, optional
         As for :func:`r50lib.sampled.rk4_step`: the truth model's steps in the compiled
         kernels (default when they run here; a whole sample per call unless the wind is
-        a callable) or on the NumPy reference path (False). The environment variable
+        a callable) or on the NumPy reference path (False). Compiled, a single flight
+        of a controller whose law is compiled (the paper's law, the tracker:
+        :meth:`r50lib.controller.Controller._fly_compiled`) on an :class:`R50`, calm or in
+        a constant or recorded wind, is one compiled call for the whole flight, equal to
+        the samples flown one by one to rounding. The environment variable
         ``R50LIB_NO_NUMBA`` forces the reference path for the whole process.
 
     Returns
