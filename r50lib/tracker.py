@@ -364,6 +364,22 @@ class Tracker(Controller):
         self._xi = xi + free * (self.dt * seen[POSITION_INDEX])
         return u
 
+    def _fly_compiled(self, kernels, model, t, x0, h, substeps, start, slope, threshold,
+                      states, inputs):
+        """:meth:`r50lib.controller.Controller._fly_compiled`: the law of :meth:`_one`
+        flown in :func:`r50lib._truth_kernel.fly_tracker`."""
+        k0 = self._next_samples(t)
+        if k0 is None or (k0 and np.shape(self._xi) != (3,)):
+            return None
+        xi = np.zeros(3) if k0 == 0 else np.array(self._xi, float)
+        limit, climb = self._limits
+        flown, x, self._xi = kernels.fly_tracker(
+            *model, x0, h, substeps, start, slope, threshold, k0,
+            np.ascontiguousarray(self.plan_x), np.ascontiguousarray(self.plan_u), self._gains_t,
+            xi, limit, climb, self.lower, self.upper, self.dt, states, inputs)
+        self._next = k0 + flown
+        return flown, x
+
     def _to_dict(self) -> dict:
         return {**self._common(), "feedforward": self.feedforward,
                 "heading_mode": self.heading_mode,
@@ -478,17 +494,7 @@ def _preview_plan(heli: R50, target_x, target_u, x0, dt, Q, R):
     from ``x0``. The inputs are not clipped here: a plan clipped in its own rollout is
     the saturated LQR of eq. (56) again, which can run away; the regulator clips."""
     Phi, Gamma, w = linearize_along(heli, target_x, target_u, dt)
-    n = w.shape[0]
-    lq = preview_lq(Phi, Gamma, w, Q, R)
-    dx = np.asarray(x0, float) - target_x[0]
-    plan_x, plan_u = np.empty((n + 1, NSTATES)), np.empty((n + 1, NINPUTS))
-    plan_x[0] = target_x[0] + dx
-    for k in range(n):
-        plan_u[k] = target_u[k] + lq.u_ff[k] - lq.K[k] @ dx
-        dx = Phi[k] @ dx + Gamma[k] @ (plan_u[k] - target_u[k]) + w[k]
-        plan_x[k + 1] = target_x[k + 1] + dx
-    plan_u[n] = target_u[n] - lq.K_end @ dx
-    return plan_x, plan_u
+    return preview_lq(Phi, Gamma, w, Q, R).rollout(Phi, Gamma, w, target_x, target_u, x0)
 
 
 def tracker(heli: R50, reference: Reference, dt=0.01, *, heading: str = "hold",
