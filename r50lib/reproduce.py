@@ -64,6 +64,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
@@ -293,9 +294,13 @@ def _fly(planned: Plan, unit: _Unit, progress=None) -> dict:
                       for n in unit.numbers}}
 
 
-def _fly_all(planned: Plan, units: list[_Unit], workers: int, bar) -> list[dict]:
-    """:func:`_fly` of every unit, in ``workers`` processes (this one for 1), in the order of
-    ``units``; ``bar`` counts them."""
+def _fly_all(planned: Plan, units: list[_Unit], workers: int, bar, paper: pd.DataFrame,
+             render: bool = False) -> tuple[Reproduction, dict[str, bytes] | None]:
+    """:func:`_fly` of every unit, in ``workers`` processes (this one for 1), tabulated by
+    :func:`_tabulate` against the paper's Table 2, ``paper``; ``bar`` counts the units.
+    With ``render`` (and more than one process), also the PNG files of :func:`draw`'s
+    figures, each drawn and rendered by a worker as soon as the flights it shows are flown
+    (:func:`_figure_jobs`), while the others still fly; else None."""
     if workers == 1:
         done = []
         for unit in units:
@@ -307,17 +312,29 @@ def _fly_all(planned: Plan, units: list[_Unit], workers: int, bar) -> list[dict]
             with _ticking(bar) if not bar.disable else nullcontext():
                 done.append(_fly(planned, unit, None if bar.disable else windows))
             bar.update()
-        return done
+        bar.set_postfix_str("the paper's claims in every frame")
+        return _tabulate(planned, units, done, paper), None
     with _store.process_pool(workers) as pool, _ticking(bar) if not bar.disable else nullcontext():
         futures = {pool.submit(_fly, planned, unit): i for i, unit in enumerate(units)}
         done = [None] * len(units)
+        rendering = []
         bar.set_postfix_str(f"in {workers} processes")
         for finished, future in enumerate(as_completed(futures), 1):
             i = futures[future]
             done[i] = future.result()
+            if render:
+                rendering += [pool.submit(_rendered, *job)
+                              for job in _figure_jobs(planned, units[i], done[i])]
             bar.set_postfix_str(f"{units[i].label} done, {len(units) - finished} to go", refresh=False)
             bar.update()
-    return done
+        bar.set_postfix_str("the paper's claims in every frame")
+        result = _tabulate(planned, units, done, paper)
+        if not render:
+            return result, None
+        rendering.append(pool.submit(_rendered, _table2_figure, result.table2, tuple(result.flights)))
+        bar.set_postfix_str("rendering the figures")
+        png = {name: data for future in rendering for name, data in future.result().items()}
+    return result, {name: png[name] for name in planned.figures}
 
 
 def run(planned: Plan, *, progress: bool = False, workers: int | None = None) -> Reproduction:
@@ -338,17 +355,30 @@ def run(planned: Plan, *, progress: bool = False, workers: int | None = None) ->
     """
     as_instance(planned, "planned", Plan, "a Plan (see reproduce.plan)")
     as_instance(progress, "progress", bool, "True or False")
+    return _flown(planned, progress=progress, workers=workers)[0]
+
+
+def _flown(planned: Plan, *, progress: bool = False, workers: int | None = None,
+           render: bool = False) -> tuple[Reproduction, dict[str, bytes] | None]:
+    """:func:`run`; with ``render``, also the PNG files of :func:`draw`'s figures (at
+    :data:`_DPI`, keyed as :attr:`Plan.figures`), rendered by the workers while the flights
+    still fly, where there are two or more; else None (:func:`_fly_all`)."""
     units = _units(planned)
     workers = _workers(workers, len(units))
     paper = paper_table2()
     with tqdm(total=len(units), desc="flying cases", unit="run", disable=not progress,
               file=sys.stderr) as bar:
-        done = _fly_all(planned, units, workers, bar)
-        bar.set_postfix_str("the paper's claims in every frame")
-        linear = {(u.numbers[0], u.key): d for u, d in zip(units, done, strict=True) if u.key}
-        runs = {n: {k: linear[n, k]["runs"][k] for k in keys} for n, keys in planned.methods.items()}
-        on_truth = {n: d["on_truth"] for (n, _), d in linear.items() if d["on_truth"] is not None}
-        flown = claims.flights(planned.cases, runs, on_truth=on_truth)
+        return _fly_all(planned, units, workers, bar, paper, render)
+
+
+def _tabulate(planned: Plan, units: list[_Unit], done: list[dict],
+              paper: pd.DataFrame) -> Reproduction:
+    """The :class:`Reproduction` of the flights ``done`` of ``units`` (:func:`_fly`), against
+    the paper's Table 2, ``paper``."""
+    linear = {(u.numbers[0], u.key): d for u, d in zip(units, done, strict=True) if u.key}
+    runs = {n: {k: linear[n, k]["runs"][k] for k in keys} for n, keys in planned.methods.items()}
+    on_truth = {n: d["on_truth"] for (n, _), d in linear.items() if d["on_truth"] is not None}
+    flown = claims.flights(planned.cases, runs, on_truth=on_truth)
     by_case = {n: f for d in done if "truth" in d for n, f in d["truth"].items()}
     truth = {n: by_case[n] for n in planned.cases}
     rows = pd.concat([case_rows(planned.cases[n], r) for n, r in runs.items()],
@@ -387,25 +417,55 @@ def draw(result: Reproduction, *, progress: bool = False) -> dict[str, Figure]:
     with tqdm(total=len(result.plan.figures), desc="drawing figures", unit="fig",
               disable=not progress, file=sys.stderr) as bar:
         for number, case in cases.items():
-            key = paper_method(case)
-            sim = result.runs[number][key]
-            for kind, fig_no in zip(FIGURE_KINDS, case.figures, strict=True):
-                title = case.figure_title(kind, METHODS[key].label)
-                drawn[f"fig{fig_no:02d}.png"] = _DRAW[kind](sim, title=title)
+            for name, fig in _case_figures(case, result.runs[number][paper_method(case)]).items():
+                drawn[name] = fig
                 bar.update()
-        frames = {k: claims.FRAMES[k].name for k in result.flights}
-        drawn[TABLE2_FIGURE] = plots.table2(
-            result.table2, frames=frames,
-            title="Table 2: the paper's MSE and ours (the paper's method of each case; on the "
-                  "truth model, Cases 3-4 fly the saturated LQR)")
+        drawn.update(_table2_figure(result.table2, tuple(result.flights)))
         bar.update()
         for number, flown in result.truth.items():
-            drawn[_nonlinear_figure(number)] = plots.flight_comparison(
-                {fl.label: fl for fl in flown.values()},
-                title=f"Case {number} on the quasi-nonlinear R-50 (inertial frame), "
-                      f"{cases[number].trajectory} feasible at {NONLINEAR_MAX_ACCEL:g} ft/s^2")
+            drawn.update(_truth_figure(cases[number], flown))
             bar.update()
     return drawn
+
+
+def _case_figures(case: Case, sim: Simulation) -> dict[str, Figure]:
+    """The three figures of ``case`` (trajectory, velocity, controls), of ``sim``, its paper
+    method's flight."""
+    label = METHODS[paper_method(case)].label
+    return {f"fig{fig_no:02d}.png": _DRAW[kind](sim, title=case.figure_title(kind, label))
+            for kind, fig_no in zip(FIGURE_KINDS, case.figures, strict=True)}
+
+
+def _table2_figure(table2: pd.DataFrame, frames: tuple[str, ...]) -> dict[str, Figure]:
+    """Table 2 as bars, ours in each of ``frames`` (keys of :data:`r50lib.claims.FRAMES`)."""
+    return {TABLE2_FIGURE: plots.table2(
+        table2, frames={k: claims.FRAMES[k].name for k in frames},
+        title="Table 2: the paper's MSE and ours (the paper's method of each case; on the "
+              "truth model, Cases 3-4 fly the saturated LQR)")}
+
+
+def _truth_figure(case: Case, flown: dict[str, flight.Flight]) -> dict[str, Figure]:
+    """The flights of ``case`` on the truth model (:func:`r50lib.truth_cases.fly_case`)."""
+    return {_nonlinear_figure(case.number): plots.flight_comparison(
+        {fl.label: fl for fl in flown.values()},
+        title=f"Case {case.number} on the quasi-nonlinear R-50 (inertial frame), "
+              f"{case.trajectory} feasible at {NONLINEAR_MAX_ACCEL:g} ft/s^2")}
+
+
+def _figure_jobs(planned: Plan, unit: _Unit, done: dict) -> list[tuple]:
+    """The figures that the flights ``done`` of ``unit`` complete, as arguments of
+    :func:`_rendered`: a case's three for its paper method's flight, a case's flights on
+    the truth model for the truth model's unit (Table 2's needs every case)."""
+    if unit.key is None:
+        return [(_truth_figure, planned.cases[n], flown) for n, flown in done["truth"].items()]
+    (number,) = unit.numbers
+    case = planned.cases[number]
+    return [(_case_figures, case, done["runs"][unit.key])] if unit.key == paper_method(case) else []
+
+
+def _rendered(make: Callable[..., dict[str, Figure]], *args) -> dict[str, bytes]:
+    """The PNG files of the figures ``make(*args)`` draws (in a worker process)."""
+    return {name: _png(fig) for name, fig in make(*args).items()}
 
 
 def _manifest(out) -> _output.Manifest:
@@ -468,9 +528,28 @@ _RENDERING: dict[str, Figure] = {}
 
 
 def _png(fig: Figure) -> bytes:
-    """The PNG file of ``fig``."""
+    """The PNG file of ``fig`` at :data:`_DPI`: the bytes of ``fig.savefig(buffer, dpi=_DPI,
+    format="png")`` with matplotlib's default ``savefig`` settings, in about four fifths of
+    its time.
+
+    ``savefig`` draws a figure twice, once to lay it out (its layout engine, constrained
+    here) and once to render it; here the layout engine runs alone, at the same dpi, and
+    one draw renders. The figure is left as it was (its dpi, layout engine and canvas).
+    """
+    engine, dpi, canvas = fig.get_layout_engine(), fig.dpi, fig.canvas
     buffer = io.BytesIO()
-    fig.savefig(buffer, dpi=_DPI, format="png")
+    try:
+        agg = FigureCanvasAgg(fig)
+        fig.dpi = _DPI
+        if engine is not None:
+            engine.execute(fig)
+            fig.set_layout_engine("none")
+        agg.print_png(buffer)
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
+        fig.dpi = dpi
+        fig.set_canvas(canvas)
     return buffer.getvalue()
 
 
@@ -479,8 +558,9 @@ def _png_of(name: str) -> bytes:
     return _png(_RENDERING[name])
 
 
-def _render(figures: dict[str, Figure], workers: int | None = None) -> dict[str, bytes]:
-    """The PNG files of ``figures`` (at :data:`_DPI`), keyed as given.
+def _render(figures: dict[str, Figure | bytes], workers: int | None = None) -> dict[str, bytes]:
+    """The PNG files of ``figures`` (at :data:`_DPI`), keyed as given; a PNG file given
+    (bytes, already rendered) is kept as it is.
 
     Rendering is most of the time that writing takes (text layout and rasterizing, a second
     or more per figure). Where processes can be forked (Linux), the figures are rendered by
@@ -488,20 +568,22 @@ def _render(figures: dict[str, Figure], workers: int | None = None) -> dict[str,
     bytes; elsewhere, or with one, one after the other. The bytes are the same either way.
     An error in any figure is raised here, before a file is written.
     """
+    drawn = {name: fig for name, fig in figures.items() if not isinstance(fig, bytes)}
     context = _store.fork_context()
-    workers = _workers(workers, len(figures)) if context is not None else 1
+    workers = _workers(workers, len(drawn)) if context is not None and drawn else 1
     if workers < 2:
-        return {name: _png(fig) for name, fig in figures.items()}
-    _RENDERING.update(figures)
-    try:
-        with context.Pool(workers) as pool:
-            rendered = pool.map(_png_of, list(figures), chunksize=1)
-    finally:
-        _RENDERING.clear()
-    return dict(zip(figures, rendered, strict=True))
+        rendered = {name: _png(fig) for name, fig in drawn.items()}
+    else:
+        _RENDERING.update(drawn)
+        try:
+            with context.Pool(workers) as pool:
+                rendered = dict(zip(drawn, pool.map(_png_of, list(drawn), chunksize=1), strict=True))
+        finally:
+            _RENDERING.clear()
+    return {name: rendered.get(name, fig) for name, fig in figures.items()}
 
 
-def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool = False,
+def write(out, result: Reproduction, figures: dict[str, Figure | bytes], *, force: bool = False,
           force_option: str = "--force", workers: int | None = None) -> list[Path]:
     """Write :data:`FILES` and the figures to the folder ``out``.
 
@@ -510,8 +592,8 @@ def write(out, result: Reproduction, figures: dict[str, Figure], *, force: bool 
     out : str or path-like
         Created if needed; checked by :func:`check_out` before anything is written.
     result : Reproduction
-    figures : dict of str to Figure
-        From :func:`draw`.
+    figures : dict of str to Figure or bytes
+        From :func:`draw`; a figure may be given as its PNG file, already rendered (bytes).
     force : bool, optional
         Write into a non-empty folder, replacing the files an earlier reproduce wrote
         there (and links in their place); see :func:`check_out`.
@@ -776,7 +858,9 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     README to ``out``.
 
     :func:`plan`, :func:`check_out`, :func:`run`, :func:`draw`, :func:`write` and
-    :func:`report` in turn.
+    :func:`report` in turn. In two or more processes, each figure is drawn and rendered
+    by a worker as soon as the flights it shows are flown, while the others still fly;
+    the files are the same as in one.
 
     Parameters
     ----------
@@ -821,8 +905,9 @@ def reproduce(out="results", *, force: bool = False, dt=0.01, progress: bool = T
     planned = plan(dt=dt, methods=methods)
     out = check_out(out, planned.outputs, force=force, force_option=force_option)
     stream = sys.stdout if stream is None else stream
-    result = run(planned, progress=progress, workers=workers)
-    figures = draw(result, progress=progress)
+    result, figures = _flown(planned, progress=progress, workers=workers, render=True)
+    if figures is None:
+        figures = draw(result, progress=progress)
     written = write(out, result, figures, force=force, force_option=force_option,
                     workers=workers)
     try:

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.figure import Figure
 
 from r50lib import _output, claims, metrics, reproduce
-from r50lib.cases import METHODS, ROW_COLUMNS, load_cases, run_case
+from r50lib.cases import METHODS, ROW_COLUMNS, load_cases, paper_method, run_case
 
 # receding horizon (the slowest method, tested in test_bounded.py) is left out here
 FAST_METHODS = ("optimal", "saturated", "lqr")
@@ -266,6 +267,39 @@ def test_the_chained_job_prints_the_report_and_writes_the_same_rows(coarsest):
     assert printed.rstrip().endswith("(README.md says what each is)")
 
 
+def test_the_job_writes_the_same_files_in_one_process_as_in_two(coarsest, tmp_path):
+    # in two, each figure is drawn and rendered by a worker while other flights still fly
+    out = coarsest[0]
+    reproduce.reproduce(tmp_path, dt=reproduce.sample_period(0.1), progress=False,
+                        stream=io.StringIO(), methods=("optimal", "lqr"), workers=1)
+    names = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+    assert names == sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert len(names) == len(reproduce.FILES) + len(FIGURES) + 1
+    assert [n for n in names if (out / n).read_bytes() != (tmp_path / n).read_bytes()] == []
+
+
+def _savefig(fig):
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=reproduce._DPI, format="png")
+    return buffer.getvalue()
+
+
+def test_a_figure_is_rendered_to_the_bytes_savefig_writes(stepwise):
+    _, result, _, _ = stepwise
+    case = result.plan.cases[3]
+    sim = result.runs[3][paper_method(case)]
+    frames = tuple(result.flights)
+    for make, args in [(reproduce._case_figures, (case, sim)),          # 3-D, shared axes
+                       (reproduce._table2_figure, (result.table2, frames)),  # log scale, bars
+                       (reproduce._truth_figure, (case, result.truth[3]))]:  # symlog, log
+        ours, theirs = make(*args), make(*args)
+        for name, fig in ours.items():
+            engine, dpi, canvas = fig.get_layout_engine(), fig.dpi, fig.canvas
+            for _ in range(2):      # savefig of a 3-D figure is not the same twice: neither is this
+                assert reproduce._png(fig) == _savefig(theirs[name]), name
+            assert (fig.get_layout_engine(), fig.dpi, fig.canvas) == (engine, dpi, canvas)
+
+
 def test_rejects_methods_that_leave_out_the_paper_method(tmp_path):
     out = tmp_path / "new"
     with pytest.raises(ValueError, match=r"leave out the paper's method of case\(s\) \[3, 4\]; "
@@ -405,8 +439,8 @@ def test_figures_rendered_in_worker_processes_are_those_rendered_here(stepwise):
 def test_a_failure_while_writing_leaves_the_folder_as_it_was(tmp_path, stepwise, monkeypatch):
     _, result, figures, _ = stepwise
 
-    class Full:
-        def savefig(self, *args, **kwargs):
+    class Full(Figure):
+        def draw(self, renderer):
             raise OSError(28, "No space left on device")
 
     broken = {**_two(figures), "fig13.png": Full()}
