@@ -33,7 +33,6 @@ import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import control
 import numpy as np
 import pandas as pd
 from threadpoolctl import ThreadpoolController
@@ -355,6 +354,8 @@ def _blas() -> ThreadpoolController:
 
 def _tabulate(problem: Problem, items: Sequence) -> pd.DataFrame:
     """The rows of one chunk (see :func:`run_chunk`), in the order of ``items``."""
+    import control  # at first use: python-control takes seconds to import
+
     n = len(items)
     table = {c: np.full(n, np.nan) for c in FLOAT_COLUMNS}
     errors = [""] * n

@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
 
 __all__ = ["InputTypeError", "as_instance", "as_progress", "as_finite_float", "as_finite_array",
-           "as_system", "as_weight", "as_weight_stack", "as_choice", "available_memory",
+           "as_system", "is_state_space", "as_weight", "as_weight_stack", "as_choice", "available_memory",
            "check_memory", "check_count_memory", "as_names", "read_csv"]
 
 
@@ -140,6 +141,14 @@ def as_system(A, B, names: tuple[str, str] = ("A", "B")) -> tuple[np.ndarray, np
     if B.shape[0] != n:
         raise ValueError(f"{b} must have {n} rows (as many as {a}), got shape {B.shape}")
     return A, B
+
+
+def is_state_space(value) -> bool:
+    """Whether ``value`` is a ``control.StateSpace``, without importing python-control: a
+    value cannot be one while python-control is not loaded (it is loaded at first use,
+    not with r50lib)."""
+    control = sys.modules.get("control")
+    return control is not None and isinstance(value, control.StateSpace)
 
 
 def as_weight(value, n: int, name: str, *, definite: bool) -> np.ndarray:

@@ -84,7 +84,6 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as ss
 
 from . import frames
 from ._validation import as_choice, as_finite_array, as_finite_float
@@ -456,6 +455,8 @@ def _realize(filt: GustFilter, n: int, count: int, rng: np.random.Generator,
     recursion runs state by state from the last (``Phi`` is upper triangular), each a
     first-order filter driven by its noise and the states below it.
     """
+    from scipy.signal import lfilter  # at first use: scipy.signal takes a second to import
+
     noise_factor, start_factor = _block_factor(filt.Q), _block_factor(filt.P)
     out = np.empty((count, n, 3))
     per_chunk = max(1, _CHUNK // (5 * n))
@@ -468,8 +469,8 @@ def _realize(filt: GustFilter, n: int, count: int, rng: np.random.Generator,
             drive = w[:, i]  # scratch: w[:, i] is not used again
             for j in np.flatnonzero(filt.Phi[i, i + 1:]) + i + 1:
                 drive += filt.Phi[i, j] * x[:, j, :-1]
-            x[:, i, 1:] = ss.lfilter([1.0], [1.0, -filt.Phi[i, i]], drive, axis=1,
-                                     zi=filt.Phi[i, i] * x[:, i, :1])[0]
+            x[:, i, 1:] = lfilter([1.0], [1.0, -filt.Phi[i, i]], drive, axis=1,
+                                  zi=filt.Phi[i, i] * x[:, i, :1])[0]
         out[first:first + e.shape[0]] = np.swapaxes(_mix(axes @ filt.C, x), 1, 2)
     return out
 

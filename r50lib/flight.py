@@ -34,14 +34,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-import control
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from . import metrics
-from ._validation import as_finite_array, as_finite_float
+from ._validation import as_finite_array, as_finite_float, is_state_space
 from .controller import hover_start
 from .frames import UP, wrap_angle
 from .metrics import DIVERGENCE_THRESHOLD
@@ -50,6 +49,9 @@ from .nonlinear import NL_STATE_NAMES, NSTATES, POSITION_INDEX, R50
 from .sampled import rk4_sample, rk4_step, runs_compiled
 from .tracking import TrackingDesign
 from .trajectories import Reference
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["Flight", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode", "min_substeps",
            "integrate", "check_controller", "fly", "summary"]
@@ -85,7 +87,7 @@ class _LinearTruth:
 def _truth(heli, wind_given: bool):
     if isinstance(heli, R50):
         return heli
-    if isinstance(heli, control.StateSpace):
+    if is_state_space(heli):
         if wind_given:
             raise ValueError("wind: a linear truth model (control.StateSpace) flies without wind")
         return _LinearTruth(heli)

@@ -65,8 +65,8 @@ everything else in code units.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 import pandas as pd
 import scipy.linalg as sla
@@ -85,6 +85,9 @@ from .discretize import zoh
 from .model import INPUT_NAMES
 from .nonlinear import NL_STATE_NAMES, POSITION_INDEX
 from .tracking import TrackingDesign
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "INPUTS",
@@ -246,6 +249,8 @@ class Loop:
     @property
     def system(self) -> control.StateSpace:
         """The loop as a ``control.StateSpace`` (discrete with ``dt`` when sampled)."""
+        import control  # at first use: python-control takes seconds to import
+
         m = self.ninputs
         return control.ss(self.A, self.B, self.C, np.zeros((m, m)),
                           0 if self.dt is None else self.dt, inputs=list(self.names),

@@ -26,13 +26,16 @@ from __future__ import annotations
 
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 import pandas as pd
 
 from ._paths import DATA_DIR
-from ._validation import as_choice, as_system, read_csv
+from ._validation import as_choice, as_system, is_state_space, read_csv
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "STATE_INDEX",
@@ -307,6 +310,8 @@ def r50(condition: str = "cruise", path=None) -> control.StateSpace:
     >>> sys.nstates, sys.ninputs
     (14, 4)
     """
+    import control  # at first use: python-control takes seconds to import
+
     A, B = matrices(condition, path)
     n = len(STATE_NAMES)
     return control.ss(A, B, np.eye(n), np.zeros((n, len(INPUT_NAMES))),
@@ -315,7 +320,7 @@ def r50(condition: str = "cruise", path=None) -> control.StateSpace:
 
 
 def _system_matrices(sys, name="sys") -> tuple[np.ndarray, np.ndarray, list[str]]:
-    if not isinstance(sys, control.StateSpace):
+    if not is_state_space(sys):
         raise ValueError(f"{name} must be a control.StateSpace, got {type(sys).__name__}")
     states = [sys.state_labels[k] for k in range(sys.nstates)]
     return np.asarray(sys.A, float), np.asarray(sys.B, float), states

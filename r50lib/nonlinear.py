@@ -65,9 +65,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
-import control
 import numpy as np
 
 from ._validation import as_choice, as_finite_array
@@ -75,6 +74,9 @@ from .digits import number
 from .frames import body_from_local, north_east_up, sines_cosines
 from .limits import to_bounds
 from .model import INPUT_NAMES, NINPUTS, STATE_NAMES, VELOCITY_INDEX, assemble, parameters
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["CONDITIONS", "POSITION_NAMES", "NL_STATE_NAMES", "NSTATES", "POSITION_INDEX", "TRIM_TOLERANCE",
            "Trim", "R50"]
@@ -498,6 +500,7 @@ class R50:
         x0 = np.zeros(NSTATES) if x0 is None else as_finite_array(x0, "x0", shape=(NSTATES,))
         u0 = np.zeros(NINPUTS) if u0 is None else as_finite_array(u0, "u0", shape=(NINPUTS,))
         A, B = self.jacobian(x0, u0)
+        import control  # at first use: python-control takes seconds to import
         return control.ss(A, B, np.eye(NSTATES), np.zeros((NSTATES, NINPUTS)), states=list(NL_STATE_NAMES),
                           inputs=list(INPUT_NAMES), outputs=list(NL_STATE_NAMES),
                           name=f"R-50 quasi-nonlinear ({self.condition}), linearized")

@@ -80,7 +80,6 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import control
 import numpy as np
 import pandas as pd
 import scipy.linalg as sla
@@ -722,6 +721,8 @@ def placed(plant, eta, poles, Q=1.0, R=1.0) -> PlacedDesign:
     tolerance; when it stops short it warns, but the poles are placed all the same
     (checked here), so the warning is not passed on.
     """
+    import control  # at first use: python-control takes seconds to import
+
     tracking._plant_matrices(plant)
     eta, Qm, Rm = tracking.check_weights(eta, Q, R)
     A, B = tracking.augment(plant, eta)

@@ -31,8 +31,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from . import riccati
@@ -40,6 +40,9 @@ from ._validation import as_choice, as_finite_array, as_finite_float, as_instanc
 from .digits import number
 from .limits import to_radians
 from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "AUG_STATE_NAMES",
@@ -79,6 +82,8 @@ ALPHA_RANGE = (0.0, 10.0)
 
 
 def _plant_matrices(plant) -> tuple[np.ndarray, np.ndarray]:
+    import control  # at first use: python-control takes seconds to import
+
     as_instance(plant, "plant", control.StateSpace, "a control.StateSpace (see r50lib.model.r50)")
     if plant.nstates != len(STATE_NAMES) or plant.ninputs != len(INPUT_NAMES):
         raise ValueError(f"plant must have {len(STATE_NAMES)} states and {len(INPUT_NAMES)} "
@@ -208,6 +213,8 @@ class TrackingDesign:
     @property
     def system(self) -> control.StateSpace:
         """The open-loop augmented system of eqs. (40)-(43), with named signals."""
+        import control  # at first use: python-control takes seconds to import
+
         n = self.A.shape[0]
         return control.ss(self.A, self.B, np.eye(n), np.zeros((n, self.B.shape[1])),
                           states=list(AUG_STATE_NAMES), inputs=list(INPUT_NAMES),
@@ -216,6 +223,8 @@ class TrackingDesign:
     @property
     def closed_loop(self) -> control.StateSpace:
         """The closed loop ``x_aug_dot = (A - B K) x_aug`` with outputs x_aug and u."""
+        import control  # at first use: python-control takes seconds to import
+
         n = self.A.shape[0]
         C = np.vstack([np.eye(n), -self.K])
         return control.ss(self.A - self.B @ self.K, np.zeros((n, 1)), C,
@@ -231,6 +240,8 @@ class TrackingDesign:
 
 def _unpickle_design(plant: tuple, values: dict) -> TrackingDesign:
     """A :class:`TrackingDesign` from what its ``__reduce__`` keeps."""
+    import control  # at first use: python-control takes seconds to import
+
     A, B, C, D, dt, states, inputs, outputs, name = plant
     return TrackingDesign(plant=control.ss(A, B, C, D, dt, states=states, inputs=inputs,
                                            outputs=outputs, name=name), **values)

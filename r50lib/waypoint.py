@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
@@ -43,6 +43,9 @@ from .discretize import zoh
 from .limits import to_bounds
 from .model import INPUT_NAMES, STATE_NAMES
 from .tracking import check_weights, position_augmented
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["POSITION_STATE_NAMES", "TERMINAL_TOLERANCE", "DECISION_BAND", "MAX_STEPS",
            "TerminalProblem", "with_position", "terminal_problem", "reach", "MinimumEffort",
@@ -104,6 +107,8 @@ def with_position(plant) -> control.StateSpace:
     >>> with_position(r50("hover")).nstates
     17
     """
+    import control  # at first use: python-control takes seconds to import
+
     as_instance(plant, "plant", control.StateSpace, "a control.StateSpace (see r50lib.model.r50)")
     if not _is_r50(plant):
         return plant

@@ -1,5 +1,10 @@
 """Tests of r50lib.model: the appendix matrix against hand-computed entries."""
 
+import os
+import subprocess
+import sys
+import textwrap
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -277,3 +282,23 @@ def test_user_file_replaces_a_value(tmp_path):
 def test_modes_rejects_non_statespace():
     with pytest.raises(ValueError, match="sys"):
         model.modes(np.eye(3))
+
+
+_FIRST_USE = textwrap.dedent("""
+    import sys
+    import r50lib
+    from r50lib._validation import is_state_space
+    heavy = ("control", "scipy.signal", "matplotlib.pyplot", "matplotlib")
+    print(*(m in sys.modules for m in heavy), is_state_space(object()), "control" in sys.modules)
+    plant = r50lib.r50("hover")
+    print(*(m in sys.modules for m in heavy), is_state_space(plant), is_state_space(plant.A))
+""")
+
+
+def test_python_control_is_loaded_at_the_first_model_not_with_the_package():
+    # python-control brings scipy.signal and matplotlib.pyplot: seconds that a user of
+    # anything else (the truth model, a job's --help) need not wait
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, capture_output=True,
+                         text=True, timeout=300, check=True).stdout.splitlines()
+    assert out == ["False False False False False False", "True True True True True False"]
