@@ -11,9 +11,10 @@ change in the machine's load falls on both. The environment is warm: a first, un
 fills numba's disk cache (its compile time is not the job's). Printed: the median and the
 fastest wall time of each, their ratio (the same work in one process is the peer), and
 whether the two wrote the same tables and README (they must: each flight is flown whole
-in one process). Goal: the job in its default setting (two processes) at most 40 s. The
-load average and the BLAS kernel are printed (the machine is usually shared); the exit
-status is 1 if the goal is missed or the outputs differ.
+in one process), and the start-up alone: ``import r50lib`` in a new interpreter, the
+median of ``repeat`` (at least 5) runs. Goal: the job in its default setting (two
+processes) at most 40 s. The load average and the BLAS kernel are printed (the machine is
+usually shared); the exit status is 1 if the goal is missed or the outputs differ.
 """
 
 from __future__ import annotations
@@ -47,6 +48,16 @@ def job(out: Path, workers: int, methods) -> float:
     return time.perf_counter() - start
 
 
+def startup(repeat: int) -> float:
+    """Median wall time of ``import r50lib`` in a new interpreter, s."""
+    walls = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import r50lib"], check=True)
+        walls.append(time.perf_counter() - start)
+    return float(np.median(walls))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per process count")
@@ -60,6 +71,7 @@ def main(argv=None) -> int:
                      for i in threadpool_info() if i["user_api"] == "blas")
     print(f"BLAS: {blas}; OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')}; "
           f"R50LIB_NO_NUMBA={os.environ.get('R50LIB_NO_NUMBA', 'unset')}")
+    print(f"import r50lib in a new interpreter: median {startup(max(args.repeat, 5)):.2f} s")
     walls: dict[int, list[float]] = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
