@@ -355,7 +355,6 @@ def _blas() -> ThreadpoolController:
 def _tabulate(problem: Problem, items: Sequence) -> pd.DataFrame:
     """The rows of one chunk (see :func:`run_chunk`), in the order of ``items``."""
     import control  # at first use: python-control takes seconds to import
-
     n = len(items)
     table = {c: np.full(n, np.nan) for c in FLOAT_COLUMNS}
     errors = [""] * n

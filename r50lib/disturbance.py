@@ -456,7 +456,6 @@ def _realize(filt: GustFilter, n: int, count: int, rng: np.random.Generator,
     first-order filter driven by its noise and the states below it.
     """
     from scipy.signal import lfilter  # at first use: scipy.signal takes a second to import
-
     noise_factor, start_factor = _block_factor(filt.Q), _block_factor(filt.P)
     out = np.empty((count, n, 3))
     per_chunk = max(1, _CHUNK // (5 * n))

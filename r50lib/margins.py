@@ -250,7 +250,6 @@ class Loop:
     def system(self) -> control.StateSpace:
         """The loop as a ``control.StateSpace`` (discrete with ``dt`` when sampled)."""
         import control  # at first use: python-control takes seconds to import
-
         m = self.ninputs
         return control.ss(self.A, self.B, self.C, np.zeros((m, m)),
                           0 if self.dt is None else self.dt, inputs=list(self.names),

@@ -311,7 +311,6 @@ def r50(condition: str = "cruise", path=None) -> control.StateSpace:
     (14, 4)
     """
     import control  # at first use: python-control takes seconds to import
-
     A, B = matrices(condition, path)
     n = len(STATE_NAMES)
     return control.ss(A, B, np.eye(n), np.zeros((n, len(INPUT_NAMES))),

@@ -722,7 +722,6 @@ def placed(plant, eta, poles, Q=1.0, R=1.0) -> PlacedDesign:
     (checked here), so the warning is not passed on.
     """
     import control  # at first use: python-control takes seconds to import
-
     tracking._plant_matrices(plant)
     eta, Qm, Rm = tracking.check_weights(eta, Q, R)
     A, B = tracking.augment(plant, eta)

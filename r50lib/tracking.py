@@ -1,4 +1,4 @@
-"""The augmented LQR tracking design, paper eqs. (34)-(44).
+"""One concept: the augmented LQR tracking design, paper eqs. (34)-(44).
 
 The position error obeys (eqs. 37-39) ``e_dot = -eta [u, v, w]'`` for a constant
 reference, since ``x_dot = u``, ``y_dot = v``, ``z_dot = w``. Augmenting the 14-state
@@ -83,7 +83,6 @@ ALPHA_RANGE = (0.0, 10.0)
 
 def _plant_matrices(plant) -> tuple[np.ndarray, np.ndarray]:
     import control  # at first use: python-control takes seconds to import
-
     as_instance(plant, "plant", control.StateSpace, "a control.StateSpace (see r50lib.model.r50)")
     if plant.nstates != len(STATE_NAMES) or plant.ninputs != len(INPUT_NAMES):
         raise ValueError(f"plant must have {len(STATE_NAMES)} states and {len(INPUT_NAMES)} "
@@ -214,7 +213,6 @@ class TrackingDesign:
     def system(self) -> control.StateSpace:
         """The open-loop augmented system of eqs. (40)-(43), with named signals."""
         import control  # at first use: python-control takes seconds to import
-
         n = self.A.shape[0]
         return control.ss(self.A, self.B, np.eye(n), np.zeros((n, self.B.shape[1])),
                           states=list(AUG_STATE_NAMES), inputs=list(INPUT_NAMES),
@@ -224,7 +222,6 @@ class TrackingDesign:
     def closed_loop(self) -> control.StateSpace:
         """The closed loop ``x_aug_dot = (A - B K) x_aug`` with outputs x_aug and u."""
         import control  # at first use: python-control takes seconds to import
-
         n = self.A.shape[0]
         C = np.vstack([np.eye(n), -self.K])
         return control.ss(self.A - self.B @ self.K, np.zeros((n, 1)), C,
@@ -241,7 +238,6 @@ class TrackingDesign:
 def _unpickle_design(plant: tuple, values: dict) -> TrackingDesign:
     """A :class:`TrackingDesign` from what its ``__reduce__`` keeps."""
     import control  # at first use: python-control takes seconds to import
-
     A, B, C, D, dt, states, inputs, outputs, name = plant
     return TrackingDesign(plant=control.ss(A, B, C, D, dt, states=states, inputs=inputs,
                                            outputs=outputs, name=name), **values)

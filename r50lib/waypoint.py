@@ -108,7 +108,6 @@ def with_position(plant) -> control.StateSpace:
     17
     """
     import control  # at first use: python-control takes seconds to import
-
     as_instance(plant, "plant", control.StateSpace, "a control.StateSpace (see r50lib.model.r50)")
     if not _is_r50(plant):
         return plant
