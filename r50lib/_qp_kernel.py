@@ -12,10 +12,10 @@ is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, 
 C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
 is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
 (``Y = F_ss T``). Each block is factored in one workspace, which stays in cache; what
-the two passes need of it is kept: ``F_UU`` packed by rows and the feedback
-``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` (one triangular solve per block). The backward pass
-applies ``F_UU^-T`` and ``F_UU^-1`` by substitution, the forward pass ``K``. A solve is
-three kernels:
+the two passes need of it is kept: ``F_UU`` packed by rows and ``F_Us``. The feedback
+``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the backward pass applies ``F_UU^-T``
+by forward substitution, the forward pass ``F_UU^-1`` by back substitution (the inputs
+``U = -F_UU^-1 (F_Us s + F_UU^-T q)``). A solve is three kernels:
 :func:`terms` (the within-block part of the right-hand side that does not involve the
 inputs), :func:`backward` and :func:`forward`; a second right-hand side that differs only
 in its input part (the interior point's corrector) reuses the first one's terms.
@@ -32,13 +32,14 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared"]
+__all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared",
+           "residuals"]
 
 
 def _load():
     numba, reason = _numba.load()
     if numba is None:
-        return None, None, None, None, reason
+        return None, None, None, reason
     try:
         from llvmlite import binding
         from numba.core import types
@@ -49,23 +50,20 @@ def _load():
         # libraries), without their copies and exceptions.
         gemm = _BLAS().numba_xxgemm(numba.float64)
         potrf = _LAPACK().numba_xxpotrf(numba.float64)
-        # The symmetric rank-k update and the triangular solve of the same BLAS, which
-        # numba does not wrap: scipy's Fortran-convention entry points (every argument by
-        # pointer), linked by a symbol name so that the compiled code can be cached.
+        # The symmetric rank-k update of the same BLAS, which numba does not wrap: scipy's
+        # Fortran-convention entry point (every argument by pointer), linked by a symbol
+        # name so that the compiled code can be cached.
         char, int_, real = (types.CPointer(t) for t in (types.int8, types.int32, types.float64))
-        for name in ("dsyrk", "dtrsm"):
-            binding.add_symbol(f"r50lib_{name}",
-                               get_cython_function_address("scipy.linalg.cython_blas", name))
+        binding.add_symbol("r50lib_dsyrk", get_cython_function_address("scipy.linalg.cython_blas",
+                                                                       "dsyrk"))
         syrk = types.ExternalFunction("r50lib_dsyrk", types.void(char, char, int_, int_, real, real,
                                                                  int_, real, real, int_))
-        trsm = types.ExternalFunction("r50lib_dtrsm", types.void(char, char, char, char, int_,
-                                                                 int_, real, real, int_, real, int_))
     except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
-        return None, None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
-    return gemm, potrf, syrk, trsm, ""
+        return None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
+    return gemm, potrf, syrk, ""
 
 
-_gemm, _potrf, _syrk, _trsm, _reason = _load()
+_gemm, _potrf, _syrk, _reason = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 
@@ -80,8 +78,8 @@ def probe() -> None:
     T = np.ones((1, n, M))
     C0 = np.eye(M)[None]
     W, FU = np.empty((M, M)), np.empty((count, mu * (mu + 1) // 2))
-    K, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
-    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, W, FU, K, P[:count]) != -1:
+    Fs, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
+    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, W, FU, Fs, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
     qU, qs, ends = np.empty((count, mu)), np.empty((count, n)), np.empty((count, n))
@@ -89,20 +87,25 @@ def probe() -> None:
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
     terms_shared(Phi, Gamma, Hz, 0, length, rz, rp, qU, qs, ends)
-    backward(T, False, FU, K, 0, ru, P, p, 0, qU, qs, ends, Y)
-    forward_shared(Phi, Gamma, Hz, T, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    backward(T, False, FU, Fs, 0, ru, P, p, 0, qU, qs, ends, Y)
+    forward_shared(Phi, Gamma, Hz, T, FU, Fs, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False))
     terms(*stages, 0, length, rz, rp, qU, qs, ends)
-    forward(*stages, T, False, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    forward(*stages, T, False, FU, Fs, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
+    out = [np.empty((N, k)) for k in (m, n, n, m, n)]
+    res = residuals(Phi[None], Gamma[None], Hz[None], np.eye(m)[None], rz, Hz, rp[0], rp[:1],
+                    -np.ones((1, m)), np.ones((1, m)), du, dz, dlam, rz[:1, :m], rz[:1, :m], *out)
+    if not np.isfinite(res):
+        raise RuntimeError("the probe's residuals are not finite")
 
 
 _jit = _numba.jit
 
 
 @_jit
-def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
+def factor(T, C0, tv, sigma, root, first, W, FU, Fs, P):
     """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
 
     Parameters
@@ -126,8 +129,8 @@ def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
         ``F``; on a breakdown, that block's).
     FU : (count, mu (mu + 1) / 2) numpy.ndarray
         Out: the upper-triangular ``F_UU`` of every block, packed by rows (:func:`_row`).
-    K : (count, mu, n) numpy.ndarray
-        Out: the feedback gains ``K = F_UU^-1 F_Us``.
+    Fs : (count, mu, n) numpy.ndarray
+        Out: ``F_Us`` of every block (the feedback gains are ``K = F_UU^-1 F_Us``).
     P : (count, n, n) numpy.ndarray
         Out: the cost-to-go Hessians at the block starts.
 
@@ -145,11 +148,11 @@ def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
     Y = np.empty((n, M))
     one = np.ones(1)
     zero = np.zeros(1)
-    # The by-pointer arguments of dsyrk and dtrsm: "L", "N", "R" and M, n, mu.
-    flags = np.array([ord("L"), ord("N"), ord("R")], np.int8)
-    dims = np.array([M, n, mu], np.int32)
-    lower, plain, right = flags[0:].ctypes, flags[1:].ctypes, flags[2:].ctypes
-    rows, cols, inputs = dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes
+    # The by-pointer arguments of dsyrk: "L", "N" and M, n.
+    flags = np.array([ord("L"), ord("N")], np.int8)
+    dims = np.array([M, n], np.int32)
+    lower, plain = flags[0:].ctypes, flags[1:].ctypes
+    rows, cols = dims[0:].ctypes, dims[1:].ctypes
     for i in range(first, -1, -1):
         ti = i if tv else 0
         # The upper triangle of C0, the part that dsyrk and dpotrf read and write.
@@ -168,16 +171,13 @@ def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
         info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
         if info != 0:
             return i if info > mu else -2 - i
-        # F_UU packed, and K = F_UU^-1 F_Us: in LAPACK's view K^T L = F_Us^T with
-        # L = F_UU^T, lower.
+        # F_UU packed, and F_Us.
         for r in range(mu):
             at = _row(r, mu)
             for c in range(r, mu):
                 FU[i, at + c] = W[r, c]
             for a in range(n):
-                K[i, r, a] = W[r, mu + a]
-        _trsm(right, lower, plain, plain, cols, inputs, one.ctypes, W.ctypes, rows, K[i].ctypes,
-              cols)
+                Fs[i, r, a] = W[r, mu + a]
         # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
         for a in range(n):
             for c in range(n):
@@ -294,14 +294,15 @@ def terms_shared(Phi, Gamma, Hz, start, length, rz, rp, qU, qs, rho_end):
 
 
 @_jit
-def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
+def backward(T, tvT, FU, Fs, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
     """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group, from the
     block terms of :func:`terms` and the input part ``ru`` of the right-hand side.
 
     Per block (last first): ``v = P_{b+1} rho_end + p_{b+1}``, the block gradient
-    ``q = qU + [ru_j] + G_l' v``, the cost-to-go gradient ``p_b = A_l' v + qs - K' q``
-    and the feedforward ``k = W_UU^-1 q = F_UU^-1 F_UU^-T q`` (stored in ``Yk``; ``FU``
-    and ``K`` of :func:`factor`); ``pall[b0 + count]`` is given on entry.
+    ``q = qU + [ru_j] + G_l' v``, ``y = F_UU^-T q`` (stored in ``Yk``; ``FU`` and ``Fs``
+    of :func:`factor`) and the cost-to-go gradient ``p_b = A_l' v + qs - K' q =
+    A_l' v + qs - F_Us' y``; ``pall[b0 + count]`` is given on entry. The feedforward
+    ``k = W_UU^-1 q = F_UU^-1 y`` is left to :func:`forward`.
     """
     count, mu = qU.shape[0], qU.shape[1]
     n = qs.shape[1]
@@ -331,12 +332,7 @@ def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
             x = v[c]
             for a in range(n):
                 pall[b, a] += T[ti, c, mu + a] * x
-        for r in range(mu):
-            x = rhs[r]
-            for a in range(n):
-                pall[b, a] -= K[i, r, a] * x
-        # k: forward substitution by the columns of F_UU^T (the packed rows of F_UU), then
-        # back substitution by its rows, in place
+        # y: forward substitution by the columns of F_UU^T (the packed rows of F_UU)
         Fi = FU[i]
         y = Yk[i]
         for c in range(mu):
@@ -345,27 +341,40 @@ def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
             y[c] = x
             for r in range(c + 1, mu):
                 rhs[r] -= Fi[at + r] * x
-        for r in range(mu - 1, -1, -1):
-            at = _row(r, mu)
-            acc = y[r]
-            for c in range(r + 1, mu):
-                acc -= Fi[at + c] * y[c]
-            y[r] = acc / Fi[at + r]
+            for a in range(n):
+                pall[b, a] -= Fs[i, c, a] * x
 
 
 @_jit
-def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+def _inputs(Fi, Fsi, y, s, U):
+    """``U = -(K s + k) = -F_UU^-1 (F_Us s + y)`` of one block: back substitution by the
+    packed rows ``Fi`` of ``F_UU`` (:func:`factor`; ``y`` of :func:`backward`)."""
+    mu = U.shape[0]
+    n = s.shape[0]
+    for r in range(mu - 1, -1, -1):
+        at = _row(r, mu)
+        acc = y[r]
+        for a in range(n):
+            acc += Fsi[r, a] * s[a]
+        for c in range(r + 1, mu):
+            acc += Fi[at + c] * U[c]
+        U[r] = -acc / Fi[at + r]
+
+
+@_jit
+def forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
             sall, dz, du, dlam):
     """Forward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
 
-    Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)`` (``K`` of
-    :func:`factor`, ``k`` of :func:`backward` in ``Yk``),
+    Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)``
+    (:func:`_inputs`, from ``FU`` and ``Fs`` of :func:`factor` and ``y`` of :func:`backward`
+    in ``Yk``),
     the states inside the block, the next start ``s_{b+1} = A_l s + G_l U + rho_end`` and
     the costates (adjoint recursion from ``P_{b+1} s_{b+1} + p_{b+1}``). Writes the
     stages ``start .. start + count * length`` of ``dz``, ``du`` and ``dlam`` (whose row
     ``k + 1`` is stage ``k``'s next state and costate).
     """
-    count, mu = K.shape[0], K.shape[1]
+    count, mu = Fs.shape[0], Fs.shape[1]
     n = Phi.shape[2]
     m = Gamma.shape[3]
     U = np.empty(mu)
@@ -376,12 +385,7 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b
         b = b0 + i
         k0 = start + i * length
         ti = i if tvT else 0
-        # U = -(K s + k)
-        for r in range(mu):
-            acc = Yk[i, r]
-            for a in range(n):
-                acc += K[i, r, a] * sall[b, a]
-            U[r] = -acc
+        _inputs(FU[i], Fs[i], Yk[i], sall[b], U)
         for j in range(length):
             for q in range(m):
                 du[k0 + j, q] = U[j * m + q]
@@ -435,14 +439,14 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b
 
 
 @_jit
-def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
+def forward_shared(Phi, Gamma, Hz, T, FU, Fs, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
                    sall, dz, du, dlam):
     """:func:`forward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
 
     The block starts and inputs are a loop over the blocks; the states and costates
     inside the blocks then run for all blocks at once (one matrix product per stage).
     """
-    count, mu = K.shape[0], K.shape[1]
+    count, mu = Fs.shape[0], Fs.shape[1]
     n = Phi.shape[0]
     m = Gamma.shape[1]
     cl = count * length
@@ -452,11 +456,7 @@ def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, 
     nxt = np.empty((count, n))
     for i in range(count):
         b = b0 + i
-        for r in range(mu):
-            acc = Yk[i, r]
-            for a in range(n):
-                acc += K[i, r, a] * sall[b, a]
-            Us[i, r] = -acc
+        _inputs(FU[i], Fs[i], Yk[i], sall[b], Us[i])
         for a in range(n):
             acc = rho_end[i, a]
             for c in range(mu):
@@ -490,3 +490,93 @@ def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, 
         _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, lam[j + 1:].ctypes, ld,
               one.ctypes, lam[j:].ctypes, ld)
     dlam[start + 1:start + 1 + cl] = lam
+
+
+@_jit
+def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, wl, wu,
+              r_u, r_z, r_p, g_u, g_z):
+    """The residuals of the optimality conditions and the convergence measure, in one pass
+    (:func:`r50lib.qp._residuals` and :func:`r50lib.qp._kkt_residual`, the reference).
+
+    Every stage array has one entry per stage or one shared entry (first axis of length
+    1): ``Phi, Gamma, Hz, Hu`` (., n, n) ... (., m, m); ``offset`` (., n) (zero for
+    none), ``lower, upper, wl, wu`` (., m) (zero multipliers for an active-set step).
+    ``HN, hN`` is the terminal cost (zero for none). Writes ``r_u, r_z, r_p, g_u, g_z``
+    (N, .) and returns ``max(max|r_p| / (1 + max|z|), max|r_z| / (1 + max|g_z|),
+    projected)`` with the projected residual ``max|u - clip(u - g_u / diag(H_u), l, h)|``,
+    or NaN when a residual is NaN.
+    """
+    N, m = u.shape
+    n = z.shape[1]
+    sP = 1 if Phi.shape[0] > 1 else 0
+    sG = 1 if Gamma.shape[0] > 1 else 0
+    sHz = 1 if Hz.shape[0] > 1 else 0
+    sHu = 1 if Hu.shape[0] > 1 else 0
+    sE = 1 if offset.shape[0] > 1 else 0
+    sB = 1 if lower.shape[0] > 1 else 0
+    sW = 1 if wl.shape[0] > 1 else 0
+    zmax = 0.0
+    for k in range(N + 1):
+        for a in range(n):
+            x = abs(z[k, a])
+            if x > zmax:
+                zmax = x
+    pmax = dmax = gmax = proj = 0.0
+    check = zmax                # the sum of every measured magnitude: NaN when one is NaN
+    for k in range(N):
+        Pk, Gk, Hzk, Huk = Phi[k * sP], Gamma[k * sG], Hz[k * sHz], Hu[k * sHu]
+        for q in range(m):
+            acc = 0.0
+            for c in range(m):
+                acc += Huk[q, c] * u[k, c]
+            for c in range(n):
+                acc += Gk[c, q] * lam[k + 1, c]
+            g_u[k, q] = acc
+            r_u[k, q] = acc - wl[k * sW, q] + wu[k * sW, q]
+            trial = u[k, q] - acc / Huk[q, q]
+            lo, hi = lower[k * sB, q], upper[k * sB, q]
+            if trial < lo:
+                trial = lo
+            elif trial > hi:
+                trial = hi
+            x = abs(u[k, q] - trial)
+            check += x
+            if x > proj:
+                proj = x
+        for a in range(n):
+            acc = offset[k * sE, a] - z[k + 1, a]
+            for c in range(n):
+                acc += Pk[a, c] * z[k, c]
+            for q in range(m):
+                acc += Gk[a, q] * u[k, q]
+            r_p[k, a] = acc
+            check += abs(acc)
+            if abs(acc) > pmax:
+                pmax = abs(acc)
+            acc = hz[k, a]
+            for c in range(n):
+                acc += Hzk[a, c] * z[k + 1, c]
+            g_z[k, a] = acc
+            if abs(acc) > gmax:
+                gmax = abs(acc)
+            r_z[k, a] = acc - lam[k + 1, a]
+        if k < N - 1:
+            Pn = Phi[(k + 1) * sP]
+            for c in range(n):
+                x = lam[k + 2, c]
+                for a in range(n):
+                    r_z[k, a] += Pn[c, a] * x
+        else:
+            for a in range(n):
+                acc = hN[a]
+                for c in range(n):
+                    acc += HN[a, c] * z[N, c]
+                r_z[k, a] += acc
+        for a in range(n):
+            x = abs(r_z[k, a])
+            check += x + abs(g_z[k, a])
+            if x > dmax:
+                dmax = x
+    if check != check:
+        return np.nan
+    return max(pmax / (1.0 + zmax), dmax / (1.0 + gmax), proj)

@@ -707,7 +707,19 @@ class Factorization:
 
     @property
     def K(self) -> list[np.ndarray]:
-        """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group."""
+        """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group.
+
+        The compiled path solves without them (:mod:`r50lib._qp_kernel`); they are formed
+        here, once, when asked (``F_UU^-1 F_Us`` per block).
+        """
+        if self._K is None:
+            self._K = []
+            for grp, FU, Fs in zip(self.groups, self.FU, self.Fs, strict=True):
+                F = np.zeros((grp.count, grp.mu, grp.mu))
+                rows, cols = np.triu_indices(grp.mu)
+                F[:, rows, cols] = FU
+                self._K.append(np.stack([linalg.solve_triangular(Fb, Fsb)
+                                         for Fb, Fsb in zip(F, Fs, strict=True)]))
         return self._K
 
     def _factor_compiled(self, sigma, terminal_root):
@@ -715,7 +727,8 @@ class Factorization:
         n, groups, kernels = self.n, self.groups, _kernels()
         nb = sum(grp.count for grp in groups)
         self.FU = [np.empty((grp.count, grp.mu * (grp.mu + 1) // 2)) for grp in groups]
-        self._K = [np.empty((grp.count, grp.mu, n)) for grp in groups]
+        self.Fs = [np.empty((grp.count, grp.mu, n)) for grp in groups]
+        self._K = None
         self.P = np.zeros((nb + 1, n, n))
         root = np.zeros((n, n))
         if terminal_root is not None:
@@ -723,14 +736,14 @@ class Factorization:
             root[...] = terminal_root
         sigma = np.ascontiguousarray(sigma, dtype=float)
         end = nb
-        for grp, FU, K in zip(reversed(groups), reversed(self.FU), reversed(self._K), strict=True):
+        for grp, FU, Fs in zip(reversed(groups), reversed(self.FU), reversed(self.Fs), strict=True):
             Phi, Gamma, Hz, tvs, T, C0, tvT = grp.kernel_data()
             W = np.empty((grp.mu + n, grp.mu + n))
             sig = sigma[grp.start:grp.stop].reshape(grp.count, grp.mu)
             P = self.P[end - grp.count:end]
             first = grp.count - 1
             while first >= 0:
-                out = kernels.factor(T, C0, tvT, sig, root, first, W, FU, K, P)
+                out = kernels.factor(T, C0, tvT, sig, root, first, W, FU, Fs, P)
                 if out == -1:
                     break
                 if out < -1:
@@ -739,7 +752,7 @@ class Factorization:
                 R = self._semidefinite(W, grp, out, root.T, True, sigma[k0:k0 + grp.length])
                 FUU = W[:grp.mu, :grp.mu]
                 FU[out] = FUU[np.triu_indices(grp.mu)]
-                K[out] = linalg.solve_triangular(FUU, W[:grp.mu, grp.mu:])
+                Fs[out] = W[:grp.mu, grp.mu:]
                 P[out] = R.T @ R
                 root[...], first = R, out - 1
             end -= grp.count
@@ -886,7 +899,7 @@ class Factorization:
             b0 -= grp.count
             _, _, _, _, T, _, tvT = grp.kernel_data()
             Ys[g] = np.empty((grp.count, grp.mu))
-            kernels.backward(T, tvT, self.FU[g], self._K[g], grp.start, ru, self.P, p, b0, *terms[g],
+            kernels.backward(T, tvT, self.FU[g], self.Fs[g], grp.start, ru, self.P, p, b0, *terms[g],
                              Ys[g])
             firsts.append(b0)
         s = np.zeros((nb + 1, n))
@@ -898,12 +911,12 @@ class Factorization:
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
             ends = terms[g][2]
             if any(tvs) or tvT:
-                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self._K[g], grp.start, grp.length,
-                                rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du, dlam)
+                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self.FU[g], self.Fs[g], grp.start,
+                                grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du, dlam)
             else:
-                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self._K[g], grp.start,
-                                       grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du,
-                                       dlam)
+                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.FU[g], self.Fs[g],
+                                       grp.start, grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s,
+                                       dz, du, dlam)
         dlam[0] = p[0]
         return dz, du, dlam
 
@@ -1019,6 +1032,28 @@ def _residuals(problem: BoxLQ, u, z, lam, wl, wu):
     if problem.offset is not None:
         r_p += problem.offset
     return r_u, r_z, r_p, g_u, g_z
+
+
+def _optimality(problem: BoxLQ, u, z, lam, wl, wu, compiled: bool):
+    """``(residuals, res)``: :func:`_residuals` and :func:`_kkt_residual` at ``(u, z)``, the
+    multipliers ``wl, wu`` (N, m) or 0.0; in one compiled call
+    (:func:`r50lib._qp_kernel.residuals`) or with numpy, the reference."""
+    if not compiled:
+        residuals = _residuals(problem, u, z, lam, wl, wu)
+        return residuals, _kkt_residual(problem, u, z, residuals)
+    N, (n, m) = problem.steps, problem.Gamma.shape[-2:]
+    out = tuple(np.empty((N, k)) for k in (m, n, n, m, n))
+    if problem.terminal is None:
+        HN, hN = np.zeros((n, n)), np.zeros(n)
+    else:
+        HN, hN = problem.terminal
+    no_duals = np.zeros((1, m))
+    res = _kernels().residuals(
+        *(M[None] if M.ndim == 2 else M for M in (problem.Phi, problem.Gamma, problem.Hz, problem.Hu)),
+        problem.hz, HN, hN, np.zeros((1, n)) if problem.offset is None else problem.offset,
+        *(b[None] if b.ndim == 1 else b for b in (problem.lower, problem.upper)), u, z, lam,
+        no_duals if np.isscalar(wl) else wl, no_duals if np.isscalar(wu) else wu, *out)
+    return out, float(res)
 
 
 def _kkt_residual(problem: BoxLQ, u, z, residuals) -> float:
@@ -1182,7 +1217,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         fixed = low | up
         pinned = np.where(low, lo, np.where(up, hi, u))
         if inside is None or not np.array_equal(pinned, inside):
-            residuals = _residuals(problem, pinned, z, lam, 0.0, 0.0)
+            residuals, _ = _optimality(problem, pinned, z, lam, 0.0, 0.0, compiled)
         # else the last step's residuals are those at the pinned inputs (the usual case: a
         # switch of bounds by the classical rule is the exception)
         r_u, r_z, r_p = residuals[:3]
@@ -1192,8 +1227,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         u = np.where(fixed, pinned, pinned + du)
         z, lam = z + dz, lam + dlam
         inside = np.clip(u, lo, hi)
-        residuals = _residuals(problem, inside, z, lam, 0.0, 0.0)
-        res = _kkt_residual(problem, inside, z, residuals)
+        residuals, res = _optimality(problem, inside, z, lam, 0.0, 0.0, compiled)
         grad = (residuals[3] if np.array_equal(u, inside)
                 else _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:]))
         if res <= tol:
@@ -1301,8 +1335,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         sl, su = u - lo, hi - u
         res, previous, tried = np.inf, None, np.zeros(0, bool)
         while True:
-            residuals = _residuals(problem, u, z, lam, wl, wu)
-            res = _kkt_residual(problem, u, z, residuals)
+            residuals, res = _optimality(problem, u, z, lam, wl, wu, compiled)
             if res <= tol:
                 converged = True
                 break

@@ -245,3 +245,53 @@ def test_kernels_that_fail_to_compile_leave_the_reference_path(monkeypatch):
     assert sol.converged and not qp._KERNELS.usable()
     expected = qp.solve(problem, tol=1e-10, compiled=False)
     np.testing.assert_array_equal(sol.u, expected.u)
+
+
+@pytest.mark.parametrize("duals", [True, False])
+@pytest.mark.parametrize("kind", ["lti", "lti terminal", "ltv", "ltv no terminal"])
+def test_the_compiled_residuals_agree_with_the_reference(kind, duals):
+    # One compiled pass gives the optimality residuals and the convergence measure of the
+    # numpy reference (qp._residuals, qp._kkt_residual), at any point and multipliers.
+    if kind.startswith("lti"):
+        problem = random_problem(21, n=6, m=3, N=41, terminal="terminal" in kind)
+    else:
+        problem = random_ltv_problem(22, n=6, m=3, N=41, terminal="no terminal" not in kind)
+    N, (n, m) = problem.steps, problem.Gamma.shape[-2:]
+    rng = np.random.default_rng(23)
+    u, z, lam = rng.normal(size=(N, m)), rng.normal(size=(N + 1, n)), rng.normal(size=(N + 1, n))
+    w = (rng.uniform(size=(N, m)), rng.uniform(size=(N, m))) if duals else (0.0, 0.0)
+    fast, res_fast = qp._optimality(problem, u, z, lam, *w, True)
+    reference, res_ref = qp._optimality(problem, u, z, lam, *w, False)
+    for a, b in zip(fast, reference, strict=True):
+        assert _relative(a, b) <= 1e-13
+    assert res_fast == pytest.approx(res_ref, rel=1e-13)
+    # each part of the measure decides it somewhere: the primal one with a large offset
+    # gap, the projected one with inputs far outside the box
+    far = z.copy()
+    far[5] += 1e3
+    assert qp._optimality(problem, u, far, lam, *w, True)[1] == pytest.approx(
+        qp._optimality(problem, u, far, lam, *w, False)[1], rel=1e-13)
+    assert qp._optimality(problem, 100.0 * u, z, lam, *w, True)[1] == pytest.approx(
+        qp._optimality(problem, 100.0 * u, z, lam, *w, False)[1], rel=1e-13)
+    # a NaN anywhere is no convergence
+    bad = lam.copy()
+    bad[7, 2] = np.nan
+    assert np.isnan(qp._optimality(problem, u, z, bad, *w, True)[1])
+
+
+@pytest.mark.parametrize("kind", ["lti terminal", "ltv"])
+def test_the_feedback_gains_formed_when_asked_agree_with_the_reference(kind):
+    # The compiled path solves with F_UU and F_Us only; K = F_UU^-1 F_Us is formed for the
+    # cold start's tracking (qp._track), and equals the reference's.
+    if kind == "lti terminal":
+        problem = random_problem(31, n=6, m=3, N=47, terminal=True)
+    else:
+        problem = random_ltv_problem(32, n=6, m=3, N=47)
+    sigma, _ = _draws(problem, 33)
+    cond = qp.Condenser.for_problem(problem, 5)
+    HN = None if problem.terminal is None else problem.terminal[0]
+    fast, reference = (cond.factor(sigma, HN, compiled=c) for c in (True, False))
+    assert len(fast.K) == len(reference.K) == 2          # 9 blocks of 5 and one of 2
+    for a, b in zip(fast.K, reference.K, strict=True):
+        assert a.shape == b.shape
+        assert _relative(a, b) <= 1e-12
