@@ -307,11 +307,9 @@ def _checked_terminal(terminal, n: int) -> tuple[np.ndarray, np.ndarray]:
         scale = max(1.0, float(np.max(np.abs(HN))))
         if float(np.max(np.abs(HN - HN.T))) <= 1e-12 * scale:
             sym = 0.5 * (HN + HN.T)
-            try:
-                np.linalg.cholesky(sym + (1e-12 * scale * n) * np.eye(n))
-            except np.linalg.LinAlgError:
-                pass
-            else:
+            shifted = sym.copy()
+            shifted.flat[::n + 1] += 1e-12 * scale * n
+            if lapack.dpotrf(shifted, lower=0, clean=0, overwrite_a=1)[1] == 0:
                 return sym, as_finite_array(hN, "terminal hN", shape=(n,))
     return (as_weight(HN, n, "terminal HN", definite=False),
             as_finite_array(hN, "terminal hN", shape=(n,)))
@@ -561,9 +559,10 @@ class _BlockStore:
     """The condensed blocks of a time-varying problem that start at any stage, made once.
 
     The receding-horizon windows of one problem (:meth:`BoxLQ.window`) cut their blocks
-    at other stages every step: a block starting at stage ``s`` of the whole problem is
-    condensed the first time a window needs it and reused by every later window, instead
-    of condensing each window anew (``_condense`` gives the same numbers either way).
+    at other stages every step, and together they use a block starting at every stage:
+    the first window to need one condenses them all (one batched ``_condense``), and
+    every later window reuses them, instead of condensing each window anew
+    (``_condense`` gives the same numbers either way).
     Kept beside the whole problem (``_STORES``, one per block length, dropped with the
     problem), which it does not keep alive.
     """
@@ -588,13 +587,12 @@ class _BlockStore:
 
     def blocks(self, p: BoxLQ, starts: np.ndarray):
         """``T`` and ``C0`` of the blocks starting at the stages ``starts`` of ``p``."""
-        need = starts[~self.done[starts]]
-        if need.size:
+        if not self.done[starts].all():
+            need = np.flatnonzero(~self.done[:p.steps - self.length + 1])
             rows = need[:, None] + np.arange(self.length)
-            S = p.steps
 
             def stages(a):
-                return (a if a.ndim == 3 else np.broadcast_to(a, (S, *a.shape)))[rows]
+                return a[rows] if a.ndim == 3 else np.broadcast_to(a, (*rows.shape, *a.shape))
 
             T, C0 = _condense(stages(p.Phi), stages(p.Gamma), stages(p.Hz), stages(p.Hu))
             self.T[need], self.C0[need] = T, C0
@@ -669,10 +667,8 @@ def _recurrence(mats, offsets, n: int, *, backward: bool) -> np.ndarray:
 
 def _terminal_root(P: np.ndarray) -> np.ndarray:
     """``R`` with ``R' R = P``: the Cholesky factor when ``P`` is definite, else :func:`_psd_root`."""
-    try:
-        return np.linalg.cholesky(P).T
-    except np.linalg.LinAlgError:
-        return _psd_root(P)
+    R, info = lapack.dpotrf(P, lower=0, clean=1)
+    return R if info == 0 else _psd_root(P)
 
 
 def _psd_root(P: np.ndarray) -> np.ndarray:
