@@ -12,7 +12,10 @@ is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, 
 C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
 is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
 (``Y = F_ss T``). Each block is factored in one workspace, which stays in cache; what
-the two passes need of it is kept: ``F_UU`` packed by rows and ``F_Us``. The feedback
+the two passes need of it is kept: ``F_UU`` packed by rows and ``F_Us``. An input pinned
+by an active-set step (a barrier diagonal of ``qp._PINNED``) is left out of its block:
+the block is factored for its free inputs only, and the pinned input's step is zero
+(what the pivot gives in double precision, which the reference keeps). The feedback
 ``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the backward pass applies ``F_UU^-T``
 by forward substitution, the forward pass ``F_UU^-1`` by back substitution (the inputs
 ``U = -F_UU^-1 (F_Us s + F_UU^-T q)``). A solve is three kernels:
@@ -79,7 +82,9 @@ def probe() -> None:
     C0 = np.eye(M)[None]
     W, FU = np.empty((M, M)), np.empty((count, mu * (mu + 1) // 2))
     Fs, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
-    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, W, FU, Fs, P[:count]) != -1:
+    free = np.empty((count, mu + 1), np.int64)
+    sigma = np.array([[1.0, 1e100], [1.0, 1.0]])          # one pinned input
+    if factor(T, C0, False, sigma, 1e100, np.zeros((n, n)), count - 1, W, FU, Fs, free, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
     qU, qs, ends = np.empty((count, mu)), np.empty((count, n)), np.empty((count, n))
@@ -87,11 +92,14 @@ def probe() -> None:
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
     terms_shared(Phi, Gamma, Hz, 0, length, rz, rp, qU, qs, ends)
-    backward(T, False, FU, Fs, 0, ru, P, p, 0, qU, qs, ends, Y)
-    forward_shared(Phi, Gamma, Hz, T, FU, Fs, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    backward(T, False, FU, Fs, free, 0, ru, P, p, 0, qU, qs, ends, Y)
+    forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du,
+                   dlam)
     stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False))
     terms(*stages, 0, length, rz, rp, qU, qs, ends)
-    forward(*stages, T, False, FU, Fs, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    forward(*stages, T, False, FU, Fs, free, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    if du[1, 0] != 0.0:
+        raise RuntimeError("the probe's pinned input moved")
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
     out = [np.empty((N, k)) for k in (m, n, n, m, n)]
@@ -105,7 +113,7 @@ _jit = _numba.jit
 
 
 @_jit
-def factor(T, C0, tv, sigma, root, first, W, FU, Fs, P):
+def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
     """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
 
     Parameters
@@ -118,6 +126,10 @@ def factor(T, C0, tv, sigma, root, first, W, FU, Fs, P):
         True when ``T`` and ``C0`` have one entry per block.
     sigma : (count, mu) numpy.ndarray
         Barrier diagonal of the block inputs.
+    pinned : float
+        A barrier diagonal this large pins its input: its row and column are left out of
+        the block's Newton matrix (in double precision such a pivot decouples it exactly)
+        and its step is zero.
     root : (n, n) numpy.ndarray
         On entry ``R`` with ``R' R`` the cost-to-go Hessian after block ``first`` (any
         square root; all zero for none); on exit the root at block 0's start (upper
@@ -125,12 +137,17 @@ def factor(T, C0, tv, sigma, root, first, W, FU, Fs, P):
     first : int
         The block to start from.
     W : (mu + n, mu + n) numpy.ndarray
-        Workspace: each block's Newton matrix, factored in place (the upper triangle of
+        Workspace: each block's Newton matrix of its ``f`` free inputs and the state,
+        ``(f + n)`` square in the first entries, factored in place (the upper triangle of
         ``F``; on a breakdown, that block's).
     FU : (count, mu (mu + 1) / 2) numpy.ndarray
-        Out: the upper-triangular ``F_UU`` of every block, packed by rows (:func:`_row`).
+        Out: the upper-triangular ``F_UU`` of the free inputs of every block, packed by
+        rows (:func:`_row`, order ``f``).
     Fs : (count, mu, n) numpy.ndarray
-        Out: ``F_Us`` of every block (the feedback gains are ``K = F_UU^-1 F_Us``).
+        Out: ``F_Us`` of every block, its first ``f`` rows (the feedback gains of the free
+        inputs are ``K = F_UU^-1 F_Us``, those of the pinned ones zero).
+    free : (count, mu + 1) numpy.ndarray of int
+        Out: per block ``f`` and then the free inputs' indices, increasing.
     P : (count, n, n) numpy.ndarray
         Out: the cost-to-go Hessians at the block starts.
 
@@ -145,51 +162,69 @@ def factor(T, C0, tv, sigma, root, first, W, FU, Fs, P):
     n = T.shape[1]
     M = T.shape[2]
     mu = M - n
-    Y = np.empty((n, M))
+    Wf = W.reshape(M * M)
+    Tf = np.empty(n * M)
+    Y = np.empty(n * M)
     one = np.ones(1)
     zero = np.zeros(1)
-    # The by-pointer arguments of dsyrk: "L", "N" and M, n.
+    idx = np.empty(M, np.int64)
+    # The by-pointer arguments of dsyrk: "L", "N" and the order, n.
     flags = np.array([ord("L"), ord("N")], np.int8)
     dims = np.array([M, n], np.int32)
     lower, plain = flags[0:].ctypes, flags[1:].ctypes
     rows, cols = dims[0:].ctypes, dims[1:].ctypes
     for i in range(first, -1, -1):
         ti = i if tv else 0
-        # The upper triangle of C0, the part that dsyrk and dpotrf read and write.
-        for r in range(M):
-            for c in range(r, M):
-                W[r, c] = C0[ti, r, c]
+        f = 0
+        for c in range(mu):
+            if sigma[i, c] < pinned:
+                free[i, 1 + f] = c
+                idx[f] = c
+                f += 1
+        free[i, 0] = f
+        for a in range(n):
+            idx[f + a] = mu + a
+        Mf = f + n
+        dims[0] = Mf
+        # The upper triangle of C0 (free inputs and state), the part that dsyrk and dpotrf
+        # read and write, and the columns of T they need: C-ordered, leading dimension Mf.
+        for r in range(Mf):
+            for c in range(r, Mf):
+                Wf[r * Mf + c] = C0[ti, idx[r], idx[c]]
+        for a in range(n):
+            for c in range(Mf):
+                Tf[a * Mf + c] = T[ti, a, idx[c]]
         # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
         # its transpose: Y^T = T^T R^T and W^T += Y^T Y, in the lower triangle that dpotrf
         # reads (a symmetric rank-n update, half the products of a general one).
-        _gemm(_KIND, _N, _N, M, n, n, one.ctypes, T[ti].ctypes, M, root.ctypes, n, zero.ctypes,
-              Y.ctypes, M)
-        _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, W.ctypes, rows)
-        for c in range(mu):
-            W[c, c] += sigma[i, c]
+        _gemm(_KIND, _N, _N, Mf, n, n, one.ctypes, Tf.ctypes, Mf, root.ctypes, n, zero.ctypes,
+              Y.ctypes, Mf)
+        _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, Wf.ctypes, rows)
+        for r in range(f):
+            Wf[r * Mf + r] += sigma[i, idx[r]]
         # W = F' F: LAPACK's lower factor of W^T is F^T, i.e. F in the upper triangle.
-        info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
+        info = _potrf(_KIND, _LOWER, Mf, Wf.ctypes, Mf)
         if info != 0:
-            return i if info > mu else -2 - i
+            return i if info > f else -2 - i
         # F_UU packed, and F_Us.
-        for r in range(mu):
-            at = _row(r, mu)
-            for c in range(r, mu):
-                FU[i, at + c] = W[r, c]
+        for r in range(f):
+            at = _row(r, f)
+            for c in range(r, f):
+                FU[i, at + c] = Wf[r * Mf + c]
             for a in range(n):
-                Fs[i, r, a] = W[r, mu + a]
+                Fs[i, r, a] = Wf[r * Mf + f + a]
         # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
         for a in range(n):
             for c in range(n):
                 P[i, a, c] = 0.0
         for b in range(n):
             for a in range(b, n):
-                f = W[mu + b, mu + a]
+                x = Wf[(f + b) * Mf + f + a]
                 for c in range(b, n):
-                    P[i, a, c] += f * W[mu + b, mu + c]
+                    P[i, a, c] += x * Wf[(f + b) * Mf + f + c]
         for a in range(n):
             for c in range(n):
-                root[a, c] = W[mu + a, mu + c] if c >= a else 0.0
+                root[a, c] = Wf[(f + a) * Mf + f + c] if c >= a else 0.0
     return -1
 
 
@@ -294,15 +329,15 @@ def terms_shared(Phi, Gamma, Hz, start, length, rz, rp, qU, qs, rho_end):
 
 
 @_jit
-def backward(T, tvT, FU, Fs, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
+def backward(T, tvT, FU, Fs, free, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
     """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group, from the
     block terms of :func:`terms` and the input part ``ru`` of the right-hand side.
 
     Per block (last first): ``v = P_{b+1} rho_end + p_{b+1}``, the block gradient
-    ``q = qU + [ru_j] + G_l' v``, ``y = F_UU^-T q`` (stored in ``Yk``; ``FU`` and ``Fs``
-    of :func:`factor`) and the cost-to-go gradient ``p_b = A_l' v + qs - K' q =
-    A_l' v + qs - F_Us' y``; ``pall[b0 + count]`` is given on entry. The feedforward
-    ``k = W_UU^-1 q = F_UU^-1 y`` is left to :func:`forward`.
+    ``q = qU + [ru_j] + G_l' v``, ``y = F_UU^-T q_f`` of its free entries (stored in ``Yk``;
+    ``FU``, ``Fs`` and ``free`` of :func:`factor`) and the cost-to-go gradient
+    ``p_b = A_l' v + qs - K' q = A_l' v + qs - F_Us' y``; ``pall[b0 + count]`` is given on
+    entry. The feedforward ``k = W_UU^-1 q = F_UU^-1 y`` is left to :func:`forward`.
     """
     count, mu = qU.shape[0], qU.shape[1]
     n = qs.shape[1]
@@ -332,43 +367,59 @@ def backward(T, tvT, FU, Fs, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
             x = v[c]
             for a in range(n):
                 pall[b, a] += T[ti, c, mu + a] * x
-        # y: forward substitution by the columns of F_UU^T (the packed rows of F_UU)
+        # the free entries, in place (free[i, 1 + r] >= r), then y: forward substitution by
+        # the columns of F_UU^T (the packed rows of F_UU)
+        f = free[i, 0]
+        for r in range(f):
+            rhs[r] = rhs[free[i, 1 + r]]
         Fi = FU[i]
         y = Yk[i]
-        for c in range(mu):
-            at = _row(c, mu)
+        for c in range(f):
+            at = _row(c, f)
             x = rhs[c] / Fi[at + c]
             y[c] = x
-            for r in range(c + 1, mu):
+            for r in range(c + 1, f):
                 rhs[r] -= Fi[at + r] * x
             for a in range(n):
                 pall[b, a] -= Fs[i, c, a] * x
 
 
 @_jit
-def _inputs(Fi, Fsi, y, s, U):
+def _inputs(Fi, Fsi, free, y, s, U):
     """``U = -(K s + k) = -F_UU^-1 (F_Us s + y)`` of one block: back substitution by the
-    packed rows ``Fi`` of ``F_UU`` (:func:`factor`; ``y`` of :func:`backward`)."""
-    mu = U.shape[0]
+    packed rows ``Fi`` of ``F_UU`` (:func:`factor`; ``y`` of :func:`backward`) for the free
+    inputs, zero for the pinned ones."""
+    f = free[0]
     n = s.shape[0]
-    for r in range(mu - 1, -1, -1):
-        at = _row(r, mu)
+    for r in range(f - 1, -1, -1):
+        at = _row(r, f)
         acc = y[r]
         for a in range(n):
             acc += Fsi[r, a] * s[a]
-        for c in range(r + 1, mu):
+        for c in range(r + 1, f):
             acc += Fi[at + c] * U[c]
         U[r] = -acc / Fi[at + r]
+    # scattered to the free inputs' places, last first (free[1 + r] >= r), pinned ones zero
+    nxt = U.shape[0]
+    for r in range(f - 1, -1, -1):
+        c = free[1 + r]
+        x = U[r]
+        for q in range(c + 1, nxt):
+            U[q] = 0.0
+        U[c] = x
+        nxt = c
+    for q in range(nxt):
+        U[q] = 0.0
 
 
 @_jit
-def forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
-            sall, dz, du, dlam):
+def forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, free, start, length, rz, rp, Pall, pall, b0, Yk,
+            rho_end, sall, dz, du, dlam):
     """Forward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
 
     Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)``
-    (:func:`_inputs`, from ``FU`` and ``Fs`` of :func:`factor` and ``y`` of :func:`backward`
-    in ``Yk``),
+    (:func:`_inputs`, from ``FU``, ``Fs`` and ``free`` of :func:`factor` and ``y`` of
+    :func:`backward` in ``Yk``),
     the states inside the block, the next start ``s_{b+1} = A_l s + G_l U + rho_end`` and
     the costates (adjoint recursion from ``P_{b+1} s_{b+1} + p_{b+1}``). Writes the
     stages ``start .. start + count * length`` of ``dz``, ``du`` and ``dlam`` (whose row
@@ -385,7 +436,7 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, start, length, rz, rp, Pall, pa
         b = b0 + i
         k0 = start + i * length
         ti = i if tvT else 0
-        _inputs(FU[i], Fs[i], Yk[i], sall[b], U)
+        _inputs(FU[i], Fs[i], free[i], Yk[i], sall[b], U)
         for j in range(length):
             for q in range(m):
                 du[k0 + j, q] = U[j * m + q]
@@ -439,8 +490,8 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, start, length, rz, rp, Pall, pa
 
 
 @_jit
-def forward_shared(Phi, Gamma, Hz, T, FU, Fs, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
-                   sall, dz, du, dlam):
+def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall, pall, b0, Yk,
+                   rho_end, sall, dz, du, dlam):
     """:func:`forward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
 
     The block starts and inputs are a loop over the blocks; the states and costates
@@ -456,7 +507,7 @@ def forward_shared(Phi, Gamma, Hz, T, FU, Fs, start, length, rz, rp, Pall, pall,
     nxt = np.empty((count, n))
     for i in range(count):
         b = b0 + i
-        _inputs(FU[i], Fs[i], Yk[i], sall[b], Us[i])
+        _inputs(FU[i], Fs[i], free[i], Yk[i], sall[b], Us[i])
         for a in range(n):
             acc = rho_end[i, a]
             for c in range(mu):
@@ -513,8 +564,10 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
     sHz = 1 if Hz.shape[0] > 1 else 0
     sHu = 1 if Hu.shape[0] > 1 else 0
     sE = 1 if offset.shape[0] > 1 else 0
-    sB = 1 if lower.shape[0] > 1 else 0
-    sW = 1 if wl.shape[0] > 1 else 0
+    sL = 1 if lower.shape[0] > 1 else 0
+    sU = 1 if upper.shape[0] > 1 else 0
+    sWl = 1 if wl.shape[0] > 1 else 0
+    sWu = 1 if wu.shape[0] > 1 else 0
     zmax = 0.0
     for k in range(N + 1):
         for a in range(n):
@@ -532,9 +585,9 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
             for c in range(n):
                 acc += Gk[c, q] * lam[k + 1, c]
             g_u[k, q] = acc
-            r_u[k, q] = acc - wl[k * sW, q] + wu[k * sW, q]
+            r_u[k, q] = acc - wl[k * sWl, q] + wu[k * sWu, q]
             trial = u[k, q] - acc / Huk[q, q]
-            lo, hi = lower[k * sB, q], upper[k * sB, q]
+            lo, hi = lower[k * sL, q], upper[k * sU, q]
             if trial < lo:
                 trial = lo
             elif trial > hi:

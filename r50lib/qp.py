@@ -710,12 +710,13 @@ class Factorization:
         """
         if self._K is None:
             self._K = []
-            for grp, FU, Fs in zip(self.groups, self.FU, self.Fs, strict=True):
-                F = np.zeros((grp.count, grp.mu, grp.mu))
-                rows, cols = np.triu_indices(grp.mu)
-                F[:, rows, cols] = FU
-                self._K.append(np.stack([linalg.solve_triangular(Fb, Fsb)
-                                         for Fb, Fsb in zip(F, Fs, strict=True)]))
+            for FU, Fs, free in zip(self.FU, self.Fs, self.free, strict=True):
+                K = np.zeros(Fs.shape)
+                for i, f in enumerate(free[:, 0]):
+                    F = np.zeros((f, f))
+                    F[np.triu_indices(f)] = FU[i, :f * (f + 1) // 2]
+                    K[i, free[i, 1:f + 1]] = linalg.solve_triangular(F, Fs[i, :f])
+                self._K.append(K)
         return self._K
 
     def _factor_compiled(self, sigma, terminal_root):
@@ -724,6 +725,7 @@ class Factorization:
         nb = sum(grp.count for grp in groups)
         self.FU = [np.empty((grp.count, grp.mu * (grp.mu + 1) // 2)) for grp in groups]
         self.Fs = [np.empty((grp.count, grp.mu, n)) for grp in groups]
+        self.free = [np.empty((grp.count, grp.mu + 1), np.int64) for grp in groups]
         self._K = None
         self.P = np.zeros((nb + 1, n, n))
         root = np.zeros((n, n))
@@ -732,14 +734,15 @@ class Factorization:
             root[...] = terminal_root
         sigma = np.ascontiguousarray(sigma, dtype=float)
         end = nb
-        for grp, FU, Fs in zip(reversed(groups), reversed(self.FU), reversed(self.Fs), strict=True):
+        for grp, FU, Fs, free in zip(reversed(groups), reversed(self.FU), reversed(self.Fs),
+                                     reversed(self.free), strict=True):
             Phi, Gamma, Hz, tvs, T, C0, tvT = grp.kernel_data()
             W = np.empty((grp.mu + n, grp.mu + n))
             sig = sigma[grp.start:grp.stop].reshape(grp.count, grp.mu)
             P = self.P[end - grp.count:end]
             first = grp.count - 1
             while first >= 0:
-                out = kernels.factor(T, C0, tvT, sig, root, first, W, FU, Fs, P)
+                out = kernels.factor(T, C0, tvT, sig, _PINNED, root, first, W, FU, Fs, free, P)
                 if out == -1:
                     break
                 if out < -1:
@@ -747,8 +750,10 @@ class Factorization:
                 k0 = grp.start + out * grp.length
                 R = self._semidefinite(W, grp, out, root.T, True, sigma[k0:k0 + grp.length])
                 FUU = W[:grp.mu, :grp.mu]
-                FU[out] = FUU[np.triu_indices(grp.mu)]
+                FU[out] = FUU[np.triu_indices(grp.mu)]       # every input, pinned ones by a pivot
                 Fs[out] = W[:grp.mu, grp.mu:]
+                free[out] = np.arange(-1, grp.mu)
+                free[out, 0] = grp.mu
                 P[out] = R.T @ R
                 root[...], first = R, out - 1
             end -= grp.count
@@ -895,8 +900,8 @@ class Factorization:
             b0 -= grp.count
             _, _, _, _, T, _, tvT = grp.kernel_data()
             Ys[g] = np.empty((grp.count, grp.mu))
-            kernels.backward(T, tvT, self.FU[g], self.Fs[g], grp.start, ru, self.P, p, b0, *terms[g],
-                             Ys[g])
+            kernels.backward(T, tvT, self.FU[g], self.Fs[g], self.free[g], grp.start, ru, self.P, p,
+                             b0, *terms[g], Ys[g])
             firsts.append(b0)
         s = np.zeros((nb + 1, n))
         dz = np.zeros((steps + 1, n))
@@ -907,12 +912,13 @@ class Factorization:
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
             ends = terms[g][2]
             if any(tvs) or tvT:
-                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self.FU[g], self.Fs[g], grp.start,
-                                grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du, dlam)
+                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self.FU[g], self.Fs[g], self.free[g],
+                                grp.start, grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du,
+                                dlam)
             else:
                 kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.FU[g], self.Fs[g],
-                                       grp.start, grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s,
-                                       dz, du, dlam)
+                                       self.free[g], grp.start, grp.length, rz, rp, self.P, p, b0,
+                                       Ys[g], ends, s, dz, du, dlam)
         dlam[0] = p[0]
         return dz, du, dlam
 

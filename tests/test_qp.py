@@ -217,6 +217,7 @@ def test_identical_stages_equal_the_time_invariant_problem():
                            "Hu": np.tile(lti.Hu, (N, 1, 1)), "lower": np.tile(lti.lower, (N, 1))})
     assert stacked.time_varying and not lti.time_varying
     a, b = qp.solve(lti, tol=1e-10), qp.solve(stacked, tol=1e-10)
+    assert a.converged and b.converged
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.lam, b.lam, rtol=0, atol=1e-7)
 

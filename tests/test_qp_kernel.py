@@ -63,15 +63,32 @@ def test_newton_step_agrees_with_the_reference(kind, block, rtol, seed):
         assert _relative(a, b) <= rtol, name
 
 
-def test_the_pinned_inputs_of_an_active_set_step_agree():
-    # The active-set steps pin inputs with a 1e100 barrier diagonal.
-    problem = random_problem(3, n=6, m=3, N=60, terminal=True)
+@pytest.mark.parametrize("pattern", ["some", "whole blocks", "all"])
+@pytest.mark.parametrize("kind", ["lti", "ltv"])
+def test_the_pinned_inputs_of_an_active_set_step_agree(kind, pattern):
+    # The active-set steps pin inputs with a 1e100 barrier diagonal, which the compiled
+    # factorization leaves out of the blocks (a zero step) and the reference keeps as a
+    # pivot: the same step to rounding, and the same feedback gains.
+    if kind == "lti":
+        problem = random_problem(3, n=6, m=3, N=60, terminal=True)
+    else:
+        problem = random_ltv_problem(4, n=6, m=3, N=60)
     sigma, rhs = _draws(problem, 7)
-    sigma[np.random.default_rng(8).random(sigma.shape) < 0.4] = 1e100
-    fast = _step(problem, 10, sigma, rhs, True)
-    reference = _step(problem, 10, sigma, rhs, False)
-    for a, b in zip(fast, reference, strict=True):
-        assert _relative(a, b) <= 1e-12
+    pinned = np.random.default_rng(8).random(sigma.shape) < 0.4
+    if pattern == "whole blocks":
+        pinned[10:20] = pinned[35:] = True
+    elif pattern == "all":
+        pinned[:] = True
+    sigma[pinned] = qp._PINNED
+    cond = qp.Condenser.for_problem(problem, 10)
+    HN = None if problem.terminal is None else problem.terminal[0]
+    fast, reference = (cond.factor(sigma, HN, compiled=c) for c in (True, False))
+    steps = fast.solve(*rhs), reference.solve(*rhs)
+    for a, b in zip(*steps, strict=True):             # (with every input pinned, du is ~1e-95)
+        assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1.0)
+    assert np.all(steps[0][1][pinned] == 0.0)
+    for a, b in zip(fast.K, reference.K, strict=True):
+        assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1.0)
 
 
 @pytest.mark.parametrize("block", [1, 3, qp.BLOCK_VARYING, qp.BLOCK_INVARIANT])
@@ -248,11 +265,15 @@ def test_kernels_that_fail_to_compile_leave_the_reference_path(monkeypatch):
 
 
 @pytest.mark.parametrize("duals", [True, False])
-@pytest.mark.parametrize("kind", ["lti", "lti terminal", "ltv", "ltv no terminal"])
+@pytest.mark.parametrize("kind", ["lti", "lti terminal", "lti some stacked", "ltv", "ltv no terminal"])
 def test_the_compiled_residuals_agree_with_the_reference(kind, duals):
     # One compiled pass gives the optimality residuals and the convergence measure of the
     # numpy reference (qp._residuals, qp._kkt_residual), at any point and multipliers.
-    if kind.startswith("lti"):
+    if kind == "lti some stacked":                  # stacked and shared arrays mixed
+        lti = random_problem(20, n=6, m=3, N=41, terminal=True)
+        problem = qp.BoxLQ(**{**lti.__dict__, "Phi": np.tile(lti.Phi, (41, 1, 1)),
+                              "Hu": np.tile(lti.Hu, (41, 1, 1)), "lower": np.tile(lti.lower, (41, 1))})
+    elif kind.startswith("lti"):
         problem = random_problem(21, n=6, m=3, N=41, terminal="terminal" in kind)
     else:
         problem = random_ltv_problem(22, n=6, m=3, N=41, terminal="no terminal" not in kind)
@@ -271,8 +292,9 @@ def test_the_compiled_residuals_agree_with_the_reference(kind, duals):
     far[5] += 1e3
     assert qp._optimality(problem, u, far, lam, *w, True)[1] == pytest.approx(
         qp._optimality(problem, u, far, lam, *w, False)[1], rel=1e-13)
-    assert qp._optimality(problem, 100.0 * u, z, lam, *w, True)[1] == pytest.approx(
-        qp._optimality(problem, 100.0 * u, z, lam, *w, False)[1], rel=1e-13)
+    for outside in (problem.upper + 1.0 + u ** 2, problem.lower - 1.0 - u ** 2):
+        assert qp._optimality(problem, outside, z, lam, *w, True)[1] == pytest.approx(
+            qp._optimality(problem, outside, z, lam, *w, False)[1], rel=1e-13)
     # a NaN anywhere is no convergence
     bad = lam.copy()
     bad[7, 2] = np.nan
