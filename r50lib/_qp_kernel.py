@@ -36,7 +36,7 @@ import numpy as np
 from . import _numba
 
 __all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared",
-           "residuals"]
+           "residuals", "gains"]
 
 
 def _load():
@@ -100,6 +100,10 @@ def probe() -> None:
     forward(*stages, T, False, FU, Fs, free, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
     if du[1, 0] != 0.0:
         raise RuntimeError("the probe's pinned input moved")
+    K = np.empty((count, mu, n))
+    gains(FU, Fs, free, K)
+    if K[0, 1].any() or not np.isfinite(K).all():
+        raise RuntimeError("the probe's feedback gains are wrong")
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
     out = [np.empty((N, k)) for k in (m, n, n, m, n)]
@@ -633,3 +637,27 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
     if check != check:
         return np.nan
     return max(pmax / (1.0 + zmax), dmax / (1.0 + gmax), proj)
+
+
+@_jit
+def gains(FU, Fs, free, K):
+    """The feedback gains ``K = F_UU^-1 F_Us`` of every block of a group (:func:`factor`'s
+    ``FU``, ``Fs``, ``free``), back substitution column by column: (count, mu, n), zero
+    rows for the pinned inputs."""
+    count, mu, n = K.shape
+    x = np.empty(mu)
+    for i in range(count):
+        f = free[i, 0]
+        Fi = FU[i]
+        for q in range(mu):
+            for a in range(n):
+                K[i, q, a] = 0.0
+        for a in range(n):
+            for r in range(f - 1, -1, -1):
+                at = _row(r, f)
+                acc = Fs[i, r, a]
+                for c in range(r + 1, f):
+                    acc -= Fi[at + c] * x[c]
+                x[r] = acc / Fi[at + r]
+            for r in range(f):
+                K[i, free[i, 1 + r], a] = x[r]

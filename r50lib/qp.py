@@ -76,7 +76,6 @@ import weakref
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy import linalg
 from scipy.linalg import blas, lapack
 
 from . import _numba
@@ -711,11 +710,8 @@ class Factorization:
         if self._K is None:
             self._K = []
             for FU, Fs, free in zip(self.FU, self.Fs, self.free, strict=True):
-                K = np.zeros(Fs.shape)
-                for i, f in enumerate(free[:, 0]):
-                    F = np.zeros((f, f))
-                    F[np.triu_indices(f)] = FU[i, :f * (f + 1) // 2]
-                    K[i, free[i, 1:f + 1]] = linalg.solve_triangular(F, Fs[i, :f])
+                K = np.empty(Fs.shape)
+                _kernels().gains(FU, Fs, free, K)
                 self._K.append(K)
         return self._K
 
