@@ -371,13 +371,15 @@ class _Group:
         self.Phi, self.Gamma, self.Hz, self.T, self.C0 = Phi, Gamma, Hz, T, C0
         self.mu = Gamma.shape[-1] * length
         self.GL, self.AL = T[..., :self.mu], T[..., self.mu:]
-        # LAPACK (column-major) copies of T for the Riccati products.
-        self._T_fortran = (np.asfortranarray(T) if T.ndim == 2
-                           else np.ascontiguousarray(np.swapaxes(T, 1, 2)))
-        self._kernel = None
+        self._T_fortran = self._kernel = None
 
     def T_fortran(self, i):
-        """``T`` of block ``i`` as a column-major array."""
+        """``T`` of block ``i`` as a column-major array (LAPACK's, for the reference path's
+        Riccati products; copied at the first call)."""
+        if self._T_fortran is None:
+            T = self.T
+            self._T_fortran = (np.asfortranarray(T) if T.ndim == 2
+                               else np.ascontiguousarray(np.swapaxes(T, 1, 2)))
         return self._T_fortran if self.T.ndim == 2 else self._T_fortran[i].T
 
     def kernel_data(self):
@@ -1423,10 +1425,7 @@ def shift(solution: BoxLQSolution, problem: BoxLQ) -> BoxLQSolution:
         z_next = Phi @ z[-1] + Gamma @ u[-1]
         if problem.offset is not None:
             z_next = z_next + problem.offset[last]
-        u = np.vstack([u, u[-1:]])
-        z = np.vstack([z, z_next])
-        lam = np.vstack([lam, lam[-1:]])
-        wl = np.vstack([wl, wl[-1:]])
-        wu = np.vstack([wu, wu[-1:]])
+        u, lam, wl, wu = (np.concatenate((a, a[-1:])) for a in (u, lam, wl, wu))
+        z = np.concatenate((z, z_next[None]))
     return BoxLQSolution(u=u, z=z, lam=lam, w_lower=wl, w_upper=wu, iterations=0,
                          converged=solution.converged, residual=solution.residual, solve_time=0.0)
