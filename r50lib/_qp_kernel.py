@@ -181,7 +181,7 @@ def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
         ti = i if tv else 0
         f = 0
         for c in range(mu):
-            if sigma[i, c] < pinned:
+            if not sigma[i, c] >= pinned:           # (a NaN stays in, as in the reference)
                 free[i, 1 + f] = c
                 idx[f] = c
                 f += 1
