@@ -721,6 +721,8 @@ class Factorization:
         """The recursion of :meth:`_factor_reference` in the compiled kernel."""
         n, groups, kernels = self.n, self.groups, _kernels()
         nb = sum(grp.count for grp in groups)
+        # Per group and block (r50lib._qp_kernel.factor): F_UU packed, F_Us, and the count
+        # and indices of the inputs that are not pinned.
         self.FU = [np.empty((grp.count, grp.mu * (grp.mu + 1) // 2)) for grp in groups]
         self.Fs = [np.empty((grp.count, grp.mu, n)) for grp in groups]
         self.free = [np.empty((grp.count, grp.mu + 1), np.int64) for grp in groups]
