@@ -12,10 +12,13 @@ is factored as ``W = F' F`` with ``F`` upper triangular (LAPACK's lower factor, 
 C order), ``F = [[F_UU, F_Us], [0, F_ss]]``; the cost-to-go Hessian at the block start
 is ``P = F_ss' F_ss`` and ``F_ss`` is the root carried to the previous block
 (``Y = F_ss T``). Each block is factored in one workspace, which stays in cache; what
-the two passes need of it is kept: ``F_UU`` packed by rows and the feedback
-``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` (one triangular solve per block). The backward pass
-applies ``F_UU^-T`` and ``F_UU^-1`` by substitution, the forward pass ``K``. A solve is
-three kernels:
+the two passes need of it is kept: ``F_UU`` packed by rows and ``F_Us``. An input pinned
+by an active-set step (a barrier diagonal of ``qp._PINNED``) is left out of its block:
+the block is factored for its free inputs only, and the pinned input's step is zero
+(what the pivot gives in double precision, which the reference keeps). The feedback
+``K = W_UU^-1 W_Us = F_UU^-1 F_Us`` is never formed: the backward pass applies ``F_UU^-T``
+by forward substitution, the forward pass ``F_UU^-1`` by back substitution (the inputs
+``U = -F_UU^-1 (F_Us s + F_UU^-T q)``). A solve is three kernels:
 :func:`terms` (the within-block part of the right-hand side that does not involve the
 inputs), :func:`backward` and :func:`forward`; a second right-hand side that differs only
 in its input part (the interior point's corrector) reuses the first one's terms.
@@ -32,13 +35,14 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared"]
+__all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared",
+           "residuals", "gains"]
 
 
 def _load():
     numba, reason = _numba.load()
     if numba is None:
-        return None, None, None, None, reason
+        return None, None, None, reason
     try:
         from llvmlite import binding
         from numba.core import types
@@ -49,23 +53,20 @@ def _load():
         # libraries), without their copies and exceptions.
         gemm = _BLAS().numba_xxgemm(numba.float64)
         potrf = _LAPACK().numba_xxpotrf(numba.float64)
-        # The symmetric rank-k update and the triangular solve of the same BLAS, which
-        # numba does not wrap: scipy's Fortran-convention entry points (every argument by
-        # pointer), linked by a symbol name so that the compiled code can be cached.
+        # The symmetric rank-k update of the same BLAS, which numba does not wrap: scipy's
+        # Fortran-convention entry point (every argument by pointer), linked by a symbol
+        # name so that the compiled code can be cached.
         char, int_, real = (types.CPointer(t) for t in (types.int8, types.int32, types.float64))
-        for name in ("dsyrk", "dtrsm"):
-            binding.add_symbol(f"r50lib_{name}",
-                               get_cython_function_address("scipy.linalg.cython_blas", name))
+        binding.add_symbol("r50lib_dsyrk", get_cython_function_address("scipy.linalg.cython_blas",
+                                                                       "dsyrk"))
         syrk = types.ExternalFunction("r50lib_dsyrk", types.void(char, char, int_, int_, real, real,
                                                                  int_, real, real, int_))
-        trsm = types.ExternalFunction("r50lib_dtrsm", types.void(char, char, char, char, int_,
-                                                                 int_, real, real, int_, real, int_))
     except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
-        return None, None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
-    return gemm, potrf, syrk, trsm, ""
+        return None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
+    return gemm, potrf, syrk, ""
 
 
-_gemm, _potrf, _syrk, _trsm, _reason = _load()
+_gemm, _potrf, _syrk, _reason = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 
@@ -80,8 +81,10 @@ def probe() -> None:
     T = np.ones((1, n, M))
     C0 = np.eye(M)[None]
     W, FU = np.empty((M, M)), np.empty((count, mu * (mu + 1) // 2))
-    K, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
-    if factor(T, C0, False, np.ones((count, mu)), np.zeros((n, n)), count - 1, W, FU, K, P[:count]) != -1:
+    Fs, P = np.empty((count, mu, n)), np.zeros((count + 1, n, n))
+    free = np.empty((count, mu + 1), np.int64)
+    sigma = np.array([[1.0, 1e100], [1.0, 1.0]])          # one pinned input
+    if factor(T, C0, False, sigma, 1e100, np.zeros((n, n)), count - 1, W, FU, Fs, free, P[:count]) != -1:
         raise RuntimeError("the probe's factorization failed")
     rz, ru, rp = np.ones((N, n)), np.ones((N, m)), np.ones((N, n))
     qU, qs, ends = np.empty((count, mu)), np.empty((count, n)), np.empty((count, n))
@@ -89,20 +92,32 @@ def probe() -> None:
     dz, du, dlam = np.zeros((N + 1, n)), np.empty((N, m)), np.zeros((N + 1, n))
     Phi, Gamma, Hz = np.eye(n), np.ones((n, m)), np.eye(n)
     terms_shared(Phi, Gamma, Hz, 0, length, rz, rp, qU, qs, ends)
-    backward(T, False, FU, K, 0, ru, P, p, 0, qU, qs, ends, Y)
-    forward_shared(Phi, Gamma, Hz, T, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    backward(T, False, FU, Fs, free, 0, ru, P, p, 0, qU, qs, ends, Y)
+    forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du,
+                   dlam)
     stages = (Phi[None, None], Gamma[None, None], Hz[None, None], (False, False, False))
     terms(*stages, 0, length, rz, rp, qU, qs, ends)
-    forward(*stages, T, False, K, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    forward(*stages, T, False, FU, Fs, free, 0, length, rz, rp, P, p, 0, Y, ends, sall, dz, du, dlam)
+    if du[1, 0] != 0.0:
+        raise RuntimeError("the probe's pinned input moved")
+    K = np.empty((count, mu, n))
+    gains(FU, Fs, free, K)
+    if K[0, 1].any() or not np.isfinite(K).all():
+        raise RuntimeError("the probe's feedback gains are wrong")
     if not (np.isfinite(dz).all() and np.isfinite(dlam).all()):
         raise RuntimeError("the probe's Newton step is not finite")
+    out = [np.empty((N, k)) for k in (m, n, n, m, n)]
+    res = residuals(Phi[None], Gamma[None], Hz[None], np.eye(m)[None], rz, Hz, rp[0], rp[:1],
+                    -np.ones((1, m)), np.ones((1, m)), du, dz, dlam, rz[:1, :m], rz[:1, :m], *out)
+    if not np.isfinite(res):
+        raise RuntimeError("the probe's residuals are not finite")
 
 
 _jit = _numba.jit
 
 
 @_jit
-def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
+def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
     """Backward square-root Riccati recursion over the blocks ``first, first-1, ..., 0``.
 
     Parameters
@@ -115,6 +130,10 @@ def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
         True when ``T`` and ``C0`` have one entry per block.
     sigma : (count, mu) numpy.ndarray
         Barrier diagonal of the block inputs.
+    pinned : float
+        A barrier diagonal this large pins its input: its row and column are left out of
+        the block's Newton matrix (in double precision such a pivot decouples it exactly)
+        and its step is zero.
     root : (n, n) numpy.ndarray
         On entry ``R`` with ``R' R`` the cost-to-go Hessian after block ``first`` (any
         square root; all zero for none); on exit the root at block 0's start (upper
@@ -122,12 +141,17 @@ def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
     first : int
         The block to start from.
     W : (mu + n, mu + n) numpy.ndarray
-        Workspace: each block's Newton matrix, factored in place (the upper triangle of
+        Workspace: each block's Newton matrix of its ``f`` free inputs and the state,
+        ``(f + n)`` square in the first entries, factored in place (the upper triangle of
         ``F``; on a breakdown, that block's).
     FU : (count, mu (mu + 1) / 2) numpy.ndarray
-        Out: the upper-triangular ``F_UU`` of every block, packed by rows (:func:`_row`).
-    K : (count, mu, n) numpy.ndarray
-        Out: the feedback gains ``K = F_UU^-1 F_Us``.
+        Out: the upper-triangular ``F_UU`` of the free inputs of every block, packed by
+        rows (:func:`_row`, order ``f``).
+    Fs : (count, mu, n) numpy.ndarray
+        Out: ``F_Us`` of every block, its first ``f`` rows (the feedback gains of the free
+        inputs are ``K = F_UU^-1 F_Us``, those of the pinned ones zero).
+    free : (count, mu + 1) numpy.ndarray of int
+        Out: per block ``f`` and then the free inputs' indices, increasing.
     P : (count, n, n) numpy.ndarray
         Out: the cost-to-go Hessians at the block starts.
 
@@ -142,54 +166,69 @@ def factor(T, C0, tv, sigma, root, first, W, FU, K, P):
     n = T.shape[1]
     M = T.shape[2]
     mu = M - n
-    Y = np.empty((n, M))
+    Wf = W.reshape(M * M)
+    Tf = np.empty(n * M)
+    Y = np.empty(n * M)
     one = np.ones(1)
     zero = np.zeros(1)
-    # The by-pointer arguments of dsyrk and dtrsm: "L", "N", "R" and M, n, mu.
-    flags = np.array([ord("L"), ord("N"), ord("R")], np.int8)
-    dims = np.array([M, n, mu], np.int32)
-    lower, plain, right = flags[0:].ctypes, flags[1:].ctypes, flags[2:].ctypes
-    rows, cols, inputs = dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes
+    idx = np.empty(M, np.int64)
+    # The by-pointer arguments of dsyrk: "L", "N" and the order, n.
+    flags = np.array([ord("L"), ord("N")], np.int8)
+    dims = np.array([M, n], np.int32)
+    lower, plain = flags[0:].ctypes, flags[1:].ctypes
+    rows, cols = dims[0:].ctypes, dims[1:].ctypes
     for i in range(first, -1, -1):
         ti = i if tv else 0
-        # The upper triangle of C0, the part that dsyrk and dpotrf read and write.
-        for r in range(M):
-            for c in range(r, M):
-                W[r, c] = C0[ti, r, c]
+        f = 0
+        for c in range(mu):
+            if not sigma[i, c] >= pinned:           # (a NaN stays in, as in the reference)
+                free[i, 1 + f] = c
+                idx[f] = c
+                f += 1
+        free[i, 0] = f
+        for a in range(n):
+            idx[f + a] = mu + a
+        Mf = f + n
+        dims[0] = Mf
+        # The upper triangle of C0 (free inputs and state), the part that dsyrk and dpotrf
+        # read and write, and the columns of T they need: C-ordered, leading dimension Mf.
+        for r in range(Mf):
+            for c in range(r, Mf):
+                Wf[r * Mf + c] = C0[ti, idx[r], idx[c]]
+        for a in range(n):
+            for c in range(Mf):
+                Tf[a * Mf + c] = T[ti, a, idx[c]]
         # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
         # its transpose: Y^T = T^T R^T and W^T += Y^T Y, in the lower triangle that dpotrf
         # reads (a symmetric rank-n update, half the products of a general one).
-        _gemm(_KIND, _N, _N, M, n, n, one.ctypes, T[ti].ctypes, M, root.ctypes, n, zero.ctypes,
-              Y.ctypes, M)
-        _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, W.ctypes, rows)
-        for c in range(mu):
-            W[c, c] += sigma[i, c]
+        _gemm(_KIND, _N, _N, Mf, n, n, one.ctypes, Tf.ctypes, Mf, root.ctypes, n, zero.ctypes,
+              Y.ctypes, Mf)
+        _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, Wf.ctypes, rows)
+        for r in range(f):
+            Wf[r * Mf + r] += sigma[i, idx[r]]
         # W = F' F: LAPACK's lower factor of W^T is F^T, i.e. F in the upper triangle.
-        info = _potrf(_KIND, _LOWER, M, W.ctypes, M)
+        info = _potrf(_KIND, _LOWER, Mf, Wf.ctypes, Mf)
         if info != 0:
-            return i if info > mu else -2 - i
-        # F_UU packed, and K = F_UU^-1 F_Us: in LAPACK's view K^T L = F_Us^T with
-        # L = F_UU^T, lower.
-        for r in range(mu):
-            at = _row(r, mu)
-            for c in range(r, mu):
-                FU[i, at + c] = W[r, c]
+            return i if info > f else -2 - i
+        # F_UU packed, and F_Us.
+        for r in range(f):
+            at = _row(r, f)
+            for c in range(r, f):
+                FU[i, at + c] = Wf[r * Mf + c]
             for a in range(n):
-                K[i, r, a] = W[r, mu + a]
-        _trsm(right, lower, plain, plain, cols, inputs, one.ctypes, W.ctypes, rows, K[i].ctypes,
-              cols)
+                Fs[i, r, a] = Wf[r * Mf + f + a]
         # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
         for a in range(n):
             for c in range(n):
                 P[i, a, c] = 0.0
         for b in range(n):
             for a in range(b, n):
-                f = W[mu + b, mu + a]
+                x = Wf[(f + b) * Mf + f + a]
                 for c in range(b, n):
-                    P[i, a, c] += f * W[mu + b, mu + c]
+                    P[i, a, c] += x * Wf[(f + b) * Mf + f + c]
         for a in range(n):
             for c in range(n):
-                root[a, c] = W[mu + a, mu + c] if c >= a else 0.0
+                root[a, c] = Wf[(f + a) * Mf + f + c] if c >= a else 0.0
     return -1
 
 
@@ -294,14 +333,15 @@ def terms_shared(Phi, Gamma, Hz, start, length, rz, rp, qU, qs, rho_end):
 
 
 @_jit
-def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
+def backward(T, tvT, FU, Fs, free, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
     """Backward pass of :meth:`r50lib.qp.Factorization.solve` over one group, from the
     block terms of :func:`terms` and the input part ``ru`` of the right-hand side.
 
     Per block (last first): ``v = P_{b+1} rho_end + p_{b+1}``, the block gradient
-    ``q = qU + [ru_j] + G_l' v``, the cost-to-go gradient ``p_b = A_l' v + qs - K' q``
-    and the feedforward ``k = W_UU^-1 q = F_UU^-1 F_UU^-T q`` (stored in ``Yk``; ``FU``
-    and ``K`` of :func:`factor`); ``pall[b0 + count]`` is given on entry.
+    ``q = qU + [ru_j] + G_l' v``, ``y = F_UU^-T q_f`` of its free entries (stored in ``Yk``;
+    ``FU``, ``Fs`` and ``free`` of :func:`factor`) and the cost-to-go gradient
+    ``p_b = A_l' v + qs - K' q = A_l' v + qs - F_Us' y``; ``pall[b0 + count]`` is given on
+    entry. The feedforward ``k = W_UU^-1 q = F_UU^-1 y`` is left to :func:`forward`.
     """
     count, mu = qU.shape[0], qU.shape[1]
     n = qs.shape[1]
@@ -331,41 +371,65 @@ def backward(T, tvT, FU, K, start, ru, Pall, pall, b0, qU, qs, rho_end, Yk):
             x = v[c]
             for a in range(n):
                 pall[b, a] += T[ti, c, mu + a] * x
-        for r in range(mu):
-            x = rhs[r]
-            for a in range(n):
-                pall[b, a] -= K[i, r, a] * x
-        # k: forward substitution by the columns of F_UU^T (the packed rows of F_UU), then
-        # back substitution by its rows, in place
+        # the free entries, in place (free[i, 1 + r] >= r), then y: forward substitution by
+        # the columns of F_UU^T (the packed rows of F_UU)
+        f = free[i, 0]
+        for r in range(f):
+            rhs[r] = rhs[free[i, 1 + r]]
         Fi = FU[i]
         y = Yk[i]
-        for c in range(mu):
-            at = _row(c, mu)
+        for c in range(f):
+            at = _row(c, f)
             x = rhs[c] / Fi[at + c]
             y[c] = x
-            for r in range(c + 1, mu):
+            for r in range(c + 1, f):
                 rhs[r] -= Fi[at + r] * x
-        for r in range(mu - 1, -1, -1):
-            at = _row(r, mu)
-            acc = y[r]
-            for c in range(r + 1, mu):
-                acc -= Fi[at + c] * y[c]
-            y[r] = acc / Fi[at + r]
+            for a in range(n):
+                pall[b, a] -= Fs[i, c, a] * x
 
 
 @_jit
-def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
-            sall, dz, du, dlam):
+def _inputs(Fi, Fsi, free, y, s, U):
+    """``U = -(K s + k) = -F_UU^-1 (F_Us s + y)`` of one block: back substitution by the
+    packed rows ``Fi`` of ``F_UU`` (:func:`factor`; ``y`` of :func:`backward`) for the free
+    inputs, zero for the pinned ones."""
+    f = free[0]
+    n = s.shape[0]
+    for r in range(f - 1, -1, -1):
+        at = _row(r, f)
+        acc = y[r]
+        for a in range(n):
+            acc += Fsi[r, a] * s[a]
+        for c in range(r + 1, f):
+            acc += Fi[at + c] * U[c]
+        U[r] = -acc / Fi[at + r]
+    # scattered to the free inputs' places, last first (free[1 + r] >= r), pinned ones zero
+    nxt = U.shape[0]
+    for r in range(f - 1, -1, -1):
+        c = free[1 + r]
+        x = U[r]
+        for q in range(c + 1, nxt):
+            U[q] = 0.0
+        U[c] = x
+        nxt = c
+    for q in range(nxt):
+        U[q] = 0.0
+
+
+@_jit
+def forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, free, start, length, rz, rp, Pall, pall, b0, Yk,
+            rho_end, sall, dz, du, dlam):
     """Forward pass of :meth:`r50lib.qp.Factorization.solve` over one group.
 
-    Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)`` (``K`` of
-    :func:`factor`, ``k`` of :func:`backward` in ``Yk``),
+    Per block, from its start ``s = sall[b]``: the inputs ``U = -(K s + k)``
+    (:func:`_inputs`, from ``FU``, ``Fs`` and ``free`` of :func:`factor` and ``y`` of
+    :func:`backward` in ``Yk``),
     the states inside the block, the next start ``s_{b+1} = A_l s + G_l U + rho_end`` and
     the costates (adjoint recursion from ``P_{b+1} s_{b+1} + p_{b+1}``). Writes the
     stages ``start .. start + count * length`` of ``dz``, ``du`` and ``dlam`` (whose row
     ``k + 1`` is stage ``k``'s next state and costate).
     """
-    count, mu = K.shape[0], K.shape[1]
+    count, mu = Fs.shape[0], Fs.shape[1]
     n = Phi.shape[2]
     m = Gamma.shape[3]
     U = np.empty(mu)
@@ -376,12 +440,7 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b
         b = b0 + i
         k0 = start + i * length
         ti = i if tvT else 0
-        # U = -(K s + k)
-        for r in range(mu):
-            acc = Yk[i, r]
-            for a in range(n):
-                acc += K[i, r, a] * sall[b, a]
-            U[r] = -acc
+        _inputs(FU[i], Fs[i], free[i], Yk[i], sall[b], U)
         for j in range(length):
             for q in range(m):
                 du[k0 + j, q] = U[j * m + q]
@@ -435,14 +494,14 @@ def forward(Phi, Gamma, Hz, tvs, T, tvT, K, start, length, rz, rp, Pall, pall, b
 
 
 @_jit
-def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, Yk, rho_end,
-                   sall, dz, du, dlam):
+def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall, pall, b0, Yk,
+                   rho_end, sall, dz, du, dlam):
     """:func:`forward` for stage matrices shared by every stage (2-D ``Phi, Gamma, Hz``).
 
     The block starts and inputs are a loop over the blocks; the states and costates
     inside the blocks then run for all blocks at once (one matrix product per stage).
     """
-    count, mu = K.shape[0], K.shape[1]
+    count, mu = Fs.shape[0], Fs.shape[1]
     n = Phi.shape[0]
     m = Gamma.shape[1]
     cl = count * length
@@ -452,11 +511,7 @@ def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, 
     nxt = np.empty((count, n))
     for i in range(count):
         b = b0 + i
-        for r in range(mu):
-            acc = Yk[i, r]
-            for a in range(n):
-                acc += K[i, r, a] * sall[b, a]
-            Us[i, r] = -acc
+        _inputs(FU[i], Fs[i], free[i], Yk[i], sall[b], Us[i])
         for a in range(n):
             acc = rho_end[i, a]
             for c in range(mu):
@@ -490,3 +545,119 @@ def forward_shared(Phi, Gamma, Hz, T, K, start, length, rz, rp, Pall, pall, b0, 
         _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, lam[j + 1:].ctypes, ld,
               one.ctypes, lam[j:].ctypes, ld)
     dlam[start + 1:start + 1 + cl] = lam
+
+
+@_jit
+def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, wl, wu,
+              r_u, r_z, r_p, g_u, g_z):
+    """The residuals of the optimality conditions and the convergence measure, in one pass
+    (:func:`r50lib.qp._residuals` and :func:`r50lib.qp._kkt_residual`, the reference).
+
+    Every stage array has one entry per stage or one shared entry (first axis of length
+    1): ``Phi, Gamma, Hz, Hu`` (., n, n) ... (., m, m); ``offset`` (., n) (zero for
+    none), ``lower, upper, wl, wu`` (., m) (zero multipliers for an active-set step).
+    ``HN, hN`` is the terminal cost (zero for none). Writes ``r_u, r_z, r_p, g_u, g_z``
+    (N, .) and returns ``max(max|r_p| / (1 + max|z|), max|r_z| / (1 + max|g_z|),
+    projected)`` with the projected residual ``max|u - clip(u - g_u / diag(H_u), l, h)|``,
+    or NaN when a residual is NaN.
+    """
+    N, m = u.shape
+    n = z.shape[1]
+    sP = 1 if Phi.shape[0] > 1 else 0
+    sG = 1 if Gamma.shape[0] > 1 else 0
+    sHz = 1 if Hz.shape[0] > 1 else 0
+    sHu = 1 if Hu.shape[0] > 1 else 0
+    sE = 1 if offset.shape[0] > 1 else 0
+    sL = 1 if lower.shape[0] > 1 else 0
+    sU = 1 if upper.shape[0] > 1 else 0
+    sWl = 1 if wl.shape[0] > 1 else 0
+    sWu = 1 if wu.shape[0] > 1 else 0
+    zmax = 0.0
+    for k in range(N + 1):
+        for a in range(n):
+            x = abs(z[k, a])
+            if x > zmax:
+                zmax = x
+    pmax = dmax = gmax = proj = 0.0
+    check = zmax                # the sum of every measured magnitude: NaN when one is NaN
+    for k in range(N):
+        Pk, Gk, Hzk, Huk = Phi[k * sP], Gamma[k * sG], Hz[k * sHz], Hu[k * sHu]
+        for q in range(m):
+            acc = 0.0
+            for c in range(m):
+                acc += Huk[q, c] * u[k, c]
+            for c in range(n):
+                acc += Gk[c, q] * lam[k + 1, c]
+            g_u[k, q] = acc
+            r_u[k, q] = acc - wl[k * sWl, q] + wu[k * sWu, q]
+            trial = u[k, q] - acc / Huk[q, q]
+            lo, hi = lower[k * sL, q], upper[k * sU, q]
+            if trial < lo:
+                trial = lo
+            elif trial > hi:
+                trial = hi
+            x = abs(u[k, q] - trial)
+            check += x
+            if x > proj:
+                proj = x
+        for a in range(n):
+            acc = offset[k * sE, a] - z[k + 1, a]
+            for c in range(n):
+                acc += Pk[a, c] * z[k, c]
+            for q in range(m):
+                acc += Gk[a, q] * u[k, q]
+            r_p[k, a] = acc
+            check += abs(acc)
+            if abs(acc) > pmax:
+                pmax = abs(acc)
+            acc = hz[k, a]
+            for c in range(n):
+                acc += Hzk[a, c] * z[k + 1, c]
+            g_z[k, a] = acc
+            if abs(acc) > gmax:
+                gmax = abs(acc)
+            r_z[k, a] = acc - lam[k + 1, a]
+        if k < N - 1:
+            Pn = Phi[(k + 1) * sP]
+            for c in range(n):
+                x = lam[k + 2, c]
+                for a in range(n):
+                    r_z[k, a] += Pn[c, a] * x
+        else:
+            for a in range(n):
+                acc = hN[a]
+                for c in range(n):
+                    acc += HN[a, c] * z[N, c]
+                r_z[k, a] += acc
+        for a in range(n):
+            x = abs(r_z[k, a])
+            check += x + abs(g_z[k, a])
+            if x > dmax:
+                dmax = x
+    if check != check:
+        return np.nan
+    return max(pmax / (1.0 + zmax), dmax / (1.0 + gmax), proj)
+
+
+@_jit
+def gains(FU, Fs, free, K):
+    """The feedback gains ``K = F_UU^-1 F_Us`` of every block of a group (:func:`factor`'s
+    ``FU``, ``Fs``, ``free``), back substitution column by column: (count, mu, n), zero
+    rows for the pinned inputs."""
+    count, mu, n = K.shape
+    x = np.empty(mu)
+    for i in range(count):
+        f = free[i, 0]
+        Fi = FU[i]
+        for q in range(mu):
+            for a in range(n):
+                K[i, q, a] = 0.0
+        for a in range(n):
+            for r in range(f - 1, -1, -1):
+                at = _row(r, f)
+                acc = Fs[i, r, a]
+                for c in range(r + 1, f):
+                    acc -= Fi[at + c] * x[c]
+                x[r] = acc / Fi[at + r]
+            for r in range(f):
+                K[i, free[i, 1 + r], a] = x[r]

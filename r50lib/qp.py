@@ -76,7 +76,6 @@ import weakref
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy import linalg
 from scipy.linalg import blas, lapack
 
 from . import _numba
@@ -307,11 +306,9 @@ def _checked_terminal(terminal, n: int) -> tuple[np.ndarray, np.ndarray]:
         scale = max(1.0, float(np.max(np.abs(HN))))
         if float(np.max(np.abs(HN - HN.T))) <= 1e-12 * scale:
             sym = 0.5 * (HN + HN.T)
-            try:
-                np.linalg.cholesky(sym + (1e-12 * scale * n) * np.eye(n))
-            except np.linalg.LinAlgError:
-                pass
-            else:
+            shifted = sym.copy()
+            shifted.flat[::n + 1] += 1e-12 * scale * n
+            if lapack.dpotrf(shifted, lower=0, clean=0, overwrite_a=1)[1] == 0:
                 return sym, as_finite_array(hN, "terminal hN", shape=(n,))
     return (as_weight(HN, n, "terminal HN", definite=False),
             as_finite_array(hN, "terminal hN", shape=(n,)))
@@ -374,13 +371,15 @@ class _Group:
         self.Phi, self.Gamma, self.Hz, self.T, self.C0 = Phi, Gamma, Hz, T, C0
         self.mu = Gamma.shape[-1] * length
         self.GL, self.AL = T[..., :self.mu], T[..., self.mu:]
-        # LAPACK (column-major) copies of T for the Riccati products.
-        self._T_fortran = (np.asfortranarray(T) if T.ndim == 2
-                           else np.ascontiguousarray(np.swapaxes(T, 1, 2)))
-        self._kernel = None
+        self._T_fortran = self._kernel = None
 
     def T_fortran(self, i):
-        """``T`` of block ``i`` as a column-major array."""
+        """``T`` of block ``i`` as a column-major array (LAPACK's, for the reference path's
+        Riccati products; copied at the first call)."""
+        if self._T_fortran is None:
+            T = self.T
+            self._T_fortran = (np.asfortranarray(T) if T.ndim == 2
+                               else np.ascontiguousarray(np.swapaxes(T, 1, 2)))
         return self._T_fortran if self.T.ndim == 2 else self._T_fortran[i].T
 
     def kernel_data(self):
@@ -561,9 +560,10 @@ class _BlockStore:
     """The condensed blocks of a time-varying problem that start at any stage, made once.
 
     The receding-horizon windows of one problem (:meth:`BoxLQ.window`) cut their blocks
-    at other stages every step: a block starting at stage ``s`` of the whole problem is
-    condensed the first time a window needs it and reused by every later window, instead
-    of condensing each window anew (``_condense`` gives the same numbers either way).
+    at other stages every step, and together they use a block starting at every stage:
+    the first window to need one condenses them all (one batched ``_condense``), and
+    every later window reuses them, instead of condensing each window anew
+    (``_condense`` gives the same numbers either way).
     Kept beside the whole problem (``_STORES``, one per block length, dropped with the
     problem), which it does not keep alive.
     """
@@ -588,13 +588,12 @@ class _BlockStore:
 
     def blocks(self, p: BoxLQ, starts: np.ndarray):
         """``T`` and ``C0`` of the blocks starting at the stages ``starts`` of ``p``."""
-        need = starts[~self.done[starts]]
-        if need.size:
+        if not self.done[starts].all():
+            need = np.flatnonzero(~self.done[:p.steps - self.length + 1])
             rows = need[:, None] + np.arange(self.length)
-            S = p.steps
 
             def stages(a):
-                return (a if a.ndim == 3 else np.broadcast_to(a, (S, *a.shape)))[rows]
+                return a[rows] if a.ndim == 3 else np.broadcast_to(a, (*rows.shape, *a.shape))
 
             T, C0 = _condense(stages(p.Phi), stages(p.Gamma), stages(p.Hz), stages(p.Hu))
             self.T[need], self.C0[need] = T, C0
@@ -669,10 +668,8 @@ def _recurrence(mats, offsets, n: int, *, backward: bool) -> np.ndarray:
 
 def _terminal_root(P: np.ndarray) -> np.ndarray:
     """``R`` with ``R' R = P``: the Cholesky factor when ``P`` is definite, else :func:`_psd_root`."""
-    try:
-        return np.linalg.cholesky(P).T
-    except np.linalg.LinAlgError:
-        return _psd_root(P)
+    R, info = lapack.dpotrf(P, lower=0, clean=1)
+    return R if info == 0 else _psd_root(P)
 
 
 def _psd_root(P: np.ndarray) -> np.ndarray:
@@ -707,15 +704,29 @@ class Factorization:
 
     @property
     def K(self) -> list[np.ndarray]:
-        """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group."""
+        """The block feedback gains ``K_b = W_UU^-1 W_Us``, one (count, m l, n) array per group.
+
+        The compiled path solves without them (:mod:`r50lib._qp_kernel`); they are formed
+        here, once, when asked (``F_UU^-1 F_Us`` per block).
+        """
+        if self._K is None:
+            self._K = []
+            for FU, Fs, free in zip(self.FU, self.Fs, self.free, strict=True):
+                K = np.empty(Fs.shape)
+                _kernels().gains(FU, Fs, free, K)
+                self._K.append(K)
         return self._K
 
     def _factor_compiled(self, sigma, terminal_root):
         """The recursion of :meth:`_factor_reference` in the compiled kernel."""
         n, groups, kernels = self.n, self.groups, _kernels()
         nb = sum(grp.count for grp in groups)
+        # Per group and block (r50lib._qp_kernel.factor): F_UU packed, F_Us, and the count
+        # and indices of the inputs that are not pinned.
         self.FU = [np.empty((grp.count, grp.mu * (grp.mu + 1) // 2)) for grp in groups]
-        self._K = [np.empty((grp.count, grp.mu, n)) for grp in groups]
+        self.Fs = [np.empty((grp.count, grp.mu, n)) for grp in groups]
+        self.free = [np.empty((grp.count, grp.mu + 1), np.int64) for grp in groups]
+        self._K = None
         self.P = np.zeros((nb + 1, n, n))
         root = np.zeros((n, n))
         if terminal_root is not None:
@@ -723,14 +734,15 @@ class Factorization:
             root[...] = terminal_root
         sigma = np.ascontiguousarray(sigma, dtype=float)
         end = nb
-        for grp, FU, K in zip(reversed(groups), reversed(self.FU), reversed(self._K), strict=True):
+        for grp, FU, Fs, free in zip(reversed(groups), reversed(self.FU), reversed(self.Fs),
+                                     reversed(self.free), strict=True):
             Phi, Gamma, Hz, tvs, T, C0, tvT = grp.kernel_data()
             W = np.empty((grp.mu + n, grp.mu + n))
             sig = sigma[grp.start:grp.stop].reshape(grp.count, grp.mu)
             P = self.P[end - grp.count:end]
             first = grp.count - 1
             while first >= 0:
-                out = kernels.factor(T, C0, tvT, sig, root, first, W, FU, K, P)
+                out = kernels.factor(T, C0, tvT, sig, _PINNED, root, first, W, FU, Fs, free, P)
                 if out == -1:
                     break
                 if out < -1:
@@ -738,8 +750,10 @@ class Factorization:
                 k0 = grp.start + out * grp.length
                 R = self._semidefinite(W, grp, out, root.T, True, sigma[k0:k0 + grp.length])
                 FUU = W[:grp.mu, :grp.mu]
-                FU[out] = FUU[np.triu_indices(grp.mu)]
-                K[out] = linalg.solve_triangular(FUU, W[:grp.mu, grp.mu:])
+                FU[out] = FUU[np.triu_indices(grp.mu)]       # every input, pinned ones by a pivot
+                Fs[out] = W[:grp.mu, grp.mu:]
+                free[out] = np.arange(-1, grp.mu)
+                free[out, 0] = grp.mu
                 P[out] = R.T @ R
                 root[...], first = R, out - 1
             end -= grp.count
@@ -886,8 +900,8 @@ class Factorization:
             b0 -= grp.count
             _, _, _, _, T, _, tvT = grp.kernel_data()
             Ys[g] = np.empty((grp.count, grp.mu))
-            kernels.backward(T, tvT, self.FU[g], self._K[g], grp.start, ru, self.P, p, b0, *terms[g],
-                             Ys[g])
+            kernels.backward(T, tvT, self.FU[g], self.Fs[g], self.free[g], grp.start, ru, self.P, p,
+                             b0, *terms[g], Ys[g])
             firsts.append(b0)
         s = np.zeros((nb + 1, n))
         dz = np.zeros((steps + 1, n))
@@ -898,12 +912,13 @@ class Factorization:
             Phi, Gamma, Hz, tvs, T, _, tvT = grp.kernel_data()
             ends = terms[g][2]
             if any(tvs) or tvT:
-                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self._K[g], grp.start, grp.length,
-                                rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du, dlam)
+                kernels.forward(Phi, Gamma, Hz, tvs, T, tvT, self.FU[g], self.Fs[g], self.free[g],
+                                grp.start, grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du,
+                                dlam)
             else:
-                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self._K[g], grp.start,
-                                       grp.length, rz, rp, self.P, p, b0, Ys[g], ends, s, dz, du,
-                                       dlam)
+                kernels.forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, self.FU[g], self.Fs[g],
+                                       self.free[g], grp.start, grp.length, rz, rp, self.P, p, b0,
+                                       Ys[g], ends, s, dz, du, dlam)
         dlam[0] = p[0]
         return dz, du, dlam
 
@@ -1019,6 +1034,28 @@ def _residuals(problem: BoxLQ, u, z, lam, wl, wu):
     if problem.offset is not None:
         r_p += problem.offset
     return r_u, r_z, r_p, g_u, g_z
+
+
+def _optimality(problem: BoxLQ, u, z, lam, wl, wu, compiled: bool):
+    """``(residuals, res)``: :func:`_residuals` and :func:`_kkt_residual` at ``(u, z)``, the
+    multipliers ``wl, wu`` (N, m) or 0.0; in one compiled call
+    (:func:`r50lib._qp_kernel.residuals`) or with numpy, the reference."""
+    if not compiled:
+        residuals = _residuals(problem, u, z, lam, wl, wu)
+        return residuals, _kkt_residual(problem, u, z, residuals)
+    N, (n, m) = problem.steps, problem.Gamma.shape[-2:]
+    out = tuple(np.empty((N, k)) for k in (m, n, n, m, n))
+    if problem.terminal is None:
+        HN, hN = np.zeros((n, n)), np.zeros(n)
+    else:
+        HN, hN = problem.terminal
+    no_duals = np.zeros((1, m))
+    res = _kernels().residuals(
+        *(M[None] if M.ndim == 2 else M for M in (problem.Phi, problem.Gamma, problem.Hz, problem.Hu)),
+        problem.hz, HN, hN, np.zeros((1, n)) if problem.offset is None else problem.offset,
+        *(b[None] if b.ndim == 1 else b for b in (problem.lower, problem.upper)), u, z, lam,
+        no_duals if np.isscalar(wl) else wl, no_duals if np.isscalar(wu) else wu, *out)
+    return out, float(res)
 
 
 def _kkt_residual(problem: BoxLQ, u, z, residuals) -> float:
@@ -1182,7 +1219,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         fixed = low | up
         pinned = np.where(low, lo, np.where(up, hi, u))
         if inside is None or not np.array_equal(pinned, inside):
-            residuals = _residuals(problem, pinned, z, lam, 0.0, 0.0)
+            residuals, _ = _optimality(problem, pinned, z, lam, 0.0, 0.0, compiled)
         # else the last step's residuals are those at the pinned inputs (the usual case: a
         # switch of bounds by the classical rule is the exception)
         r_u, r_z, r_p = residuals[:3]
@@ -1192,8 +1229,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         u = np.where(fixed, pinned, pinned + du)
         z, lam = z + dz, lam + dlam
         inside = np.clip(u, lo, hi)
-        residuals = _residuals(problem, inside, z, lam, 0.0, 0.0)
-        res = _kkt_residual(problem, inside, z, residuals)
+        residuals, res = _optimality(problem, inside, z, lam, 0.0, 0.0, compiled)
         grad = (residuals[3] if np.array_equal(u, inside)
                 else _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:]))
         if res <= tol:
@@ -1301,8 +1337,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         sl, su = u - lo, hi - u
         res, previous, tried = np.inf, None, np.zeros(0, bool)
         while True:
-            residuals = _residuals(problem, u, z, lam, wl, wu)
-            res = _kkt_residual(problem, u, z, residuals)
+            residuals, res = _optimality(problem, u, z, lam, wl, wu, compiled)
             if res <= tol:
                 converged = True
                 break
@@ -1392,10 +1427,7 @@ def shift(solution: BoxLQSolution, problem: BoxLQ) -> BoxLQSolution:
         z_next = Phi @ z[-1] + Gamma @ u[-1]
         if problem.offset is not None:
             z_next = z_next + problem.offset[last]
-        u = np.vstack([u, u[-1:]])
-        z = np.vstack([z, z_next])
-        lam = np.vstack([lam, lam[-1:]])
-        wl = np.vstack([wl, wl[-1:]])
-        wu = np.vstack([wu, wu[-1:]])
+        u, lam, wl, wu = (np.concatenate((a, a[-1:])) for a in (u, lam, wl, wu))
+        z = np.concatenate((z, z_next[None]))
     return BoxLQSolution(u=u, z=z, lam=lam, w_lower=wl, w_upper=wu, iterations=0,
                          converged=solution.converged, residual=solution.residual, solve_time=0.0)
