@@ -56,16 +56,21 @@ OPTIONS = {"nogil": True, "error_model": "numpy", "fastmath": {"reassoc", "contr
 _warned: set[str] = set()
 
 
-def jit(fn):
+def jit(fn=None, *, inline: bool = False):
     """``numba.njit(**OPTIONS)`` with an on-disk cache where one can be written (else in
-    memory); ``fn`` itself when numba is not loaded (:func:`load`)."""
+    memory); ``fn`` itself when numba is not loaded (:func:`load`). With ``inline``
+    (``@jit(inline=True)``), a kernel's body is inlined into every compiled caller, so
+    that a row helper called in a loop costs what the same loop written out would."""
+    if fn is None:
+        return lambda f: jit(f, inline=inline)
     numba = load()[0]
     if numba is None:
         return fn
+    options = {**OPTIONS, "inline": "always"} if inline else OPTIONS
     try:
-        return numba.njit(cache=True, **OPTIONS)(fn)
+        return numba.njit(cache=True, **options)(fn)
     except RuntimeError:                # no writable cache location for this file
-        return numba.njit(cache=False, **OPTIONS)(fn)
+        return numba.njit(cache=False, **options)(fn)
 
 
 class Kernels:

@@ -153,19 +153,20 @@ def rk4_stages(coef, rows, cols, g, x, u, h, w0, wh, w1):
     return out
 
 
-@_jit
-def _sample_row(coef, rows, cols, g, x, u, h, substeps, windy, start, slope, w0, wh, w1, xu,
+@_jit(inline=True)
+def _sample_row(coef, rows, cols, g, x, u, h, substeps, start, slope, w, w0, wh, w1, xu,
                 k1, k2, k3, k4, xs):
     """``substeps`` RK4 steps of one row in place (``x`` (17,)), ``u`` held, the wind
-    ``start + (s / substeps) slope`` at stage time ``s`` (``start``, ``slope`` (3,); not
-    read when calm); ``w0, wh, w1`` (3,) are scratch."""
+    ``start[w] + (s / substeps) slope[w]`` at stage time ``s`` (``start``, ``slope``
+    (W, 3); calm when W = 0); ``w0, wh, w1`` (3,) are scratch."""
+    windy = start.shape[0] > 0
     for j in range(substeps):
         if windy:
             a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
             for i in range(3):
-                w0[i] = start[i] + a * slope[i]
-                wh[i] = start[i] + b * slope[i]
-                w1[i] = start[i] + c * slope[i]
+                w0[i] = start[w, i] + a * slope[w, i]
+                wh[i] = start[w, i] + b * slope[w, i]
+                w1[i] = start[w, i] + c * slope[w, i]
         _rk4_row(coef, rows, cols, g, x, u, h, windy, w0, wh, w1, xu, k1, k2, k3, k4, xs)
 
 
@@ -184,17 +185,15 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     k4, xs = np.empty(_NSTATES), np.empty(_NSTATES)
     w0, wh, w1 = np.zeros(3), np.zeros(3), np.zeros(3)
     M, W = coef.shape[0], start.shape[0]
-    calm = np.zeros(3)
     for s in range(S):
         m = s if M > 1 else 0
         w = s if W > 1 else 0
-        _sample_row(coef[m], rows, cols, g[m], out[s], u[s], h, substeps, W > 0,
-                    start[w] if W else calm, slope[w] if W else calm, w0, wh, w1, xu,
-                    k1, k2, k3, k4, xs)
+        _sample_row(coef[m], rows, cols, g[m], out[s], u[s], h, substeps, start, slope, w,
+                    w0, wh, w1, xu, k1, k2, k3, k4, xs)
     return out
 
 
-@_jit
+@_jit(inline=True)
 def _tracker_row(x, plan_x, plan_u, gains_t, xi, first, limit, climb, lower, upper, dt, u,
                  xi_next, seen, product):
     """The tracker's law (:func:`tracker_law`) for one row: ``u`` (4,) and ``xi_next`` (3,)
@@ -269,14 +268,8 @@ def _fly_sample(coef, rows, cols, g, x, u, h, substeps, start, slope, k, thresho
     :func:`fly_paper_law`; whether every state is still within ``threshold`` (False for a
     NaN)."""
     xu, k1, k2, k3, k4, xs, w0, wh, w1 = work
-    W = start.shape[0]
-    w = k if W > 1 else 0
-    if W:
-        _sample_row(coef[0], rows, cols, g[0], x, u, h, substeps, True, start[w], slope[w],
-                    w0, wh, w1, xu, k1, k2, k3, k4, xs)
-    else:
-        _sample_row(coef[0], rows, cols, g[0], x, u, h, substeps, False, w0, w0, w0, wh, w1,
-                    xu, k1, k2, k3, k4, xs)
+    _sample_row(coef[0], rows, cols, g[0], x, u, h, substeps, start, slope,
+                k if start.shape[0] > 1 else 0, w0, wh, w1, xu, k1, k2, k3, k4, xs)
     for i in range(_NSTATES):
         if not abs(x[i]) <= threshold:
             return False
