@@ -188,8 +188,15 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
     for s in range(S):
         m = s if M > 1 else 0
         w = s if W > 1 else 0
-        _sample_row(coef[m], rows, cols, g[m], out[s], u[s], h, substeps, start, slope, w,
-                    w0, wh, w1, xu, k1, k2, k3, k4, xs)
+        for j in range(substeps):      # _sample_row written out: a batch's rows run faster
+            if W:
+                a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
+                for i in range(3):
+                    w0[i] = start[w, i] + a * slope[w, i]
+                    wh[i] = start[w, i] + b * slope[w, i]
+                    w1[i] = start[w, i] + c * slope[w, i]
+            _rk4_row(coef[m], rows, cols, g[m], out[s], u[s], h, W > 0, w0, wh, w1,
+                     xu, k1, k2, k3, k4, xs)
     return out
 
 
