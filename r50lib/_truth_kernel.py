@@ -154,6 +154,17 @@ def rk4_stages(coef, rows, cols, g, x, u, h, w0, wh, w1):
 
 
 @_jit(inline=True)
+def _stage_winds(start, slope, w, j, substeps, w0, wh, w1):
+    """The wind ``start[w] + (s / substeps) slope[w]`` at the three stage times ``s`` of
+    substep ``j`` into ``w0, wh, w1`` (3,)."""
+    a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
+    for i in range(3):
+        w0[i] = start[w, i] + a * slope[w, i]
+        wh[i] = start[w, i] + b * slope[w, i]
+        w1[i] = start[w, i] + c * slope[w, i]
+
+
+@_jit(inline=True)
 def _sample_row(coef, rows, cols, g, x, u, h, substeps, start, slope, w, w0, wh, w1, xu,
                 k1, k2, k3, k4, xs):
     """``substeps`` RK4 steps of one row in place (``x`` (17,)), ``u`` held, the wind
@@ -162,11 +173,7 @@ def _sample_row(coef, rows, cols, g, x, u, h, substeps, start, slope, w, w0, wh,
     windy = start.shape[0] > 0
     for j in range(substeps):
         if windy:
-            a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
-            for i in range(3):
-                w0[i] = start[w, i] + a * slope[w, i]
-                wh[i] = start[w, i] + b * slope[w, i]
-                w1[i] = start[w, i] + c * slope[w, i]
+            _stage_winds(start, slope, w, j, substeps, w0, wh, w1)
         _rk4_row(coef, rows, cols, g, x, u, h, windy, w0, wh, w1, xu, k1, k2, k3, k4, xs)
 
 
@@ -190,11 +197,7 @@ def rk4_sample(coef, rows, cols, g, x, u, h, substeps, start, slope):
         w = s if W > 1 else 0
         for j in range(substeps):      # _sample_row written out: a batch's rows run faster
             if W:
-                a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
-                for i in range(3):
-                    w0[i] = start[w, i] + a * slope[w, i]
-                    wh[i] = start[w, i] + b * slope[w, i]
-                    w1[i] = start[w, i] + c * slope[w, i]
+                _stage_winds(start, slope, w, j, substeps, w0, wh, w1)
             _rk4_row(coef[m], rows, cols, g[m], out[s], u[s], h, W > 0, w0, wh, w1,
                      xu, k1, k2, k3, k4, xs)
     return out
