@@ -59,6 +59,12 @@ from tqdm.auto import tqdm
 from ._output import Interrupted, Manifest, atomic_write, check_out
 from ._validation import as_instance
 
+#: Keywords of ``pandas.read_csv`` that read back to the same bits the shortest float
+#: reprs ``to_csv`` writes: pandas 3 parses every float exactly (and deprecates
+#: ``float_precision``); before it the default parser can be an ulp off, and the
+#: round-trip one is exact.
+EXACT_FLOATS = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
 __all__ = ["FORMATS", "VERSION", "MAX_IN_FLIGHT", "ORPHAN_POLL", "SCHEDULER_TIMEOUT",
            "check_table", "parts_manifest", "check_workers", "pool_size", "executor",
            "fingerprint", "NoStore", "Store", "WorkerLost", "fork_context", "process_pool",
@@ -258,9 +264,7 @@ class Store:
             frame = pd.read_parquet(path)
         else:
             floats = [c for c, t in self.dtypes.items() if t is float]
-            # round_trip: the shortest repr that to_csv writes reads back to the same bits
-            # (pandas' default parser can be one ulp off before pandas 3).
-            frame = pd.read_csv(path, keep_default_na=False, float_precision="round_trip",
+            frame = pd.read_csv(path, keep_default_na=False, **EXACT_FLOATS,
                                 dtype={c: str for c, t in self.dtypes.items() if t is str},
                                 na_values={c: ["", "nan", "NaN"] for c in floats})
         return frame.astype({c: t for c, t in self.dtypes.items() if t is not str})

@@ -9,6 +9,7 @@ import pytest
 
 from r50lib import _paths, controller, disturbance, flight, metrics, model, robustness, tracker, tracking
 from r50lib import trajectories as tr
+from r50lib._store import EXACT_FLOATS
 from r50lib.nonlinear import R50
 
 HELI = R50()
@@ -176,10 +177,10 @@ def test_a_resumed_run_equals_an_uninterrupted_one(ctl, tmp_path, monkeypatch, s
     assert calls == [2, 4]                                        # only the missing chunks
     pd.testing.assert_frame_equal(resumed, full)
     # to_csv writes the shortest repr of each float, which reads back exactly with the
-    # round-trip parser (pandas' default one, before 3.0, can be several ulps off: 1.7e-15
-    # relative, measured with pandas 2.1)
+    # parser options the chunk store uses (pandas' default parser before 3.0 can be some
+    # ulps off: 1.7e-15 relative, measured with pandas 2.1)
     stored = (pd.read_parquet(out) if suffix == ".parquet"
-              else pd.read_csv(out, index_col=0, float_precision="round_trip"))
+              else pd.read_csv(out, index_col=0, **EXACT_FLOATS))
     np.testing.assert_array_equal(stored["rms"].to_numpy(), full["rms"].to_numpy())
     # another study is refused, the file kept
     before = out.read_bytes()

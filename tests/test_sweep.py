@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from r50lib import _engine, derivation, limits, metrics, model, simulation, sweep, tracking, trajectories
+from r50lib._store import EXACT_FLOATS
 
 DT = 0.01
 
@@ -159,9 +160,10 @@ def test_resume_after_interruption(plant, reference, tmp_path, monkeypatch, suff
     assert calls == [[(5.0, 1.0, 0.1)], [(5.0, 1.0, 1.0)]]  # only the missing chunks
     pd.testing.assert_frame_equal(resumed, full)
     # to_csv writes the shortest repr of each float, which reads back exactly with the
-    # round-trip parser (pandas' default one, before 3.0, can be some ulps off)
+    # parser options the chunk store uses (pandas' default parser before 3.0 can be some
+    # ulps off: 1.7e-15 relative, measured with pandas 2.1)
     stored = (pd.read_parquet(out) if suffix == ".parquet"
-              else pd.read_csv(out, index_col=0, float_precision="round_trip"))
+              else pd.read_csv(out, index_col=0, **EXACT_FLOATS))
     np.testing.assert_array_equal(stored["mse_n"].to_numpy(), full["mse_n"].to_numpy())
 
     calls.clear()
