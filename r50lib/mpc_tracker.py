@@ -200,11 +200,12 @@ class MPCTracker(Controller):
             Phi, Gamma, w = linearize_along(heli, self.target_x, self.target_u, self.dt)
             lq = preview_lq(Phi, Gamma, w, self.Q, self.R)
             self.terminal_P, self.terminal_s = lq.P, lq.s
-            self._terminal_H = lq.P - self.Q
             u_bar = self.target_u[:steps]
             self.problem = qp.BoxLQ(Phi=Phi[:steps], Gamma=Gamma[:steps], z0=np.zeros(NSTATES),
                                      Hz=self.Q, hz=np.zeros((steps, NSTATES)), Hu=self.R,
                                      lower=self.lower - u_bar, upper=self.upper - u_bar, offset=w)
+            self._windows = qp.RecedingHorizon(self.problem, self.horizon_steps,
+                                               (lq.P - self.Q, lq.s))
             self._first = qp.solve(self.window(0, self.x0), self.tol, self.max_iter, warn=False)
         self._warm: list = []
         self._times: list[float] = []
@@ -257,10 +258,9 @@ class MPCTracker(Controller):
         """The bounded problem of sample ``k`` from the state ``x`` (17,), unchecked: a
         :class:`r50lib.qp.BoxLQ` in deviations ``dz = x - x_bar``, ``du = u - u_bar``
         (module docstring)."""
-        last = min(k + self.horizon_steps, self.steps)
         z0 = x - self.target_x[k]
         z0[STATE_INDEX["psi"]] = wrap_angle(z0[STATE_INDEX["psi"]])
-        return self.problem.window(k, last, z0, (self._terminal_H[last], self.terminal_s[last]))
+        return self._windows.window(k, z0)
 
     def _solve(self, t: float, k: int, x, previous):
         start = time.perf_counter()

@@ -3,8 +3,9 @@
 Engine of :mod:`r50lib.bounded` and of the receding-horizon tracker's windows
 (:meth:`r50lib.mpc_tracker.MPCTracker.window`), public because its types are theirs:
 a caller builds or inspects a :class:`BoxLQ`, solves it with :func:`solve`, reads a
-:class:`BoxLQSolution` and warm-starts the next window with :func:`shift` and filters
-its :class:`ConvergenceWarning`: the module holds one concept, the solver and its types.
+:class:`BoxLQSolution`, cuts receding-horizon windows (:class:`RecedingHorizon`),
+warm-starts the next window with :func:`shift` and filters its
+:class:`ConvergenceWarning`: the module holds one concept, the solver and its types.
 The problem, with stages ``k = 0..N-1`` that may all differ (time-varying),
 
 .. math::
@@ -83,7 +84,8 @@ from ._validation import as_finite_array, as_weight, as_weight_stack
 from .digits import bound, number
 
 __all__ = ["BLOCK_INVARIANT", "BLOCK_VARYING", "BoxLQ", "BoxLQSolution", "ConvergenceWarning",
-           "Condenser", "Factorization", "solve", "shift", "projected_residual", "box_residual"]
+           "Condenser", "Factorization", "RecedingHorizon", "solve", "shift", "projected_residual",
+           "box_residual"]
 
 
 #: Default stages per condensed block: time-invariant and time-varying stages.
@@ -239,8 +241,7 @@ class BoxLQ:
     def _trusted(cls, **values) -> BoxLQ:
         """A problem from already checked arrays (no validation)."""
         obj = object.__new__(cls)
-        for f in fields(cls):
-            object.__setattr__(obj, f.name, values.get(f.name))
+        obj.__dict__.update(_NO_FIELDS, **values)       # a frozen dataclass's fields, unchecked
         return obj
 
     @property
@@ -264,21 +265,26 @@ class BoxLQ:
                 and 0 <= first < last <= N):
             raise ValueError(f"the window must satisfy 0 <= first < last <= {N}, "
                              f"got first={first!r}, last={last!r}")
+        return self._window(int(first), int(last), as_finite_array(z0, "z0", shape=(n,)),
+                            None if terminal is None else _checked_terminal(terminal, n))
+
+    def _window(self, first: int, last: int, z0: np.ndarray, terminal) -> BoxLQ:
+        """:meth:`window` from checked arguments."""
         cut = slice(first, last)
         window = BoxLQ._trusted(
             Phi=self.Phi[cut] if self.Phi.ndim == 3 else self.Phi,
             Gamma=self.Gamma[cut] if self.Gamma.ndim == 3 else self.Gamma,
-            z0=as_finite_array(z0, "z0", shape=(n,)),
+            z0=z0,
             Hz=self.Hz[cut] if self.Hz.ndim == 3 else self.Hz,
             hz=self.hz[cut],
             Hu=self.Hu[cut] if self.Hu.ndim == 3 else self.Hu,
             lower=self.lower[cut] if self.lower.ndim == 2 else self.lower,
             upper=self.upper[cut] if self.upper.ndim == 2 else self.upper,
-            terminal=None if terminal is None else _checked_terminal(terminal, n),
+            terminal=terminal,
             offset=None if self.offset is None else self.offset[cut])
         # The windows of one problem share its condensed blocks (see _BlockStore).
         parent, offset = _WINDOWS.get(id(self), (self, 0))
-        _WINDOWS[id(window)] = (parent, offset + int(first))
+        _WINDOWS[id(window)] = (parent, offset + first)
         weakref.finalize(window, _WINDOWS.pop, id(window), None)
         return window
 
@@ -312,6 +318,78 @@ def _checked_terminal(terminal, n: int) -> tuple[np.ndarray, np.ndarray]:
                 return sym, as_finite_array(hN, "terminal hN", shape=(n,))
     return (as_weight(HN, n, "terminal HN", definite=False),
             as_finite_array(hN, "terminal hN", shape=(n,)))
+
+
+def _checked_terminal_stack(terminal, stages: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_checked_terminal` for ``stages`` terminal costs at once: ``(HN, hN)``, shapes
+    ``(stages, n, n)`` and ``(stages, n)``, by the same criterion (a batched Cholesky
+    factorization, the full check of ``as_weight_stack`` where it fails)."""
+    try:
+        HN, hN = terminal
+    except (TypeError, ValueError):
+        raise ValueError("terminal must be a pair (HN, hN)") from None
+    HN = as_finite_array(HN, "terminal HN", shape=(stages, n, n))
+    hN = as_finite_array(hN, "terminal hN", shape=(stages, n))
+    scale = np.maximum(1.0, np.max(np.abs(HN), axis=(1, 2)))
+    if np.all(np.max(np.abs(HN - np.swapaxes(HN, 1, 2)), axis=(1, 2)) <= 1e-12 * scale):
+        sym = 0.5 * (HN + np.swapaxes(HN, 1, 2))
+        shifted = sym + (1e-12 * n * scale)[:, None, None] * np.eye(n)
+        try:
+            np.linalg.cholesky(shifted)
+            return sym, hN
+        except np.linalg.LinAlgError:
+            pass
+    return as_weight_stack(HN, stages, n, "terminal HN", definite=False), hN
+
+
+class RecedingHorizon:
+    """The receding-horizon windows of one problem, each closed by its own terminal cost.
+
+    Window ``k`` is :meth:`BoxLQ.window` ``(k, l, z0, (HN[l], hN[l]))`` with
+    ``l = min(k + steps, N)``: the stages ``k..l-1`` of ``problem`` from ``z_k = z0``. The
+    terminal costs are checked once, here, for all ``l`` (a window checks only ``z0``),
+    and the windows share the problem's condensed blocks.
+
+    Parameters
+    ----------
+    problem : BoxLQ
+        The whole problem, N stages (its own terminal cost is not used).
+    steps : int
+        Stages of a window, ``1 <= steps <= N``; fewer where the window reaches stage N.
+    terminal : (HN, hN), optional
+        ``(N + 1, n, n)`` symmetric positive semi-definite and ``(N + 1, n)``: the terminal
+        cost of a window ending at stage ``l`` is ``(HN[l], hN[l])``. None: no terminal cost.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``steps`` or ``terminal``.
+    """
+
+    def __init__(self, problem: BoxLQ, steps: int, terminal=None):
+        if not isinstance(problem, BoxLQ):
+            raise ValueError(f"problem must be a BoxLQ, got {type(problem).__name__}")
+        N, n = problem.hz.shape
+        if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or not 1 <= steps <= N:
+            raise ValueError(f"steps must be an integer in [1, {N}], got {steps!r}")
+        self.problem, self.steps = problem, int(steps)
+        self.terminal = None if terminal is None else _checked_terminal_stack(terminal, N + 1, n)
+
+    def window(self, k: int, z0) -> BoxLQ:
+        """The window starting at stage ``k`` (``0 <= k < N``) from ``z_k = z0`` (n,)."""
+        N = self.problem.steps
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < N:
+            raise ValueError(f"k must be a stage in [0, {N}), got {k!r}")
+        last = min(int(k) + self.steps, N)
+        z0 = np.asarray(z0, float)
+        if z0.shape != self.problem.z0.shape or not np.isfinite(z0).all():
+            z0 = as_finite_array(z0, "z0", shape=self.problem.z0.shape)      # its message
+        return self.problem._window(int(k), last, z0, None if self.terminal is None
+                                    else (self.terminal[0][last], self.terminal[1][last]))
+
+
+#: Every field of a :class:`BoxLQ`, unset (``BoxLQ._trusted``).
+_NO_FIELDS = dict.fromkeys(f.name for f in fields(BoxLQ))
 
 
 @dataclass(frozen=True)
@@ -536,15 +614,13 @@ class Condenser:
             full = a if a.ndim == 3 else np.broadcast_to(a, (N, *a.shape))
             return full[start:stop].reshape(count, length, *a.shape[-2:])
 
-        Phi, Gamma, Hz, Hu = (rows(a) for a in (self.Phi, self.Gamma, self.Hz, self.Hu))
         if self._store is not None and length == self.block:
             parent, store, offset = self._store
-            T, C0 = store.blocks(parent, offset + start + length * np.arange(count))
+            T, C0 = store.blocks(parent, offset + start, count)
         else:
-            T, C0 = _condense(Phi, Gamma, Hz, Hu)
-        return _Group(start, length, count, Phi if self.Phi.ndim == 3 else self.Phi,
-                      Gamma if self.Gamma.ndim == 3 else self.Gamma,
-                      Hz if self.Hz.ndim == 3 else self.Hz, T, C0)
+            T, C0 = _condense(*(rows(a) for a in (self.Phi, self.Gamma, self.Hz, self.Hu)))
+        Phi, Gamma, Hz = (rows(a) if a.ndim == 3 else a for a in (self.Phi, self.Gamma, self.Hz))
+        return _Group(start, length, count, Phi, Gamma, Hz, T, C0)
 
     def factor(self, sigma: np.ndarray, terminal: np.ndarray | None = None, *,
                compiled: bool | None = None) -> Factorization:
@@ -557,13 +633,16 @@ class Condenser:
 
 
 class _BlockStore:
-    """The condensed blocks of a time-varying problem that start at any stage, made once.
+    """The condensed blocks of a time-varying problem that start at any stage.
 
     The receding-horizon windows of one problem (:meth:`BoxLQ.window`) cut their blocks
     at other stages every step, and together they use a block starting at every stage:
-    the first window to need one condenses them all (one batched ``_condense``), and
-    every later window reuses them, instead of condensing each window anew
-    (``_condense`` gives the same numbers either way).
+    each block is condensed once, when a window first needs it, together with the blocks
+    that start up to :data:`_CONDENSE_AHEAD` stages after that window's last one (one
+    batched ``_condense``; the next windows need those), and every later window reuses
+    it (``_condense`` gives the same numbers either way). The blocks are kept by the
+    first stage's residue modulo the block length, so that the blocks of a window (every
+    ``length``-th stage from its first) are one contiguous slice, used without a copy.
     Kept beside the whole problem (``_STORES``, one per block length, dropped with the
     problem), which it does not keep alive.
     """
@@ -572,9 +651,11 @@ class _BlockStore:
         self.length = length
         S, (n, m) = problem.steps, problem.Gamma.shape[-2:]
         M = length * m + n
-        self.T = np.empty((S, n, M))
-        self.C0 = np.empty((S, M, M))
-        self.done = np.zeros(S, bool)
+        self.starts = max(S - length + 1, 0)            # the stages a whole block can start at
+        rows = -(-self.starts // length)
+        self.T = np.empty((length, rows, n, M))
+        self.C0 = np.empty((length, rows, M, M))
+        self.done = np.zeros((length, rows), bool)
 
     @classmethod
     def of(cls, problem: BoxLQ, length: int) -> _BlockStore:
@@ -586,21 +667,29 @@ class _BlockStore:
             stores[length] = cls(problem, length)
         return stores[length]
 
-    def blocks(self, p: BoxLQ, starts: np.ndarray):
-        """``T`` and ``C0`` of the blocks starting at the stages ``starts`` of ``p``."""
-        if not self.done[starts].all():
-            need = np.flatnonzero(~self.done[:p.steps - self.length + 1])
+    def blocks(self, p: BoxLQ, first: int, count: int):
+        """``T`` and ``C0`` of the ``count`` blocks of ``p`` starting at the stages
+        ``first, first + length, ...`` (views of the store)."""
+        r, q = divmod(first, self.length)[::-1]
+        if not self.done[r, q:q + count].all():
+            last = first + self.length * (count - 1)
+            need = np.arange(first, min(last + _CONDENSE_AHEAD, self.starts - 1) + 1)
+            need = need[~self.done[need % self.length, need // self.length]]
             rows = need[:, None] + np.arange(self.length)
 
             def stages(a):
                 return a[rows] if a.ndim == 3 else np.broadcast_to(a, (*rows.shape, *a.shape))
 
             T, C0 = _condense(stages(p.Phi), stages(p.Gamma), stages(p.Hz), stages(p.Hu))
-            self.T[need], self.C0[need] = T, C0
-            self.done[need] = True
-        return self.T[starts], self.C0[starts]
+            at = (need % self.length, need // self.length)
+            self.T[at], self.C0[at] = T, C0
+            self.done[at] = True
+        return self.T[r, q:q + count], self.C0[r, q:q + count]
 
 
+#: Stages after a window's last block whose blocks are condensed with its own
+#: (:class:`_BlockStore`): a window's new blocks in one batch every few windows.
+_CONDENSE_AHEAD = 20
 #: The whole problem and first stage of every live window (``BoxLQ.window``), and the
 #: block stores of every whole problem whose windows were solved, by ``id``.
 _WINDOWS: dict[int, tuple[BoxLQ, int]] = {}
@@ -1424,10 +1513,15 @@ def shift(solution: BoxLQSolution, problem: BoxLQ) -> BoxLQSolution:
         last = problem.steps - 1
         Phi = problem.Phi if problem.Phi.ndim == 2 else problem.Phi[last]
         Gamma = problem.Gamma if problem.Gamma.ndim == 2 else problem.Gamma[last]
-        z_next = Phi @ z[-1] + Gamma @ u[-1]
+        moved = []
+        for a in (u, z, lam, wl, wu):                    # each repeated at its end
+            b = np.empty((a.shape[0] + 1, a.shape[1]))
+            b[:-1] = a
+            b[-1] = a[-1]
+            moved.append(b)
+        u, z, lam, wl, wu = moved
+        z[-1] = Phi @ z[-2] + Gamma @ u[-1]             # the state propagated instead
         if problem.offset is not None:
-            z_next = z_next + problem.offset[last]
-        u, lam, wl, wu = (np.concatenate((a, a[-1:])) for a in (u, lam, wl, wu))
-        z = np.concatenate((z, z_next[None]))
+            z[-1] += problem.offset[last]
     return BoxLQSolution(u=u, z=z, lam=lam, w_lower=wl, w_upper=wu, iterations=0,
                          converged=solution.converged, residual=solution.residual, solve_time=0.0)

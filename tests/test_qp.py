@@ -265,6 +265,64 @@ def test_receding_horizon_windows_with_shift():
     assert shrunk.u.shape == (19, 2)
 
 
+def _terminal_costs(seed, N, n):
+    """N + 1 random terminal costs: PSD Hessians (rank n - 1) and linear terms."""
+    rng = np.random.default_rng(seed)
+    F = rng.normal(size=(N + 1, n - 1, n))
+    return np.swapaxes(F, 1, 2) @ F, rng.normal(size=(N + 1, n))
+
+
+def test_receding_horizon_windows_are_the_problem_s_windows():
+    # Known answer: a window of RecedingHorizon is BoxLQ.window with the terminal cost of
+    # its last stage, checked there once for all; the window shrinks at the end.
+    full = random_ltv_problem(30, N=30, terminal=False)
+    HN, hN = _terminal_costs(31, 30, 5)
+    horizon = qp.RecedingHorizon(full, 12, (HN, hN))
+    for k in (0, 7, 18, 25, 29):
+        last = min(k + 12, 30)
+        z0 = np.full(5, 0.1 * k)
+        got, expected = horizon.window(k, z0), full.window(k, last, z0, (HN[last], hN[last]))
+        assert got.steps == last - k
+        for name in ("Phi", "Gamma", "Hz", "hz", "Hu", "lower", "upper", "offset", "z0"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(expected, name))
+        for a, b in zip(got.terminal, expected.terminal, strict=True):
+            np.testing.assert_array_equal(a, b)
+        sol, ref = qp.solve(got, tol=1e-10), qp.solve(expected, tol=1e-10)
+        assert sol.converged and sol.iterations == ref.iterations
+        np.testing.assert_array_equal(sol.u, ref.u)
+    assert qp.RecedingHorizon(full, 30).window(3, full.z0).terminal is None
+
+
+def test_receding_horizon_checks_its_arguments_once():
+    full = random_ltv_problem(32, N=20, terminal=False)
+    HN, hN = _terminal_costs(33, 20, 5)
+    with pytest.raises(ValueError, match=r"steps must be an integer in \[1, 20\]"):
+        qp.RecedingHorizon(full, 21)
+    with pytest.raises(ValueError, match="steps"):
+        qp.RecedingHorizon(full, 0)
+    with pytest.raises(ValueError, match="problem must be a BoxLQ"):
+        qp.RecedingHorizon(full.__dict__, 5)
+    with pytest.raises(ValueError, match="terminal HN"):
+        qp.RecedingHorizon(full, 5, (HN[:-1], hN[:-1]))
+    bad = HN.copy()
+    bad[7] = -np.eye(5)                                    # negative definite
+    with pytest.raises(ValueError, match="terminal HN"):
+        qp.RecedingHorizon(full, 5, (bad, hN))
+    bad = HN.copy()
+    bad[3, 0, 1] += 1e-3                                   # not symmetric
+    with pytest.raises(ValueError, match="terminal HN"):
+        qp.RecedingHorizon(full, 5, (bad, hN))
+    with pytest.raises(ValueError, match="terminal hN"):
+        qp.RecedingHorizon(full, 5, (HN, np.full((21, 5), np.nan)))
+    horizon = qp.RecedingHorizon(full, 5, (HN, hN))
+    with pytest.raises(ValueError, match=r"k must be a stage in \[0, 20\)"):
+        horizon.window(20, full.z0)
+    with pytest.raises(ValueError, match="z0"):
+        horizon.window(0, np.full(5, np.inf))
+    with pytest.raises(ValueError, match="z0"):
+        horizon.window(0, np.zeros(4))
+
+
 # --- bad input ---------------------------------------------------------------------
 
 def _fields(problem, **changes):

@@ -141,11 +141,15 @@ def test_whole_solves_take_the_same_iterations_to_the_same_answer(kind):
 
 
 def test_windows_share_their_condensed_blocks_without_changing_them():
-    # A window condensed from the whole problem's block store equals one condensed anew.
+    # A window condensed from the whole problem's block store equals one condensed anew,
+    # also after the store condensed more blocks for later windows (every residue of the
+    # block length, the last window shrinking).
     full = random_ltv_problem(6, n=6, m=3, N=80, terminal=False)
     sol = None
-    for k in range(0, 12):
-        window = full.window(k, k + 40, full.z0)
+    for k in [*range(0, 12), *range(30, 42)]:
+        window = full.window(k, min(k + 40, 80), full.z0)
+        if k == 30:
+            sol = None                                     # not the next window: a cold start
         stored = qp.solve(window, tol=1e-10, warm=None if sol is None else qp.shift(sol, window))
         fresh = qp.solve(window, tol=1e-10, warm=None if sol is None else qp.shift(sol, window),
                          condenser=qp.Condenser(window.Phi, window.Gamma, window.Hz, window.Hu,
