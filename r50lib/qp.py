@@ -1307,7 +1307,7 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
     for step in range(1, budget + 1):
         fixed = low | up
         pinned = np.where(low, lo, np.where(up, hi, u))
-        if inside is None or not np.array_equal(pinned, inside):
+        if inside is None or not (pinned == inside).all():
             residuals, _ = _optimality(problem, pinned, z, lam, 0.0, 0.0, compiled)
         # else the last step's residuals are those at the pinned inputs (the usual case: a
         # switch of bounds by the classical rule is the exception)
@@ -1317,9 +1317,9 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
                                      terminal_root=root).solve(r_z, r_u, r_p)
         u = np.where(fixed, pinned, pinned + du)
         z, lam = z + dz, lam + dlam
-        inside = np.clip(u, lo, hi)
+        inside = np.minimum(np.maximum(u, lo), hi)
         residuals, res = _optimality(problem, inside, z, lam, 0.0, 0.0, compiled)
-        grad = (residuals[3] if np.array_equal(u, inside)
+        grad = (residuals[3] if (u == inside).all()
                 else _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:]))
         if res <= tol:
             wl = np.where(low, np.maximum(grad, 0.0), 0.0)
