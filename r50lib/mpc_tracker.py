@@ -41,7 +41,8 @@ with ``l = min(k + H, steps)``, ``H = round(horizon / dt)`` stages, the position
 inertial (N, E, D states) and the heading error wrapped to +/-180 deg. The first input
 ``u_k = u_bar_k + du_k`` is applied (clipped to the limits against rounding). The
 problem is a :class:`r50lib.qp.BoxLQ` window cut from one checked problem over the
-whole reference (per-stage matrices, offsets and bounds), solved by the structured
+whole reference (per-stage matrices, offsets and bounds; :class:`r50lib.qp.
+RecedingHorizon`, with the terminal costs below, checked once), solved by the structured
 interior point of :mod:`r50lib.qp`.
 
 **The terminal cost** ``(P_l, s_l)`` is the optimal cost-to-go of the *unconstrained*
