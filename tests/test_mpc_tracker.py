@@ -94,6 +94,26 @@ def test_a_window_is_the_bounded_problem_solved():
     assert np.isclose(np.abs(inputs[:, :2]), ctl.upper[:2]).any()   # the limits are active
 
 
+def test_a_window_is_closed_by_the_cost_to_go_at_its_end():
+    # Known answer (module docstring): the window of sample k is the whole problem's
+    # stages k..l-1 from the wrapped deviation, closed by (P_l - Q, s_l), as the checked
+    # public path cuts it; the last windows shrink to the end of the reference.
+    ctl = mpc_tracker.mpc_tracker(HELI, CORNER, DT, horizon=1.0)
+    x = controller.hover_start(CORNER) + 0.01
+    x[model.STATE_INDEX["psi"]] += 2 * np.pi                    # wrapped back by the window
+    for k in (0, 7, ctl.steps - 5, ctl.steps - 1):
+        last = min(k + ctl.horizon_steps, ctl.steps)
+        z0 = x - ctl.target_x[k]
+        z0[model.STATE_INDEX["psi"]] -= 2 * np.pi
+        got = ctl.window(k, x.copy())
+        expected = ctl.problem.window(k, last, z0, (ctl.terminal_P[last] - ctl.Q, ctl.terminal_s[last]))
+        assert got.steps == last - k
+        np.testing.assert_allclose(got.z0, expected.z0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.terminal[0], expected.terminal[0], rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(got.terminal[1], expected.terminal[1])
+        np.testing.assert_array_equal(got.Phi, expected.Phi)
+
+
 def test_batch_rows_are_flights_of_their_own():
     t = CORNER.resample(DT).t[:41]                  # the first 2 s
     starts = np.tile(controller.hover_start(CORNER), (2, 1))
