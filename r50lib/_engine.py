@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import ThreadpoolController
 
-from . import frames, metrics, riccati, tracking
+from . import _numba, frames, metrics, riccati, tracking
 from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
 
 __all__ = ["COLUMNS", "FLOAT_COLUMNS", "BLOCK", "FLOATS_PER_SAMPLE", "ARE_RESIDUAL", "Problem",
@@ -62,6 +62,7 @@ _N_AUG = 3 + len(STATE_NAMES)
 # Positions of the needed quantities in z = [x_pos, y_pos, z_pos, x] (eqs. 38-39).
 _VEL = np.array([3 + i for i in VELOCITY_INDEX])
 _PHI, _THETA, _PSI = (3 + STATE_NAMES.index(s) for s in ("phi", "theta", "psi"))
+_ANGLES = np.array([_PHI, _THETA, _PSI])
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,10 @@ class Problem:
         Input bounds in rad.
     saturate : bool
         Clip the inputs to the bounds.
+    compiled : bool, optional
+        Integrate in the compiled batch (:mod:`r50lib._engine_kernel`, numba) or in NumPy
+        (the reference), which agree to rounding; None: compiled when the kernel runs
+        there (see :func:`simulate_batch`).
     """
 
     A: np.ndarray
@@ -98,6 +103,7 @@ class Problem:
     lower: np.ndarray
     upper: np.ndarray
     saturate: bool
+    compiled: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -134,17 +140,28 @@ def simulate_batch(problem: Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
     metrics over k = 0..N. These are the semantics of
     :func:`r50lib.simulation.simulate`.
 
-    The designs are the last (contiguous) axis. Each sample is one column
-    ``s_k = [z_k; r_k; u_k]`` (24 rows) per design, so a step is two products:
-    ``u_k = -[Kz, G] [z_k; r_k]`` for every design, then ``z_{k+1} = [Phi, 0, Gamma] s_k``
-    for all designs at once.
+    The designs are the last (contiguous) axis. In the compiled batch
+    (:mod:`r50lib._engine_kernel`, ``problem.compiled`` True, or None where it runs)
+    every step of every design and its metrics are one pass; the NumPy engine, its
+    reference, holds each sample as one column ``s_k = [z_k; r_k; u_k]`` (24 rows) per
+    design, so that a step is two products: ``u_k = -[Kz, G] [z_k; r_k]`` for every
+    design, then ``z_{k+1} = [Phi, 0, Gamma] s_k`` for all designs at once, and
+    accumulates the metrics block by block.
+
+    Raises
+    ------
+    ValueError
+        ``problem.compiled`` not True, False or None, or True without the kernel.
     """
+    gain = np.ascontiguousarray(-np.concatenate([Kz, G], axis=2).transpose(1, 2, 0))
+    kernel = _KERNELS.module(problem.compiled)
+    if kernel is not None:
+        return _simulate_compiled(kernel, problem, gain)
     n_designs = Kz.shape[0]
     n_steps = problem.xyz.shape[0] - 1
     nz, nr = _N_AUG, problem.xyz.shape[1]
     nu = len(INPUT_NAMES)
     u_rows = slice(nz + nr, nz + nr + nu)
-    gain = np.ascontiguousarray(-np.concatenate([Kz, G], axis=2).transpose(1, 2, 0))
     step = np.zeros((nz, nz + nr + nu))
     step[:, :nz], step[:, u_rows] = problem.Phi, problem.Gamma
     lower, upper = problem.lower[:, None], problem.upper[:, None]
@@ -173,6 +190,39 @@ def simulate_batch(problem: Problem, Kz: np.ndarray, G: np.ndarray) -> dict:
             s[0] = s[nb]
         _accumulate_states(s[:1, :nz], problem, n_steps, acc)
     return acc
+
+
+def _simulate_compiled(kernel, problem: Problem, gain: np.ndarray) -> dict:
+    """:func:`simulate_batch` in the compiled batch ``kernel`` (:mod:`r50lib._engine_kernel`),
+    its accumulators scaled as the NumPy engine's are; ``gain`` (4, 20, D) is overwritten."""
+    n_designs = gain.shape[-1]
+    nu = len(INPUT_NAMES)
+    margin = metrics.SATURATION_RTOL * (problem.upper - problem.lower)  # as saturation_mask
+    sq, energy = np.zeros((len(metrics.MSE_COLUMNS), n_designs)), np.zeros(n_designs)
+    peak, n_saturated = np.zeros((nu, n_designs)), np.zeros(n_designs)
+    first = np.empty(n_designs, dtype=np.int64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        kernel.simulate(gain, np.ascontiguousarray(problem.Phi),
+                        np.ascontiguousarray(problem.Gamma),
+                        *(np.ascontiguousarray(a, dtype=float)
+                          for a in (problem.xyz, problem.position, problem.velocity)),
+                        _VEL, _ANGLES, problem.lower, problem.upper,
+                        problem.lower + margin, problem.upper - margin, problem.saturate,
+                        metrics.DIVERGENCE_THRESHOLD, sq, energy, peak, n_saturated, first)
+    diverged_at = np.where(first >= 0, problem.t0 + first * problem.dt, np.nan)
+    return {"sq": sq, "energy": energy * problem.dt, "peak": peak, "n_saturated": n_saturated,
+            "diverged_at": diverged_at}
+
+
+def _load_kernel():
+    from . import _engine_kernel
+    return _engine_kernel
+
+
+#: The compiled batch (:mod:`r50lib._engine_kernel`), imported at the first batch that may
+#: run in it: ``import r50lib`` does not load numba.
+_KERNELS = _numba.Kernels("r50lib's weight sweep", "install numba for the compiled batch of "
+                          "loops", _load_kernel)
 
 
 def _stop_diverged(s, nb, k0, gain, problem, acc) -> None:

@@ -144,7 +144,7 @@ def _fingerprint(problem: _engine.Problem, items: list, chunk_size: int) -> str:
 
 def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, executor=None,
         out=None, progress=True, chunk_size=DEFAULT_CHUNK_SIZE, designs=None,
-        limits=None) -> pd.DataFrame:
+        limits=None, compiled: bool | None = None) -> pd.DataFrame:
     """Evaluate a grid of tracking designs on one reference, one row per design.
 
     Every combination of ``eta``, ``q`` and ``r`` gives the design of eqs. (40)-(44)
@@ -195,6 +195,12 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
         Input limits in degrees as accepted by :func:`r50lib.limits.to_bounds`
         (default: eqs. 45-48). Used to clip (``bounds="saturate"``) and, in every
         case, to count ``saturated_fraction``.
+    compiled : bool, optional
+        Fly the chunks in the compiled batch (``r50lib._engine_kernel``, numba: every step
+        of a chunk's loops and their metrics in one pass) or in the NumPy engine (the
+        reference), which agree to rounding (about 1e-12 relative: two summation orders
+        over thousands of steps). Default: compiled when the kernel runs here (loaded in
+        this process before the chunks start, so that forked workers inherit it).
 
     Returns
     -------
@@ -215,7 +221,8 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
         For an argument of the wrong type (``plant``, ``reference``, ``designs``,
         ``executor``, ``progress``, ``chunk_size``), before any work.
     ValueError
-        For any argument out of range (``dt`` too small for the memory included), before
+        For any argument out of range (``dt`` too small for the memory included;
+        ``compiled`` not True, False or None, or True without the kernel), before
         any work is done or any file written; also when ``out`` exists and is not this
         sweep.
     r50lib.Interrupted
@@ -260,12 +267,14 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
     lower, upper = to_bounds(limits)
     chunk_size = _chunk_size(chunk_size)
     check_memory(8.0 * _engine.FLOATS_PER_SAMPLE * reference.samples(dt), "dt", dt)
+    _engine._KERNELS.module(compiled)   # checked, and loaded before any worker starts
     ref = reference.resample(dt)
     Phi, Gamma = zoh(A_p, B_p, dt)
     problem = _engine.Problem(A=np.asarray(plant.A, float), B=np.asarray(plant.B, float),
                               Phi=Phi, Gamma=Gamma, t0=float(ref.t[0]), dt=dt, xyz=ref.xyz,
                               position=ref.position, velocity=ref.velocity,
-                              lower=lower, upper=upper, saturate=bounds == "saturate")
+                              lower=lower, upper=upper, saturate=bounds == "saturate",
+                              compiled=compiled)
     loops, inverse = _engine.distinct(items)
     chunks = [loops[i:i + chunk_size] for i in range(0, len(loops), chunk_size)]
 

@@ -17,7 +17,8 @@ PACKAGE = Path(r50lib.__file__).resolve().parent
 #: The layers of the docstring of r50lib/__init__.py, top first.
 LAYERS = (
     ("_numba",),
-    ("_validation", "_paths", "digits", "_qp_kernel", "_truth_kernel", "_lq_kernel"),
+    ("_validation", "_paths", "digits", "_qp_kernel", "_truth_kernel", "_lq_kernel",
+     "_engine_kernel"),
     ("model", "frames", "discretize", "riccati", "qp", "_output"),
     ("trajectories", "limits", "disturbance", "_store", "generic_qp"),
     ("tracking", "metrics", "nonlinear"),
