@@ -9,14 +9,15 @@ from r50lib.limits import to_bounds
 DT = 0.01
 
 
-def _problem(plant, reference, saturate=False):
+def _problem(plant, reference, saturate=False, compiled=None):
     A_p, B_p = tracking.position_augmented(plant)
     Phi, Gamma, _ = simulation.loop_matrices(tracking.design(plant, 1.0, 1.0, 1.0), DT)
     ref = reference.resample(DT)
     lower, upper = to_bounds()
     return _engine.Problem(A=np.asarray(plant.A), B=np.asarray(plant.B), Phi=Phi, Gamma=Gamma,
                            t0=float(ref.t[0]), dt=DT, xyz=ref.xyz, position=ref.position,
-                           velocity=ref.velocity, lower=lower, upper=upper, saturate=saturate)
+                           velocity=ref.velocity, lower=lower, upper=upper, saturate=saturate,
+                           compiled=compiled)
 
 
 def test_columns_come_from_the_one_list_of_measures():
@@ -25,11 +26,12 @@ def test_columns_come_from_the_one_list_of_measures():
                                *metrics.PEAK_COLUMNS, "saturated_fraction", "stable", "error")
 
 
+@pytest.mark.parametrize("compiled", [False, None])
 @pytest.mark.parametrize("saturate", [False, True])
-def test_batch_equals_the_single_closed_loop_across_blocks(plant, saturate):
+def test_batch_equals_the_single_closed_loop_across_blocks(plant, saturate, compiled):
     # 4 s at dt = 0.01: 400 steps, more than three blocks of BLOCK = 128
     reference = trajectories.from_waypoints([(30.0, 10.0, 3.0)], speed=10.0, dt=0.1, hold=0.8)
-    problem = _problem(plant, reference, saturate)
+    problem = _problem(plant, reference, saturate, compiled)
     designs = [tracking.design(plant, eta, 1.0, r) for eta, r in ((0.5, 0.1), (5.0, 1.0))]
     K = np.stack([d.K for d in designs])
     eta = np.array([d.eta for d in designs])
@@ -47,9 +49,10 @@ def test_batch_equals_the_single_closed_loop_across_blocks(plant, saturate):
         assert np.isnan(acc["diverged_at"][j])
 
 
-def test_a_diverging_loop_is_stopped_where_the_single_run_diverges(plant, short_ref):
+@pytest.mark.parametrize("compiled", [False, None])
+def test_a_diverging_loop_is_stopped_where_the_single_run_diverges(plant, short_ref, compiled):
     # q / r = 100 at dt = 0.01 s: the sampled loop is unstable and overflows
-    problem = _problem(plant, short_ref)
+    problem = _problem(plant, short_ref, compiled=compiled)
     d = tracking.design(plant, 1.0, 1.0, 0.01)
     Kz = d.K[None].copy()
     Kz[:, :, :3] *= -d.eta
