@@ -45,12 +45,27 @@ Run from the repository root::
    errors, the energy's ``einsum``, the largest and smallest input, one dot product of
    the block), are timed too and a second floor with them is shown, with the sweep's
    ratio to it, as information: what is left above it is the engine's own
-   bookkeeping. The goal stays the ratio to the first floor.
+   bookkeeping.
+4. The floor of the compiled engine (``r50lib._engine_kernel``, which runs unless numba
+   is missing or ``R50LIB_NO_NUMBA`` is set), measured the same way: its own minimal
+   arithmetic, compiled as it compiles it, in this process, for every distinct loop of
+   the sweep in chunks of ``chunk-size``: the two products of each time step written as
+   the kernel writes them (the feedback laws of the chunk, then the shared plant), the
+   six sines and cosines per loop and step of the Case 3 loop's Euler angles, and the
+   same stack of AREs as in 3.; no metrics, no bookkeeping.
+
+   Goal: the sweep's wall time at most 1.5x the floor **of the engine that ran** on its
+   workers: the compiled floor (4.) when the compiled engine ran, the NumPy floor (3.)
+   on the reference path. The ratio measures what an engine spends beyond its own
+   unavoidable arithmetic; judging the compiled engine against the NumPy floor would
+   count the NumPy design's per-step calls as arithmetic that the compiled engine no
+   longer does, and so hide its own bookkeeping. Both ratios are printed.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import resource
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -59,7 +74,7 @@ import control
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from r50lib import _engine, frames, model, riccati, simulation, sweep, tracking, trajectories
+from r50lib import _engine, _numba, frames, model, riccati, simulation, sweep, tracking, trajectories
 
 DT = 0.01
 GOAL_WALL_S = 10.0
@@ -228,6 +243,83 @@ def time_floor(plant, loops: list, angles: np.ndarray, chunk_size: int, repeat: 
     return best
 
 
+@_numba.jit
+def _compiled_products(gain, Phi, Gamma, xyz, z, nxt, u):
+    """The two products of each step of the compiled engine, as its kernel writes them:
+    ``u = gain [z; r]`` for the chunk's designs, then ``z+ = Phi z + Gamma u``."""
+    nu, nzr, n_designs = gain.shape
+    nz = Phi.shape[0]
+    for k in range(xyz.shape[0] - 1):
+        for i in range(nu):
+            for d in range(n_designs):
+                u[i, d] = 0.0
+            for j in range(nz):
+                for d in range(n_designs):
+                    u[i, d] += gain[i, j, d] * z[j, d]
+            for j in range(nzr - nz):
+                r = xyz[k, j]
+                for d in range(n_designs):
+                    u[i, d] += gain[i, nz + j, d] * r
+        for i in range(nz):
+            for d in range(n_designs):
+                nxt[i, d] = 0.0
+            for j in range(nz):
+                c = Phi[i, j]
+                for d in range(n_designs):
+                    nxt[i, d] += c * z[j, d]
+            for j in range(nu):
+                c = Gamma[i, j]
+                for d in range(n_designs):
+                    nxt[i, d] += c * u[j, d]
+        for i in range(nz):
+            for d in range(n_designs):
+                z[i, d] = nxt[i, d]
+
+
+@_numba.jit
+def _compiled_trig(angles, offset, out):
+    """The six sines and cosines of ``angles`` ((N + 1, 3) phi, theta, psi) plus each
+    design's ``offset`` ((D,) zeros: the compiler cannot share one design's values with
+    another) per step and design of ``out`` ((6, D), the last step's kept), compiled as the
+    kernel computes them."""
+    for k in range(angles.shape[0]):
+        for d in range(out.shape[1]):
+            for a in range(3):
+                x = angles[k, a] + offset[d]
+                out[2 * a, d] = math.cos(x)
+                out[2 * a + 1, d] = math.sin(x)
+
+
+def time_compiled_floor(loops: list, angles: np.ndarray, chunk_size: int, repeat: int) -> dict:
+    """Best seconds of the compiled engine's per-step products and sines and cosines along
+    ``angles`` for the ``loops``, in chunks of ``chunk_size`` (see 4.; the AREs are those
+    of :func:`time_floor`)."""
+    rng = np.random.default_rng(0)
+    n_z, n_r, n_u = 17, 3, 4
+    n_steps = angles.shape[0] - 1
+    sizes = [min(chunk_size, len(loops) - i) for i in range(0, len(loops), chunk_size)]
+    angles = np.ascontiguousarray(angles)
+    for call in range(repeat + 1):          # the first call compiles (or loads the cache)
+        seconds = {"products": 0.0, "trig": 0.0}
+        for d in sizes[:1] if call == 0 else sizes:
+            gain = rng.standard_normal((n_u, n_z + n_r, d)) * 1e-3
+            Phi, Gamma = (rng.standard_normal((n_z, n)) * 1e-2 for n in (n_z, n_u))
+            xyz = np.zeros((n_steps + 1, n_r))
+            z, nxt, u = np.zeros((n_z, d)), np.zeros((n_z, d)), np.zeros((n_u, d))
+            start = time.perf_counter()
+            _compiled_products(gain, Phi, Gamma, xyz, z, nxt, u)
+            seconds["products"] += time.perf_counter() - start
+            out = np.empty((6, d))
+            start = time.perf_counter()
+            _compiled_trig(angles, np.zeros(d), out)
+            seconds["trig"] += time.perf_counter() - start
+        if call == 1:
+            best = seconds
+        elif call > 1:
+            best = {key: min(best[key], seconds[key]) for key in best}
+    return best
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-axis", type=int, default=10, help="grid values per weight")
@@ -249,6 +341,11 @@ def main(argv=None) -> int:
     parts = time_floor(plant, result["loop_list"], angles, args.chunk_size, args.repeat)
     floor = sum(parts[p] for p in FLOOR_PARTS)
     floor_wall = floor / max(args.workers, 1)
+    compiled_parts = {**time_compiled_floor(result["loop_list"], angles, args.chunk_size,
+                                            args.repeat), "riccati": parts["riccati"]}
+    compiled_floor = sum(compiled_parts[p] for p in FLOOR_PARTS)
+    compiled_wall = compiled_floor / max(args.workers, 1)
+    ran_compiled = _engine._KERNELS.usable()
     second_wall = (floor + parts["metrics"]) / max(args.workers, 1)
     floor_per = floor_wall / (result["designs"] * simulated)
 
@@ -284,10 +381,22 @@ def main(argv=None) -> int:
           f"{floor + parts['metrics']:.3f} s, so >= {second_wall:.3f} s on {args.workers} "
           f"worker(s); the sweep takes {result['wall_s'] / second_wall:.2f}x that "
           "(information, no goal)")
-    over = result["wall_s"] / floor_wall
-    ok_floor = over <= GOAL_FLOOR_RATIO
-    print(f"sweep wall / floor on {args.workers} worker(s): {over:.2f}x (goal <= "
-          f"{GOAL_FLOOR_RATIO:g}x) -> {'ok' if ok_floor else 'MISSED'}")
+    print(f"floor of the compiled engine, {result['loops']} loops x {angles.shape[0] - 1} "
+          f"steps in one process: products {compiled_parts['products']:.3f} s + sines and "
+          f"cosines {compiled_parts['trig']:.3f} s + AREs {compiled_parts['riccati']:.3f} s = "
+          f"{compiled_floor:.3f} s, so >= {compiled_wall:.3f} s on {args.workers} worker(s)")
+    engine = "compiled" if ran_compiled else "NumPy"
+    print(f"the sweep ran the {engine} engine"
+          + ("" if ran_compiled else f" ({_engine._KERNELS.reason})"))
+    ratios = {"NumPy": result["wall_s"] / floor_wall, "compiled": result["wall_s"] / compiled_wall}
+    for name, over in ratios.items():
+        judged = name == engine
+        verdict = (f"(goal <= {GOAL_FLOOR_RATIO:g}x) -> "
+                   f"{'ok' if over <= GOAL_FLOOR_RATIO else 'MISSED'}" if judged
+                   else "(information: not the engine that ran)")
+        print(f"sweep wall / floor of the {name} engine on {args.workers} worker(s): "
+              f"{over:.2f}x {verdict}")
+    ok_floor = ratios[engine] <= GOAL_FLOOR_RATIO
     return 0 if ok_wall and ok_mem and ok_floor else 1
 
 

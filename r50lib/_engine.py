@@ -41,7 +41,8 @@ from . import _numba, frames, metrics, riccati, tracking
 from .model import INPUT_NAMES, STATE_NAMES, VELOCITY_INDEX, uncontrollable_modes
 
 __all__ = ["COLUMNS", "FLOAT_COLUMNS", "BLOCK", "FLOATS_PER_SAMPLE", "ARE_RESIDUAL", "Problem",
-           "Gain", "simulate_batch", "grid_gains", "designable", "distinct", "run_chunk"]
+           "Gain", "simulate_batch", "grid_gains", "designable", "distinct", "prepare",
+           "run_chunk"]
 
 #: Columns of a sweep table, in order (:data:`r50lib.sweep.COLUMNS`): the weights, the
 #: measures of :data:`r50lib.metrics.MEASURES` but the cost, and why a design failed.
@@ -393,6 +394,15 @@ def run_chunk(problem: Problem, items: Sequence) -> pd.DataFrame:
     """
     with _blas().limit(limits=1, user_api="blas"):
         return _tabulate(problem, items)
+
+
+def prepare(compiled: bool | None = None) -> None:
+    """Load once in this process what every chunk needs, so that workers forked after it
+    inherit it: the compiled batch for ``compiled`` (:func:`simulate_batch`; a ValueError
+    for a ``compiled`` not True, False or None, or True without the kernel) and the BLAS
+    libraries of :func:`run_chunk`."""
+    _KERNELS.module(compiled)
+    _blas()
 
 
 @functools.cache

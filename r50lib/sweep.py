@@ -267,7 +267,7 @@ def run(plant, reference, eta=None, Q=None, R=None, dt=0.01, bounds=None, *, exe
     lower, upper = to_bounds(limits)
     chunk_size = _chunk_size(chunk_size)
     check_memory(8.0 * _engine.FLOATS_PER_SAMPLE * reference.samples(dt), "dt", dt)
-    _engine._KERNELS.module(compiled)   # checked, and loaded before any worker starts
+    _engine.prepare(compiled)
     ref = reference.resample(dt)
     Phi, Gamma = zoh(A_p, B_p, dt)
     problem = _engine.Problem(A=np.asarray(plant.A, float), B=np.asarray(plant.B, float),
