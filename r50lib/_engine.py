@@ -14,7 +14,9 @@ block, so memory is O(designs x states) and no trajectory is kept. The per-step
 semantics are those of :func:`r50lib.simulation.simulate` and every per-run rule is
 the one of :mod:`r50lib.metrics` (its kernels, applied to a block of samples of all
 designs; the MSE and the energy are their sums, accumulated block by block), so each
-row equals a single simulation.
+row equals a single simulation. Where numba runs, a chunk's loops are stepped by the
+compiled batch of :mod:`r50lib._engine_kernel` instead, every step and its metrics in one
+pass; this NumPy engine is its reference (``Problem.compiled``).
 
 The gain depends on q and r only through q / r (scaling eq. 32 by r), so grid points
 with the same eta and q / r share one simulated loop (:func:`distinct`), and the AREs
