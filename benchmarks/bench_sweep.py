@@ -26,7 +26,8 @@ Run from the repository root::
    Best of ``repeat`` runs. Throughput is compared per design per simulated second,
    as information: no goal (the floor of 3 caps this ratio near 1,300-1,800x, so an
    earlier goal of 2,000x could not be met by any sweep that steps its loops this way).
-3. A floor for this design of the engine, in this process with one BLAS thread, for
+3. A floor for the NumPy design of the engine (its reference path, ``compiled=False``),
+   in this process with one BLAS thread, for
    every distinct loop of the sweep: the two NumPy products of each time step alone
    (the feedback laws of a chunk, ``einsum``, and the shared plant, ``dot``, with
    the engine's array shapes), and the six sines and cosines per loop and step that
@@ -34,8 +35,7 @@ Run from the repository root::
    the AREs of the distinct loops solved in one stack (``riccati.care_eig``, the
    cheapest solver we have for many); no other metrics, no bookkeeping. Divided by
    the number of workers it bounds from below the wall time of any sweep that steps
-   its loops this way, and so bounds the ratio of step 2 from above. Goal: the sweep's
-   wall time at most 1.5x this floor on its workers.
+   its loops this way, and so bounds the ratio of step 2 from above.
 
    That floor leaves out work every sweep that fills the table must do: of the MSE it
    holds the sines and cosines but not the rotation they serve (eq. 58) nor the squared
@@ -52,7 +52,9 @@ Run from the repository root::
    the sweep in chunks of ``chunk-size``: the two products of each time step written as
    the kernel writes them (the feedback laws of the chunk, then the shared plant), the
    six sines and cosines per loop and step of the Case 3 loop's Euler angles, and the
-   same stack of AREs as in 3.; no metrics, no bookkeeping.
+   same stack of AREs as in 3.; no metrics, no bookkeeping. It bounds, divided by the
+   workers, the wall time of any sweep that steps its loops this way from below, and so
+   the ratio of step 2 from above, for the compiled engine.
 
    Goal: the sweep's wall time at most 1.5x the floor **of the engine that ran** on its
    workers: the compiled floor (4.) when the compiled engine ran, the NumPy floor (3.)
@@ -79,7 +81,8 @@ from r50lib import _engine, _numba, frames, model, riccati, simulation, sweep, t
 DT = 0.01
 GOAL_WALL_S = 10.0
 GOAL_MEMORY_MB = 1024.0
-#: The sweep's wall time over the floor of section 3 (per worker) it must stay within.
+#: The sweep's wall time over the floor of the engine that ran (sections 3 and 4, per
+#: worker) it must stay within.
 GOAL_FLOOR_RATIO = 1.5
 #: The parts of that floor; ``"metrics"`` is the second floor's addition (information).
 FLOOR_PARTS = ("products", "trig", "riccati")
@@ -341,11 +344,12 @@ def main(argv=None) -> int:
     parts = time_floor(plant, result["loop_list"], angles, args.chunk_size, args.repeat)
     floor = sum(parts[p] for p in FLOOR_PARTS)
     floor_wall = floor / max(args.workers, 1)
-    compiled_parts = {**time_compiled_floor(result["loop_list"], angles, args.chunk_size,
-                                            args.repeat), "riccati": parts["riccati"]}
-    compiled_floor = sum(compiled_parts[p] for p in FLOOR_PARTS)
-    compiled_wall = compiled_floor / max(args.workers, 1)
     ran_compiled = _engine._KERNELS.usable()
+    if ran_compiled:    # without numba its kernels would be timed as Python loops
+        compiled_parts = {**time_compiled_floor(result["loop_list"], angles, args.chunk_size,
+                                                args.repeat), "riccati": parts["riccati"]}
+        compiled_floor = sum(compiled_parts[p] for p in FLOOR_PARTS)
+        compiled_wall = compiled_floor / max(args.workers, 1)
     second_wall = (floor + parts["metrics"]) / max(args.workers, 1)
     floor_per = floor_wall / (result["designs"] * simulated)
 
@@ -381,14 +385,17 @@ def main(argv=None) -> int:
           f"{floor + parts['metrics']:.3f} s, so >= {second_wall:.3f} s on {args.workers} "
           f"worker(s); the sweep takes {result['wall_s'] / second_wall:.2f}x that "
           "(information, no goal)")
-    print(f"floor of the compiled engine, {result['loops']} loops x {angles.shape[0] - 1} "
-          f"steps in one process: products {compiled_parts['products']:.3f} s + sines and "
-          f"cosines {compiled_parts['trig']:.3f} s + AREs {compiled_parts['riccati']:.3f} s = "
-          f"{compiled_floor:.3f} s, so >= {compiled_wall:.3f} s on {args.workers} worker(s)")
+    ratios = {"NumPy": result["wall_s"] / floor_wall}
+    if ran_compiled:
+        print(f"floor of the compiled engine, {result['loops']} loops x {angles.shape[0] - 1} "
+              f"steps in one process: products {compiled_parts['products']:.3f} s + sines and "
+              f"cosines {compiled_parts['trig']:.3f} s + AREs {compiled_parts['riccati']:.3f} s "
+              f"= {compiled_floor:.3f} s, so >= {compiled_wall:.3f} s on {args.workers} "
+              "worker(s)")
+        ratios["compiled"] = result["wall_s"] / compiled_wall
     engine = "compiled" if ran_compiled else "NumPy"
     print(f"the sweep ran the {engine} engine"
-          + ("" if ran_compiled else f" ({_engine._KERNELS.reason})"))
-    ratios = {"NumPy": result["wall_s"] / floor_wall, "compiled": result["wall_s"] / compiled_wall}
+          + ("" if ran_compiled else f" ({_engine._KERNELS.reason}): no compiled floor"))
     for name, over in ratios.items():
         judged = name == engine
         verdict = (f"(goal <= {GOAL_FLOOR_RATIO:g}x) -> "
