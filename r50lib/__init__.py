@@ -38,12 +38,13 @@ Monte Carlo); the others are the paper's or the infrastructure both share:
                                                   module runs here
  2    ``_validation``, ``_paths``,                argument checks; where ``data/`` is;
       ``digits``, ``_qp_kernel``,                 how many digits a shown number keeps;
-      ``_truth_kernel``, ``_lq_kernel``           the QP solver's compiled block
-                                                  recursion (numba); the truth model's
+      ``_truth_kernel``, ``_lq_kernel``,          the QP solver's compiled block
+      ``_engine_kernel``                          recursion (numba); the truth model's
                                                   compiled RK4 step and the tracker's
                                                   batched law (numba); the preview LQ
                                                   solution's compiled Riccati recursion
-                                                  (numba)
+                                                  (numba); the sweep's compiled batch of
+                                                  loops with its metrics (numba)
  3    ``model``, ``frames``, ``discretize``,      the R-50 model (eqs. 1-14, appendix),
       ``riccati``, ``qp``, ``_output``            eqs. 57-58, zero-order hold, eqs.
                                                   15-33, the box-constrained LQ solver,

@@ -2,7 +2,8 @@
 
 The module holds one concept: the compiler the kernels share (:mod:`r50lib._qp_kernel`, the
 QP solver's block recursion; :mod:`r50lib._truth_kernel`, the truth model's Runge-Kutta
-step; :mod:`r50lib._lq_kernel`, the preview LQ solution's Riccati recursion), and, for
+step; :mod:`r50lib._lq_kernel`, the preview LQ solution's Riccati recursion;
+:mod:`r50lib._engine_kernel`, the weight sweep's batch of loops), and, for
 each module that uses a kernel module, whether that one runs here (:class:`Kernels`).
 numba is imported, and a kernel module with it, at the first call that may run compiled,
 so ``import r50lib`` does not load numba.
