@@ -41,7 +41,7 @@ import numpy as np
 from . import _numba
 
 __all__ = ["probe", "derivative", "rk4_stages", "rk4_sample", "tracker_law", "fly_paper_law",
-           "fly_tracker"]
+           "fly_tracker", "fly_tracker_rows"]
 
 _NSTATES, _NINPUTS = 17, 4
 _IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IW, _IR, _IPSI = 0, 1, 2, 3, 4, 5, 8, 9, 13
@@ -370,6 +370,64 @@ def fly_tracker(coef, rows, cols, g, x0, h, substeps, start, slope, threshold, k
             break
         states[k + 1] = x
     return flown, x, now
+
+
+@_jit
+def fly_tracker_rows(coef, rows, cols, g, x, h, substeps, start, slope, threshold, k0, plan_x,
+                     plan_u, gains_t, xi, limit, climb, lower, upper, dt, states, inputs):
+    """:func:`fly_tracker` of every row of a batch over ``m = inputs.shape[0]`` samples
+    (the tracker's samples ``k0 .. k0 + m - 1``): one compiled call for a block of a batch.
+
+    ``x`` (S, 17) and ``xi`` (S, 3) (not read when ``k0`` = 0) are the rows' states and
+    integrals before the block, replaced by those after it. Row s flies model ``s`` when
+    ``coef`` has S rows, else the one. The wind is ``start``, ``slope`` (T, R, 3): T = 0
+    calm, 1 constant, or m (one per sample of the block); R = 1 (every row's) or S (one
+    per row). ``states`` (m + 1, S, 17) and ``inputs`` (m, S, 4), full of NaN, are filled
+    with each row's flight as :func:`fly_tracker` fills a flight's, and a row that
+    diverges is NaN from then on (in ``x`` too): the samples of
+    :func:`r50lib.flight.integrate`'s batch, with :func:`tracker_law` and
+    :func:`rk4_sample`, each row's arithmetic theirs.
+    """
+    S, m = x.shape[0], inputs.shape[0]
+    M, T, R = coef.shape[0], start.shape[0], start.shape[1]
+    xu = np.empty(_NSTATES + 1)
+    k1, k2, k3 = np.empty(_NSTATES), np.empty(_NSTATES), np.empty(_NSTATES)
+    k4, xs = np.empty(_NSTATES), np.empty(_NSTATES)
+    w0, wh, w1 = np.zeros(3), np.zeros(3), np.zeros(3)
+    seen, product = np.empty(_NSTATES + 3), np.empty(_NINPUTS)
+    after = np.empty(3)
+    gone = np.zeros(S, np.bool_)        # diverged in this block (NaN on entry: at once)
+    states[0] = x
+    for k in range(m):
+        n = k0 + k
+        w = k if T > 1 else 0
+        for s in range(S):
+            if gone[s]:
+                continue
+            c = s if M > 1 else 0
+            r = s if R > 1 else 0
+            xr, ur = x[s], inputs[k, s]
+            _tracker_row(xr, plan_x[n], plan_u[n], gains_t[n], xi[s], n == 0, limit, climb,
+                         lower, upper, dt, ur, after, seen, product)
+            for i in range(3):
+                xi[s, i] = after[i]
+            for j in range(substeps):      # rk4_sample's loop
+                if T:
+                    _stage_winds(start[w], slope[w], r, j, substeps, w0, wh, w1)
+                _rk4_row(coef[c], rows, cols, g[c], xr, ur, h, T > 0, w0, wh, w1, xu, k1, k2,
+                         k3, k4, xs)
+            for i in range(_NSTATES):
+                if not abs(xr[i]) <= threshold:
+                    gone[s] = True
+            if gone[s]:
+                for i in range(_NSTATES):
+                    xr[i] = np.nan
+            else:
+                states[k + 1, s] = xr
+    for s in range(S):
+        if gone[s]:
+            for i in range(_NSTATES):
+                x[s, i] = np.nan
 
 
 def probe() -> None:

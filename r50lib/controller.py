@@ -212,18 +212,21 @@ class Controller:
 
     def _fly_compiled(self, kernels, model, t, x0, h, substeps, start, slope, threshold,
                       states, inputs) -> tuple[int, np.ndarray] | None:
-        """A whole flight of :func:`r50lib.flight.integrate` in one compiled call
+        """The samples ``t[:-1]`` of :func:`r50lib.flight.integrate` in one compiled call
         (:mod:`r50lib._truth_kernel`), for a controller whose law is compiled there.
 
-        ``model`` is ``R50._sparse``; ``x0`` (17,); ``h`` and ``substeps`` the RK4 steps
-        of a sample; ``start``, ``slope`` (W, 3) the wind (W = 0 calm, 1 constant, or one
-        per sample); ``threshold`` the divergence stop; ``states`` (N + 1, 17) and
-        ``inputs`` (N, 4), full of NaN, are filled as the flight goes. The controller's
-        state afterwards is the one the samples called one by one leave.
+        ``model`` is ``R50._sparse``; ``x0`` (17,), or (S, 17) for a batch (of a
+        controller whose batched law is compiled); ``h`` and ``substeps`` the RK4 steps
+        of a sample; ``start``, ``slope`` the wind, (W, 3) for one flight (W = 0 calm, 1
+        constant, or one per sample), (T, R, 3) for a batch (T as W; R = 1 for every
+        row, or S); ``threshold`` the divergence stop; ``states`` (N + 1, ..., 17) and
+        ``inputs`` (N, ..., 4), full of NaN, are filled as the flight goes (a single
+        flight stops at a divergence, a batch's row is NaN from then on). The
+        controller's state afterwards is the one the samples called one by one leave.
 
         Returns
         -------
-        (int, (17,) numpy.ndarray) or None
+        (int, (..., 17) numpy.ndarray) or None
             The samples flown and the last state; None when this controller has no
             compiled law or cannot fly ``t`` in one call (nothing is done).
         """
@@ -321,7 +324,7 @@ class PaperLaw(Controller):
         """:meth:`Controller._fly_compiled`: the law of :meth:`__call__` flown in
         :func:`r50lib._truth_kernel.fly_paper_law`."""
         k0 = self._next_samples(t)
-        if k0 is None or (k0 and np.shape(self._position) != (3,)):
+        if k0 is None or x0.ndim > 1 or (k0 and np.shape(self._position) != (3,)):
             return None
         before = (np.zeros(3), np.zeros(3)) if k0 == 0 else (
             np.array(self._position, float), np.array(self._velocity, float))

@@ -53,8 +53,8 @@ from .trajectories import Reference
 if TYPE_CHECKING:
     import control
 
-__all__ = ["Flight", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode", "min_substeps",
-           "integrate", "check_controller", "fly", "summary"]
+__all__ = ["Flight", "REFERENCE_TOLERANCE", "RK4_RADIUS", "OBSERVER_BLOCK", "fastest_mode",
+           "min_substeps", "integrate", "check_controller", "fly", "summary"]
 
 #: The largest ``|h lambda|`` at which an RK4 step ``h`` resolves a mode ``lambda`` of the
 #: truth model (:func:`min_substeps`): the disc of radius 2.5 lies inside RK4's region of
@@ -62,6 +62,10 @@ __all__ = ["Flight", "REFERENCE_TOLERANCE", "RK4_RADIUS", "fastest_mode", "min_s
 #: boundary is nearest the origin at 2.62 (2.79 on the real axis), with a margin for the
 #: model away from its trim.
 RK4_RADIUS = 2.5
+#: The most samples of a batch that :func:`integrate` flies in one compiled call and shows
+#: its ``observer`` at once (memory: a block of states and inputs, 21 floats a sample and
+#: aircraft).
+OBSERVER_BLOCK = 256
 
 
 # ---------------------------------------------------------------------------------
@@ -232,18 +236,26 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         RK4 steps per sample, >= 1 (not checked against the model's fastest mode here:
         :func:`fly` does, :func:`min_substeps`).
     observer : callable, optional
-        ``observer(k, x_k, u_k)`` for k = 0..N (``u_N`` is None); when given, no history
-        is kept (for long batches), and the final state is returned. (A single flight
-        flown in one compiled call shows it its samples after the flight, in order.)
+        ``observer(k, states, inputs)`` for consecutive blocks of samples, in order:
+        ``states`` (m, ..., 17) the samples ``x_k .. x_k+m-1`` and ``inputs`` (m, ..., 4)
+        theirs, but for the last block, which ends with ``x_N`` and has one input fewer
+        (``u_N`` does not exist); a single flight that stops (a divergence) shows the
+        state it stopped at as the last block, sample N. When given, no history is kept
+        (for long batches), and the final state is returned. A batch flown compiled
+        shows it blocks of :data:`OBSERVER_BLOCK` samples; a single flight flown in one
+        compiled call, its samples after the flight; the samples flown one by one, one
+        at a time.
     compiled : bool, optional
         As for :func:`r50lib.sampled.rk4_step`: the truth model's steps in the compiled
         kernels (default when they run here; a whole sample per call unless the wind is
-        a callable) or on the NumPy reference path (False). Compiled, a single flight
-        of a controller whose law is compiled (the paper's law, the tracker:
-        :meth:`r50lib.controller.Controller._fly_compiled`) on an :class:`R50`, calm or in
-        a constant or recorded wind, is one compiled call for the whole flight, equal to
-        the samples flown one by one to rounding. The environment variable
-        ``R50LIB_NO_NUMBA`` forces the reference path for the whole process.
+        a callable) or on the NumPy reference path (False). Compiled, a flight of a
+        controller whose law is compiled (the paper's law, the tracker:
+        :meth:`r50lib.controller.Controller._fly_compiled`; a batch, the tracker's) on
+        an :class:`R50`, calm or in a constant or recorded wind, is one compiled call
+        for the whole flight (a batch with an observer: one per block of
+        :data:`OBSERVER_BLOCK` samples), equal to the samples flown one by one to
+        rounding. The environment variable ``R50LIB_NO_NUMBA`` forces the reference
+        path for the whole process.
 
     Returns
     -------
@@ -269,23 +281,17 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
         inputs = np.full((steps,) + batch + (NINPUTS,), np.nan)
         states[0] = x
     kind, over, rows = schedule if schedule is not None else ("linear", None, (_CALM, _CALM))
-    if not batch and kind == "linear" and compiled:
-        flown = _fly_compiled(truth, controller, t, x, h, substeps, rows)
+    if kind == "linear" and compiled:
+        flown = _fly_compiled(truth, controller, t, x, h, substeps, rows, observer)
         if flown is not None:
-            states, inputs, x, done = flown
-            if keep:
-                return states, inputs
-            for k in range(done):
-                observer(k, states[k], inputs[k])
-            observer(steps, x, None)
-            return x
+            return flown
     with np.errstate(over="ignore", invalid="ignore"), threadpool_limits(limits=1, user_api="blas"):
         for k in range(steps):
             u = np.asarray(controller(float(t[k]), x), float)
             if keep:
                 inputs[k] = u
             else:
-                observer(k, x, u)
+                observer(k, x[None], u[None])
             if kind == "linear":
                 x = rk4_sample(truth, x, u, h, substeps, None if over is None else over(k),
                                compiled=compiled)
@@ -302,30 +308,69 @@ def integrate(heli, controller, t, x0, wind=None, substeps: int = 1, observer=No
                 states[k + 1] = x
     if keep:
         return states, inputs
-    observer(steps, x, None)
+    observer(steps, x[None], np.empty((0,) + batch + (NINPUTS,)))
     return x
 
 _CALM = np.zeros((0, 3))
 
 
-def _fly_compiled(truth: R50, controller, t, x0, h, substeps, wind):
-    """One flight of :func:`integrate` in one compiled call, when the controller's law is
-    compiled (``controller._fly_compiled``, :meth:`r50lib.controller.Controller.
-    _fly_compiled`): ``(states, inputs, last state, samples flown)``, or None (nothing
-    done) for a controller without one."""
+def _block_wind(wind: np.ndarray, k: int, m: int) -> np.ndarray:
+    """The wind (start or slope) of samples ``k .. k + m - 1`` of a batch as the kernels
+    take it, (T, R, 3) (:func:`r50lib._truth_kernel.fly_tracker_rows`), from one of
+    :func:`_wind_schedule`'s rows: (0, 3) calm, (1, 3) constant, a record (N + 1 or N,
+    3) or one per row (N + 1 or N, S, 3)."""
+    if wind.shape[0] > 1:
+        wind = wind[k:k + m]
+    return np.ascontiguousarray(wind if wind.ndim == 3 else wind[:, None], dtype=float)
+
+
+def _fly_compiled(truth: R50, controller, t, x0, h, substeps, wind, observer):
+    """:func:`integrate` in compiled calls, when the controller's law is compiled
+    (``controller._fly_compiled``, :meth:`r50lib.controller.Controller._fly_compiled`):
+    a single flight in one call, a batch in one (no observer) or one per block of
+    :data:`OBSERVER_BLOCK` samples. Returns what :func:`integrate` returns, or None
+    (nothing done) for a controller without a compiled law for these samples."""
     fly_compiled = getattr(controller, "_fly_compiled", None)
-    if fly_compiled is None:
+    batch = x0.shape[:-1]
+    if fly_compiled is None or len(batch) > 1 or truth.batch_shape not in ((), batch):
         return None
     steps = t.size - 1
-    states = np.full((steps + 1, NSTATES), np.nan)
-    inputs = np.full((steps, NINPUTS), np.nan)
-    start, slope = (np.ascontiguousarray(w, dtype=float) for w in wind)
-    flown = fly_compiled(_step_kernel(truth), truth._sparse, t, np.ascontiguousarray(x0),
-                         h, substeps, start, slope, DIVERGENCE_THRESHOLD, states, inputs)
-    if flown is None:
-        return None
-    done, x = flown
-    return states, inputs, x, done
+    kernel, model = _step_kernel(truth), truth._sparse
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if not batch or observer is None:
+        states = np.full((steps + 1,) + x0.shape, np.nan)
+        inputs = np.full((steps,) + batch + (NINPUTS,), np.nan)
+        winds = ([np.ascontiguousarray(w, dtype=float) for w in wind] if not batch
+                 else [_block_wind(w, 0, steps) for w in wind])
+        flown = fly_compiled(kernel, model, t, x0, h, substeps, *winds, DIVERGENCE_THRESHOLD,
+                             states, inputs)
+        if flown is None:
+            return None
+        if observer is None:
+            return states, inputs
+        done, x = flown
+        if done == steps and np.array_equal(states[-1], x):
+            observer(0, states, inputs)
+        else:                               # stopped after sample done - 1
+            observer(0, states[:done], inputs[:done])
+            observer(steps, x[None], inputs[:0])
+        return x
+    x = x0
+    for k in range(0, steps, OBSERVER_BLOCK):
+        m = min(OBSERVER_BLOCK, steps - k)
+        states = np.full((m + 1,) + x.shape, np.nan)
+        inputs = np.full((m,) + batch + (NINPUTS,), np.nan)
+        flown = fly_compiled(kernel, model, t[k:k + m + 1], x, h, substeps,
+                             *(_block_wind(w, k, m) for w in wind), DIVERGENCE_THRESHOLD,
+                             states, inputs)
+        if flown is None:
+            if k:
+                raise RuntimeError("the controller's compiled flight declined a block of "
+                                   "samples that follows on from the one before")
+            return None
+        x = flown[1]
+        observer(k, states if k + m == steps else states[:m], inputs)
+    return x
 
 
 # ---------------------------------------------------------------------------------

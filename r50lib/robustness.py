@@ -358,8 +358,9 @@ def check_study(names: Sequence[str], samples, sigma, chunk_size, steps: int, *,
     # the factors, then the chunk tables, their concatenation and the written table
     check_count_memory(samples, 8.0 * (len(names) + 3 * columns_), name["samples"],
                        "the drawn factors and the table")
-    # a chunk's gust records, the observer's blocks and the integrator's states
-    per_aircraft = 8.0 * ((3 * steps if gusts else 0) + _BLOCK * 7 + 200)
+    # a chunk's gust records, the observer's blocks, the integrator's blocks and states
+    per_aircraft = 8.0 * ((3 * steps if gusts else 0) + _BLOCK * 7 + flight.OBSERVER_BLOCK * 21
+                          + 200)
     check_count_memory(min(chunk_size, samples), per_aircraft, name["chunk_size"],
                        "the flights of one chunk" + (" and their gust records" if gusts else ""))
     return samples, sigma, chunk_size
@@ -476,13 +477,22 @@ class _Measures:
         self.saturated = np.zeros(rows)
         self.diverged_at = np.full(rows, -1)
 
-    def __call__(self, k: int, x: np.ndarray, u: np.ndarray | None) -> None:
-        np.multiply(x[:, POSITION_INDEX], UP, out=self.flown[self.filled])
-        if u is not None:
-            self.inputs[self.filled] = u
-        self.filled += 1
-        if self.filled == _BLOCK or u is None:
-            self._flush(last=u is None)
+    def __call__(self, k: int, states: np.ndarray, inputs: np.ndarray) -> None:
+        """A block of samples (:func:`r50lib.flight.integrate`'s observer), measured in
+        blocks of :data:`_BLOCK` samples whatever blocks it comes in."""
+        m, last = states.shape[0], inputs.shape[0] < states.shape[0]
+        done = 0
+        while done < m:
+            take = min(_BLOCK - self.filled, m - done)
+            here = slice(self.filled, self.filled + take)
+            np.multiply(states[done:done + take, :, POSITION_INDEX], UP, out=self.flown[here])
+            given = inputs[done:done + take]
+            self.inputs[self.filled:self.filled + given.shape[0]] = given
+            self.filled += take
+            done += take
+            end = last and done == m
+            if self.filled == _BLOCK or end:
+                self._flush(last=end)
 
     def _flush(self, last: bool) -> None:
         m = self.filled
@@ -553,10 +563,10 @@ def _observer(measures: _Measures, steps: int):
     the flights are about every 1 % of the ``steps`` (:func:`r50lib._store.chunk_progress`)."""
     every = max(steps // 100, 1)
 
-    def observe(k: int, x: np.ndarray, u: np.ndarray | None) -> None:
-        measures(k, x, u)
-        if k % every == 0:
-            _store.chunk_progress(k / max(steps - 1, 1))
+    def observe(k: int, states: np.ndarray, inputs: np.ndarray) -> None:
+        measures(k, states, inputs)
+        if (k + states.shape[0] - 1) // every > (k - 1) // every:   # a multiple of every
+            _store.chunk_progress(min(k + states.shape[0] - 1, steps - 1) / max(steps - 1, 1))
 
     return observe
 

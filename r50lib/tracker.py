@@ -367,16 +367,23 @@ class Tracker(Controller):
     def _fly_compiled(self, kernels, model, t, x0, h, substeps, start, slope, threshold,
                       states, inputs):
         """:meth:`r50lib.controller.Controller._fly_compiled`: the law of :meth:`_one`
-        flown in :func:`r50lib._truth_kernel.fly_tracker`."""
+        flown in :func:`r50lib._truth_kernel.fly_tracker`, or a batch's (the law of
+        :meth:`__call__`) in :func:`r50lib._truth_kernel.fly_tracker_rows`."""
         k0 = self._next_samples(t)
-        if k0 is None or (k0 and np.shape(self._xi) != (3,)):
+        batch = x0.shape[:-1]
+        if k0 is None or (k0 and np.shape(self._xi) != batch + (3,)):
             return None
-        xi = np.zeros(3) if k0 == 0 else np.array(self._xi, float)
-        limit, climb = self._limits
-        flown, x, self._xi = kernels.fly_tracker(
-            *model, x0, h, substeps, start, slope, threshold, k0,
-            np.ascontiguousarray(self.plan_x), np.ascontiguousarray(self.plan_u), self._gains_t,
-            xi, limit, climb, self.lower, self.upper, self.dt, states, inputs)
+        xi = np.zeros(batch + (3,)) if k0 == 0 else np.array(self._xi, float)
+        law = (k0, np.ascontiguousarray(self.plan_x), np.ascontiguousarray(self.plan_u),
+               self._gains_t, xi, *self._limits, self.lower, self.upper, self.dt)
+        if batch:
+            x = x0.copy()
+            kernels.fly_tracker_rows(*model, x, h, substeps, start, slope, threshold, *law,
+                                     states, inputs)
+            flown, self._xi = inputs.shape[0], xi
+        else:
+            flown, x, self._xi = kernels.fly_tracker(*model, x0, h, substeps, start, slope,
+                                                     threshold, *law, states, inputs)
         self._next = k0 + flown
         return flown, x
 

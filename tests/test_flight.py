@@ -186,14 +186,23 @@ def test_batch_flight_is_a_loop_of_flights(hop_tracker):
 
 def test_observer_sees_every_sample_without_a_history():
     ref = tr.from_waypoints([(2.0, 0.0, 0.0)], 1.0, DT, hold=0.0)
-    seen = []
     law = controller.paper_law(tracking.design(model.r50("hover"), 1.0, 1.0, 1.0), ref)
-    last = flight.integrate(HELI, law, ref.t, controller.hover_start(ref),
-                            observer=lambda k, x, u: seen.append((k, u is None)))
-    law.reset()
-    states, _ = flight.integrate(HELI, law, ref.t, controller.hover_start(ref))
-    assert [k for k, _ in seen] == list(range(ref.t.size)) and seen[-1][1]
-    np.testing.assert_array_equal(last, states[-1])
+    for compiled in (None, False):      # None: compiled where numba runs
+        seen = []
+        law.reset()
+        last = flight.integrate(HELI, law, ref.t, controller.hover_start(ref), compiled=compiled,
+                                observer=lambda k, x, u, seen=seen: seen.append((k, x, u)))
+        law.reset()
+        states, inputs = flight.integrate(HELI, law, ref.t, controller.hover_start(ref),
+                                          compiled=compiled)
+        blocks = [(k, x.shape[0], u.shape[0]) for k, x, u in seen]
+        # compiled: the whole flight at once; else one sample at a time, the last without input
+        whole = compiled is None and sampled.runs_compiled(HELI)
+        assert blocks == ([(0, ref.t.size, ref.t.size - 1)] if whole else
+                          [(k, 1, 1) for k in range(ref.t.size - 1)] + [(ref.t.size - 1, 1, 0)])
+        np.testing.assert_array_equal(np.concatenate([x for _, x, _ in seen]), states)
+        np.testing.assert_array_equal(np.concatenate([u for _, _, u in seen]), inputs)
+        np.testing.assert_array_equal(last, states[-1])
 
 
 def test_a_diverging_flight_is_a_result():

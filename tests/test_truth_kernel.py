@@ -171,6 +171,45 @@ def test_a_monte_carlo_batch_is_the_reference(hop_tracker):
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
 
 
+def test_a_batch_of_tracker_flights_is_each_row_flown_alone(hop_tracker):
+    """A batch flown compiled (:func:`r50lib._truth_kernel.fly_tracker_rows`: in one call,
+    and in the observer's blocks) is each row flown alone (:func:`r50lib._truth_kernel.
+    fly_tracker`) and the NumPy batch sample by sample: calm, a constant wind, a record
+    for every row, one record per row, several substeps; a row beyond the threshold at
+    its start and a row thrown out by a gust in the second block stop where they stop
+    alone, NaN from then on, while the others fly on."""
+    rng = np.random.default_rng(12)
+    rows, t = 5, HOP.t
+    x0 = np.tile(controller.hover_start(HOP), (rows, 1))
+    x0[:, 14:17] += rng.normal(scale=[2.0, 2.0, 0.5], size=(rows, 3))
+    x0[:, :4] += rng.normal(scale=0.3, size=(rows, 4))
+    x0[3, 14] = 2e9                                     # beyond the threshold at once
+    records = rng.normal(scale=2.0, size=(rows, t.size, 3))
+    records[4, 300] = [1e12, 0.0, 0.0]                  # row 4 is thrown out at sample 299
+    for kw in ({}, {"wind": [0.0, 6.0, -1.0]}, {"wind": records[0]}, {"wind": records},
+               {"wind": records, "substeps": 3}):
+        got, u_got = _fly(hop_tracker, HELI, x0, True, **kw)
+        seen = []
+        hop_tracker.reset()
+        last = flight.integrate(HELI, hop_tracker, t, x0, compiled=True,
+                                observer=lambda k, x, u, seen=seen: seen.append((k, x, u)), **kw)
+        assert seen[0][1].shape[0] == flight.OBSERVER_BLOCK < t.size
+        _same_blocks(seen, got, u_got)
+        np.testing.assert_array_equal(last, got[-1])
+        want, u_want = _fly(hop_tracker, HELI, x0, False, **kw)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(u_got, u_want, rtol=0, atol=1e-10)
+        for s in range(rows):
+            one = {**kw, "wind": records[s]} if kw.get("wind") is records else kw
+            alone, u_alone = _fly(hop_tracker, HELI, x0[s], True, **one)
+            np.testing.assert_allclose(got[:, s], alone, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(u_got[:, s], u_alone, rtol=0, atol=1e-12)
+        lost = [int(np.argmax(np.isnan(got[:, s]).any(axis=-1))) for s in range(rows)]
+        assert lost[3] == 1 and np.isfinite(u_got[0, 3]).all() and np.isnan(u_got[1:, 3]).all()
+        assert (lost[4] == 300) is (kw.get("wind") is records)
+        assert np.isfinite(got[:, :3]).all()
+
+
 def test_the_saturated_paper_law_flies_alike():
     """The paper's Case 3 law (cruise design) saturated by eq. 56 on the truth model: the
     same flight on both paths (and, were it to diverge, the same sample where it stops)."""
@@ -337,6 +376,17 @@ def _hop_laws(hop_tracker):
             "paper_saturated": controller.paper_law(hover, HOP, bounds="saturate")}
 
 
+def _same_blocks(seen, states, inputs):
+    """The observer's blocks ``seen`` ((k, states, inputs) each) are consecutive from
+    sample 0, the last one with one input fewer, and make up ``states`` and ``inputs``."""
+    starts = [k for k, _, _ in seen]
+    sizes = [x.shape[0] for _, x, _ in seen]
+    assert starts == list(np.cumsum([0] + sizes[:-1]))
+    assert [u.shape[0] for _, _, u in seen] == sizes[:-1] + [sizes[-1] - 1]
+    np.testing.assert_array_equal(np.concatenate([x for _, x, _ in seen]), states)
+    np.testing.assert_array_equal(np.concatenate([u for _, _, u in seen]), inputs)
+
+
 @pytest.mark.parametrize("law", ["tracker", "paper", "paper_saturated"])
 def test_a_whole_compiled_flight_is_the_reference_flown_sample_by_sample(hop_tracker, law):
     """:func:`r50lib.flight.integrate` flies a controller with a compiled law in one call
@@ -361,10 +411,8 @@ def test_a_whole_compiled_flight_is_the_reference_flown_sample_by_sample(hop_tra
         last = flight.integrate(HELI, ctl, t, x0, compiled=True,
                                 observer=lambda k, x, u, seen=seen: seen.append((k, x.copy(), u)),
                                 **kw)
-        assert [k for k, _, _ in seen] == list(range(t.size))
-        np.testing.assert_array_equal(np.array([x for _, x, _ in seen]), got)
-        np.testing.assert_array_equal(np.array([u for _, _, u in seen[:-1]]), u_got)
-        assert seen[-1][2] is None and np.array_equal(last, got[-1])
+        _same_blocks(seen, got, u_got)
+        assert np.array_equal(last, got[-1])
     assert (saturated > 0) is (law != "paper")     # the bounded laws meet their limits
 
 
