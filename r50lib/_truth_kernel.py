@@ -14,8 +14,12 @@ saturated by eq. 56) runs here whole, its samples in one compiled loop
 (:func:`fly_tracker`, :func:`fly_paper_law`, called by :func:`r50lib.flight.integrate`
 through the controller's ``_fly_compiled``): the law, the step and the divergence stop of
 each sample, the controller's integrals carried from one to the next as its NumPy
-samples carry them. The module holds one concept, that sample compiled (alone or a
-flight of them), and the probe that says whether it runs here.
+samples carry them. A batch of tracker flights runs a block of samples in one call
+(:func:`fly_tracker_rows`), its RK4 steps on the batch laid out by columns (state
+outer, rows inner: :func:`_f_columns`), so that the compiler vectorizes the arithmetic
+over the aircraft; each row's arithmetic is the row kernels'. The module holds one
+concept, that sample compiled (alone or a flight of them), and the probe that says
+whether it runs here.
 
 The model comes in its sparse form (``R50._sparse``): the nonzero coefficients of the
 aerodynamic and rotor matrix ``[A B]`` (the hover linear model with gravity and the
@@ -373,6 +377,89 @@ def fly_tracker(coef, rows, cols, g, x0, h, substeps, start, slope, threshold, k
 
 
 @_jit
+def _f_columns(coef, rows, cols, g, x, u, windy, wind, xu, trig, out):
+    """The derivative of every row of a batch laid out by columns (:func:`_f_row`'s
+    arithmetic, row by row): ``x`` (17, S), ``u`` (4, S), ``wind`` (3, S) (N, E, D; read
+    when ``windy``), ``coef`` (nnz, S) and ``g`` (S,) each row's model; into ``out``
+    (17, S), with ``xu`` (18, S) and ``trig`` (6, S) as scratch. The rows' sines and
+    cosines come first, then each term for all the rows at once: loops over the rows,
+    which the compiler vectorizes."""
+    S = x.shape[1]
+    for s in range(S):
+        trig[0, s], trig[1, s] = math.cos(x[_IPHI, s]), math.sin(x[_IPHI, s])
+        trig[2, s], trig[3, s] = math.cos(x[_ITHETA, s]), math.sin(x[_ITHETA, s])
+        trig[4, s], trig[5, s] = math.cos(x[_IPSI, s]), math.sin(x[_IPSI, s])
+    for i in range(14):
+        for s in range(S):
+            xu[i, s] = x[i, s]
+    for i in range(_NINPUTS):
+        for s in range(S):
+            xu[14 + i, s] = u[i, s]
+    if windy:
+        for s in range(S):
+            cf, sf, ct, st, cp, sp = (trig[0, s], trig[1, s], trig[2, s], trig[3, s],
+                                      trig[4, s], trig[5, s])
+            wn, we, wd = wind[0, s], wind[1, s], wind[2, s]
+            f = cp * wn + sp * we
+            gl = cp * we - sp * wn
+            h = st * f + ct * wd
+            xu[_IU, s] = x[_IU, s] - (ct * f - st * wd)
+            xu[_IV, s] = x[_IV, s] - (cf * gl + sf * h)
+            xu[_IW, s] = x[_IW, s] - (cf * h - sf * gl)
+    for i in range(_NSTATES):
+        for s in range(S):
+            out[i, s] = 0.0
+    for i in range(coef.shape[0]):
+        r, c = rows[i], cols[i]
+        for s in range(S):
+            out[r, s] += coef[i, s] * xu[c, s]
+    for s in range(S):
+        ub, vb, p, q = x[_IU, s], x[_IV, s], x[_IP, s], x[_IQ, s]
+        wb, r = x[_IW, s], x[_IR, s]
+        cf, sf, ct, st, cp, sp = (trig[0, s], trig[1, s], trig[2, s], trig[3, s], trig[4, s],
+                                  trig[5, s])
+        turn = q * sf + r * cf
+        out[_IU, s] += r * vb - q * wb - g[s] * st
+        out[_IV, s] += p * wb - r * ub + g[s] * sf * ct
+        out[_IW, s] += q * ub - p * vb + g[s] * (cf * ct - 1.0)
+        out[_IPHI, s] += p + turn * st / ct
+        out[_ITHETA, s] += q * cf - r * sf
+        out[_IPSI, s] += turn / ct
+        h = sf * vb + cf * wb
+        gl = cf * vb - sf * wb
+        f = ct * ub + st * h
+        out[14, s] += cp * f - sp * gl
+        out[15, s] += sp * f + cp * gl
+        out[16, s] += -(st * ub - ct * h)
+
+
+@_jit
+def _rk4_columns(coef, rows, cols, g, x, u, h, windy, w0, wh, w1, xu, trig, k1, k2, k3, k4,
+                 xs):
+    """One RK4 step of every row in place (:func:`_rk4_row`), laid out by columns as
+    :func:`_f_columns`: ``x`` (17, S), the winds ``w0, wh, w1`` (3, S)."""
+    S = x.shape[1]
+    half = 0.5 * h
+    _f_columns(coef, rows, cols, g, x, u, windy, w0, xu, trig, k1)
+    for i in range(_NSTATES):
+        for s in range(S):
+            xs[i, s] = x[i, s] + half * k1[i, s]
+    _f_columns(coef, rows, cols, g, xs, u, windy, wh, xu, trig, k2)
+    for i in range(_NSTATES):
+        for s in range(S):
+            xs[i, s] = x[i, s] + half * k2[i, s]
+    _f_columns(coef, rows, cols, g, xs, u, windy, wh, xu, trig, k3)
+    for i in range(_NSTATES):
+        for s in range(S):
+            xs[i, s] = x[i, s] + h * k3[i, s]
+    _f_columns(coef, rows, cols, g, xs, u, windy, w1, xu, trig, k4)
+    sixth = h / 6.0
+    for i in range(_NSTATES):
+        for s in range(S):
+            x[i, s] = x[i, s] + sixth * (k1[i, s] + 2.0 * (k2[i, s] + k3[i, s]) + k4[i, s])
+
+
+@_jit
 def fly_tracker_rows(coef, rows, cols, g, x, h, substeps, start, slope, threshold, k0, plan_x,
                      plan_u, gains_t, xi, limit, climb, lower, upper, dt, states, inputs):
     """:func:`fly_tracker` of every row of a batch over ``m = inputs.shape[0]`` samples
@@ -385,49 +472,57 @@ def fly_tracker_rows(coef, rows, cols, g, x, h, substeps, start, slope, threshol
     per row). ``states`` (m + 1, S, 17) and ``inputs`` (m, S, 4), full of NaN, are filled
     with each row's flight as :func:`fly_tracker` fills a flight's, and a row that
     diverges is NaN from then on (in ``x`` too): the samples of
-    :func:`r50lib.flight.integrate`'s batch, with :func:`tracker_law` and
-    :func:`rk4_sample`, each row's arithmetic theirs.
+    :func:`r50lib.flight.integrate`'s batch. The law runs row by row
+    (:func:`tracker_law`'s), the RK4 steps on the batch laid out by columns
+    (:func:`_rk4_columns`), each row's arithmetic :func:`rk4_sample`'s.
     """
     S, m = x.shape[0], inputs.shape[0]
     M, T, R = coef.shape[0], start.shape[0], start.shape[1]
-    xu = np.empty(_NSTATES + 1)
-    k1, k2, k3 = np.empty(_NSTATES), np.empty(_NSTATES), np.empty(_NSTATES)
-    k4, xs = np.empty(_NSTATES), np.empty(_NSTATES)
-    w0, wh, w1 = np.zeros(3), np.zeros(3), np.zeros(3)
-    seen, product = np.empty(_NSTATES + 3), np.empty(_NINPUTS)
+    coef_t, g_rows = np.empty((coef.shape[1], S)), np.empty(S)
+    X = np.empty((_NSTATES, S))
+    for s in range(S):
+        c = s if M > 1 else 0
+        coef_t[:, s] = coef[c]
+        g_rows[s] = g[c]
+        X[:, s] = x[s]
+    U, xu, trig = np.empty((_NINPUTS, S)), np.empty((_NSTATES + 1, S)), np.empty((6, S))
+    k1, k2, k3 = np.empty((_NSTATES, S)), np.empty((_NSTATES, S)), np.empty((_NSTATES, S))
+    k4, xs = np.empty((_NSTATES, S)), np.empty((_NSTATES, S))
+    w0, wh, w1 = np.zeros((3, S)), np.zeros((3, S)), np.zeros((3, S))
+    row, seen, product = np.empty(_NSTATES), np.empty(_NSTATES + 3), np.empty(_NINPUTS)
     after = np.empty(3)
-    gone = np.zeros(S, np.bool_)        # diverged in this block (NaN on entry: at once)
     states[0] = x
     for k in range(m):
         n = k0 + k
-        w = k if T > 1 else 0
         for s in range(S):
-            if gone[s]:
-                continue
-            c = s if M > 1 else 0
-            r = s if R > 1 else 0
-            xr, ur = x[s], inputs[k, s]
-            _tracker_row(xr, plan_x[n], plan_u[n], gains_t[n], xi[s], n == 0, limit, climb,
-                         lower, upper, dt, ur, after, seen, product)
-            for i in range(3):
-                xi[s, i] = after[i]
-            for j in range(substeps):      # rk4_sample's loop
-                if T:
-                    _stage_winds(start[w], slope[w], r, j, substeps, w0, wh, w1)
-                _rk4_row(coef[c], rows, cols, g[c], xr, ur, h, T > 0, w0, wh, w1, xu, k1, k2,
-                         k3, k4, xs)
+            row[:] = X[:, s]
+            _tracker_row(row, plan_x[n], plan_u[n], gains_t[n], xi[s], n == 0, limit, climb,
+                         lower, upper, dt, inputs[k, s], after, seen, product)
+            xi[s] = after
+            U[:, s] = inputs[k, s]
+        w = k if T > 1 else 0
+        for j in range(substeps):      # rk4_sample's loop
+            if T:
+                a, b, c = j / substeps, (j + 0.5) / substeps, (j + 1) / substeps
+                for s in range(S):
+                    r = s if R > 1 else 0
+                    for i in range(3):
+                        w0[i, s] = start[w, r, i] + a * slope[w, r, i]
+                        wh[i, s] = start[w, r, i] + b * slope[w, r, i]
+                        w1[i, s] = start[w, r, i] + c * slope[w, r, i]
+            _rk4_columns(coef_t, rows, cols, g_rows, X, U, h, T > 0, w0, wh, w1, xu, trig,
+                         k1, k2, k3, k4, xs)
+        for s in range(S):
+            finite = True
             for i in range(_NSTATES):
-                if not abs(xr[i]) <= threshold:
-                    gone[s] = True
-            if gone[s]:
-                for i in range(_NSTATES):
-                    xr[i] = np.nan
+                if not abs(X[i, s]) <= threshold:
+                    finite = False
+            if finite:
+                states[k + 1, s] = X[:, s]
             else:
-                states[k + 1, s] = xr
+                X[:, s] = np.nan
     for s in range(S):
-        if gone[s]:
-            for i in range(_NSTATES):
-                x[s, i] = np.nan
+        x[s] = X[:, s]
 
 
 def probe() -> None:
