@@ -530,7 +530,7 @@ def probe() -> None:
     wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
     x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``; and the tracker's law on a
     unit gain, where the error limit acts; and two samples of that fall flown by each
-    law with a zero gain."""
+    law with a zero gain, the tracker's also as a batch."""
     coef, rows, cols, g = np.zeros((1, 1)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1)
     x, u, h = np.zeros((1, _NSTATES)), np.zeros((1, _NINPUTS)), 0.5
     calm, wind = np.zeros((0, 3)), np.zeros((1, 3))
@@ -575,4 +575,15 @@ def probe() -> None:
             and np.allclose(later[0][1:, 16], states[1:, 16], rtol=1e-12, atol=0.0)
             and abs(xi[0] - h * (6.0 - 0.5 * h * h)) < 1e-12):
         raise RuntimeError("the probe's flights are wrong")
+    # The tracker's flight again as a batch of two rows, the second NaN (lost at once).
+    fleet, integrals = np.tile(x[0], (2, 1)), np.zeros((2, 3))
+    fleet[1] = np.nan
+    batch = np.full((3, 2, _NSTATES), np.nan), np.full((2, 2, _NINPUTS), np.nan)
+    fly_tracker_rows(coef, rows, cols, g, fleet, h, 1, wind[None], wind[None], 1e9, 0, plan_x,
+                     np.zeros((2, _NINPUTS)), np.zeros((2, _NSTATES + 3, _NINPUTS)), integrals,
+                     10.0, 0.5, -np.ones(_NINPUTS), np.ones(_NINPUTS), h, *batch)
+    if not (np.allclose(batch[0][:, 0], later[0], rtol=1e-12, atol=1e-15)
+            and np.allclose(integrals[0], xi, rtol=1e-12, atol=1e-15)
+            and np.isnan(batch[0][1:, 1]).all() and np.isnan(fleet[1]).all()):
+        raise RuntimeError("the probe's batch of flights is wrong")
 
