@@ -17,9 +17,9 @@ each sample, the controller's integrals carried from one to the next as its NumP
 samples carry them. A batch of tracker flights runs a block of samples in one call
 (:func:`fly_tracker_rows`), its RK4 steps on the batch laid out by columns (state
 outer, rows inner: :func:`_f_columns`), so that the compiler vectorizes the arithmetic
-over the aircraft; each row's arithmetic is the row kernels'. The module holds one
-concept, that sample compiled (alone or a flight of them), and the probe that says
-whether it runs here.
+over the aircraft; each row's arithmetic is the row kernels', to rounding. The module
+holds one concept, that sample compiled (alone or a flight of them), and the probe that
+says whether it runs here.
 
 The model comes in its sparse form (``R50._sparse``): the nonzero coefficients of the
 aerodynamic and rotor matrix ``[A B]`` (the hover linear model with gravity and the
@@ -474,7 +474,7 @@ def fly_tracker_rows(coef, rows, cols, g, x, h, substeps, start, slope, threshol
     diverges is NaN from then on (in ``x`` too): the samples of
     :func:`r50lib.flight.integrate`'s batch. The law runs row by row
     (:func:`tracker_law`'s), the RK4 steps on the batch laid out by columns
-    (:func:`_rk4_columns`), each row's arithmetic :func:`rk4_sample`'s.
+    (:func:`_rk4_columns`: each row's arithmetic :func:`rk4_sample`'s, to rounding).
     """
     S, m = x.shape[0], inputs.shape[0]
     M, T, R = coef.shape[0], start.shape[0], start.shape[1]
