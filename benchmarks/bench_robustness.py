@@ -24,8 +24,8 @@ inertial. Each study is :func:`r50lib.robustness.monte_carlo` in a process pool 
    on the cruise model (as published). The fraction that tracks is printed beside the
    fraction stable: a saturated law can lose the path and stay "stable".
 3. Speed: the wall time of the first study of 2 (``samples`` x one 165 s flight,
-   batched; target <= 60 s on this 2-core machine), the tracker's design excluded, with
-   a peer measured in the same run: one flight of the same tracker by ``flight.fly``
+   batched; target <= 12 s for the default 1,000 flights on 2 workers), the tracker's
+   design excluded, with a peer measured in the same run: one flight of the same tracker by ``flight.fly``
    (the single-flight path) times ``samples``. On a shared machine the absolute time is
    noisy; the ratio less so. The load average is printed.
    ``--speed-only`` runs this and nothing else (to compare two versions of the code
@@ -60,7 +60,7 @@ SIGMA = 0.2
 GUST_TARGETS_FT = {"light": 1.0, "moderate": 2.0}
 STABLE_TARGET = 0.95
 RATIO_TARGET = 2.0
-SPEED_TARGET_S = 60.0
+SPEED_TARGET_S = 12.0
 
 
 def _study(heli, ctl, ref, samples, workers, executor, **kwargs):
