@@ -148,7 +148,7 @@ TRACK_BOUND = 10.0
 #: Default altitude (ft) of the Dryden records of an intensity name (module docstring).
 GUST_ALTITUDE = 20.0
 #: Samples per chunk unless told otherwise: the unit of batching, parallelism and resume
-#: (a batch of 400 took 1.6 times as long per step as a batch of 100, not 4 times).
+#: (each chunk is flown as one batch).
 DEFAULT_CHUNK_SIZE = 250
 #: Largest ``sigma``: a spread of 100 %, one aircraft in twenty with a derivative off by
 #: more than a factor e^1.96 = 7 and one in a thousand by e^3.3 = 27. Beyond it the draws
