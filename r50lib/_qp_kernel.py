@@ -191,17 +191,25 @@ def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
         Mf = f + n
         dims[0] = Mf
         # The upper triangle of C0 (free inputs and state), the part that dsyrk and dpotrf
-        # read and write, and the columns of T they need: C-ordered, leading dimension Mf.
-        for r in range(Mf):
-            for c in range(r, Mf):
-                Wf[r * Mf + c] = C0[ti, idx[r], idx[c]]
-        for a in range(n):
-            for c in range(Mf):
-                Tf[a * Mf + c] = T[ti, a, idx[c]]
+        # read and write, and the columns of T they need: C-ordered, leading dimension Mf
+        # (every input free, as in every interior-point step: the rows as they are).
+        if f == mu:
+            for r in range(M):
+                for c in range(r, M):
+                    Wf[r * M + c] = C0[ti, r, c]
+            Tp = T[ti].reshape(n * M).ctypes
+        else:
+            for r in range(Mf):
+                for c in range(r, Mf):
+                    Wf[r * Mf + c] = C0[ti, idx[r], idx[c]]
+            for a in range(n):
+                for c in range(Mf):
+                    Tf[a * Mf + c] = T[ti, a, idx[c]]
+            Tp = Tf.ctypes
         # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
         # its transpose: Y^T = T^T R^T and W^T += Y^T Y, in the lower triangle that dpotrf
         # reads (a symmetric rank-n update, half the products of a general one).
-        _gemm(_KIND, _N, _N, Mf, n, n, one.ctypes, Tf.ctypes, Mf, root.ctypes, n, zero.ctypes,
+        _gemm(_KIND, _N, _N, Mf, n, n, one.ctypes, Tp, Mf, root.ctypes, n, zero.ctypes,
               Y.ctypes, Mf)
         _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, Wf.ctypes, rows)
         for r in range(f):
@@ -550,7 +558,7 @@ def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall,
 @_jit
 def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, wl, wu,
               r_u, r_z, r_p, g_u, g_z):
-    """The residuals of the optimality conditions and the convergence measure, in one pass
+    """The residuals of the optimality conditions and the convergence measure
     (:func:`r50lib.qp._residuals` and :func:`r50lib.qp._kkt_residual`, the reference).
 
     Every stage array has one entry per stage or one shared entry (first axis of length
@@ -559,15 +567,23 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
     ``HN, hN`` is the terminal cost (zero for none). Writes ``r_u, r_z, r_p, g_u, g_z``
     (N, .) and returns ``max(max|r_p| / (1 + max|z|), max|r_z| / (1 + max|g_z|),
     projected)`` with the projected residual ``max|u - clip(u - g_u / diag(H_u), l, h)|``,
-    or NaN when a residual is NaN.
+    or NaN when a residual is NaN. Shared stage matrices take one matrix product per
+    term over all stages (BLAS), stage matrices that vary a loop over the stages; a
+    second pass then forms ``r_u`` and the measure.
     """
     N, m = u.shape
     n = z.shape[1]
-    sP = 1 if Phi.shape[0] > 1 else 0
-    sG = 1 if Gamma.shape[0] > 1 else 0
-    sHz = 1 if Hz.shape[0] > 1 else 0
+    if Phi.shape[0] == 1 and Gamma.shape[0] == 1 and Hz.shape[0] == 1 and Hu.shape[0] == 1:
+        _products_shared(Phi[0], Gamma[0], Hz[0], Hu[0], hz, offset, u, z, lam, r_z, r_p, g_u,
+                         g_z)
+    else:
+        _products(Phi, Gamma, Hz, Hu, hz, offset, u, z, lam, r_z, r_p, g_u, g_z)
+    for a in range(n):
+        acc = hN[a]
+        for c in range(n):
+            acc += HN[a, c] * z[N, c]
+        r_z[N - 1, a] += acc
     sHu = 1 if Hu.shape[0] > 1 else 0
-    sE = 1 if offset.shape[0] > 1 else 0
     sL = 1 if lower.shape[0] > 1 else 0
     sU = 1 if upper.shape[0] > 1 else 0
     sWl = 1 if wl.shape[0] > 1 else 0
@@ -581,16 +597,11 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
     pmax = dmax = gmax = proj = 0.0
     check = zmax                # the sum of every measured magnitude: NaN when one is NaN
     for k in range(N):
-        Pk, Gk, Hzk, Huk = Phi[k * sP], Gamma[k * sG], Hz[k * sHz], Hu[k * sHu]
+        Huk = Hu[k * sHu]
         for q in range(m):
-            acc = 0.0
-            for c in range(m):
-                acc += Huk[q, c] * u[k, c]
-            for c in range(n):
-                acc += Gk[c, q] * lam[k + 1, c]
-            g_u[k, q] = acc
-            r_u[k, q] = acc - wl[k * sWl, q] + wu[k * sWu, q]
-            trial = u[k, q] - acc / Huk[q, q]
+            x = g_u[k, q]
+            r_u[k, q] = x - wl[k * sWl, q] + wu[k * sWu, q]
+            trial = u[k, q] - x / Huk[q, q]
             lo, hi = lower[k * sL, q], upper[k * sU, q]
             if trial < lo:
                 trial = lo
@@ -601,21 +612,53 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
             if x > proj:
                 proj = x
         for a in range(n):
+            x = abs(r_p[k, a])
+            if x > pmax:
+                pmax = x
+            y = abs(g_z[k, a])
+            if y > gmax:
+                gmax = y
+            w = abs(r_z[k, a])
+            if w > dmax:
+                dmax = w
+            check += x + y + w
+    if check != check:
+        return np.nan
+    return max(pmax / (1.0 + zmax), dmax / (1.0 + gmax), proj)
+
+
+@_jit
+def _products(Phi, Gamma, Hz, Hu, hz, offset, u, z, lam, r_z, r_p, g_u, g_z):
+    """The stage products of :func:`residuals` stage by stage: ``g_u = H_u u + Gamma' lam``,
+    ``r_p = Phi z + Gamma u + e - z_+``, ``g_z = H_z z_+ + h`` and ``r_z = g_z - lam_+ +
+    Phi_+' lam_++`` (without the terminal cost)."""
+    N, m = u.shape
+    n = z.shape[1]
+    sP = 1 if Phi.shape[0] > 1 else 0
+    sG = 1 if Gamma.shape[0] > 1 else 0
+    sHz = 1 if Hz.shape[0] > 1 else 0
+    sHu = 1 if Hu.shape[0] > 1 else 0
+    sE = 1 if offset.shape[0] > 1 else 0
+    for k in range(N):
+        Pk, Gk, Hzk, Huk = Phi[k * sP], Gamma[k * sG], Hz[k * sHz], Hu[k * sHu]
+        for q in range(m):
+            acc = 0.0
+            for c in range(m):
+                acc += Huk[q, c] * u[k, c]
+            for c in range(n):
+                acc += Gk[c, q] * lam[k + 1, c]
+            g_u[k, q] = acc
+        for a in range(n):
             acc = offset[k * sE, a] - z[k + 1, a]
             for c in range(n):
                 acc += Pk[a, c] * z[k, c]
             for q in range(m):
                 acc += Gk[a, q] * u[k, q]
             r_p[k, a] = acc
-            check += abs(acc)
-            if abs(acc) > pmax:
-                pmax = abs(acc)
             acc = hz[k, a]
             for c in range(n):
                 acc += Hzk[a, c] * z[k + 1, c]
             g_z[k, a] = acc
-            if abs(acc) > gmax:
-                gmax = abs(acc)
             r_z[k, a] = acc - lam[k + 1, a]
         if k < N - 1:
             Pn = Phi[(k + 1) * sP]
@@ -623,41 +666,64 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
                 x = lam[k + 2, c]
                 for a in range(n):
                     r_z[k, a] += Pn[c, a] * x
-        else:
-            for a in range(n):
-                acc = hN[a]
-                for c in range(n):
-                    acc += HN[a, c] * z[N, c]
-                r_z[k, a] += acc
+
+
+@_jit
+def _products_shared(Phi, Gamma, Hz, Hu, hz, offset, u, z, lam, r_z, r_p, g_u, g_z):
+    """:func:`_products` for stage matrices shared by every stage (2-D): each term one
+    matrix product over all stages (BLAS; the stage rows are C-ordered, i.e. the columns
+    of LAPACK's view)."""
+    N, m = u.shape
+    n = z.shape[1]
+    sE = 1 if offset.shape[0] > 1 else 0
+    one = np.ones(1)
+    zero = np.zeros(1)
+    _gemm(_KIND, _T, _N, m, N, m, one.ctypes, Hu.ctypes, m, u.ctypes, m, zero.ctypes,
+          g_u.ctypes, m)
+    _gemm(_KIND, _N, _N, m, N, n, one.ctypes, Gamma.ctypes, m, lam[1:].ctypes, n, one.ctypes,
+          g_u.ctypes, m)
+    for k in range(N):
         for a in range(n):
-            x = abs(r_z[k, a])
-            check += x + abs(g_z[k, a])
-            if x > dmax:
-                dmax = x
-    if check != check:
-        return np.nan
-    return max(pmax / (1.0 + zmax), dmax / (1.0 + gmax), proj)
+            r_p[k, a] = offset[k * sE, a] - z[k + 1, a]
+            g_z[k, a] = hz[k, a]
+    _gemm(_KIND, _T, _N, n, N, n, one.ctypes, Phi.ctypes, n, z.ctypes, n, one.ctypes,
+          r_p.ctypes, n)
+    _gemm(_KIND, _T, _N, n, N, m, one.ctypes, Gamma.ctypes, m, u.ctypes, m, one.ctypes,
+          r_p.ctypes, n)
+    _gemm(_KIND, _T, _N, n, N, n, one.ctypes, Hz.ctypes, n, z[1:].ctypes, n, one.ctypes,
+          g_z.ctypes, n)
+    for k in range(N):
+        for a in range(n):
+            r_z[k, a] = g_z[k, a] - lam[k + 1, a]
+    if N > 1:
+        _gemm(_KIND, _N, _N, n, N - 1, n, one.ctypes, Phi.ctypes, n, lam[2:].ctypes, n,
+              one.ctypes, r_z.ctypes, n)
 
 
 @_jit
 def gains(FU, Fs, free, K):
     """The feedback gains ``K = F_UU^-1 F_Us`` of every block of a group (:func:`factor`'s
-    ``FU``, ``Fs``, ``free``), back substitution column by column: (count, mu, n), zero
-    rows for the pinned inputs."""
+    ``FU``, ``Fs``, ``free``), back substitution by rows of all columns at once:
+    (count, mu, n), zero rows for the pinned inputs."""
     count, mu, n = K.shape
-    x = np.empty(mu)
+    X = np.empty((mu, n))
     for i in range(count):
         f = free[i, 0]
         Fi = FU[i]
+        for r in range(f - 1, -1, -1):
+            at = _row(r, f)
+            for a in range(n):
+                X[r, a] = Fs[i, r, a]
+            for c in range(r + 1, f):
+                w = Fi[at + c]
+                for a in range(n):
+                    X[r, a] -= w * X[c, a]
+            d = Fi[at + r]
+            for a in range(n):
+                X[r, a] /= d
         for q in range(mu):
             for a in range(n):
                 K[i, q, a] = 0.0
-        for a in range(n):
-            for r in range(f - 1, -1, -1):
-                at = _row(r, f)
-                acc = Fs[i, r, a]
-                for c in range(r + 1, f):
-                    acc -= Fi[at + c] * x[c]
-                x[r] = acc / Fi[at + r]
-            for r in range(f):
-                K[i, free[i, 1 + r], a] = x[r]
+        for r in range(f):
+            for a in range(n):
+                K[i, free[i, 1 + r], a] = X[r, a]

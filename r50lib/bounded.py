@@ -71,20 +71,21 @@ plant is open-loop unstable over the whole flight. The same problem as one gener
 sparse QP (OSQP, Clarabel; ``tests/qp_reference.py``) is the reference in the tests and
 benchmarks. A solve that does not reach ``tol`` is reported (``converged``, with the
 residuals) and warned about (:class:`r50lib.qp.ConvergenceWarning`), never returned as
-the optimum silently. The solves run with a single BLAS thread (``threadpoolctl``):
-their thousands of small products gain nothing from threads and lose a lot to
-contention on a busy machine.
+the optimum silently. The solves and their setup run with a single BLAS thread
+(``threadpoolctl``): their thousands of small products gain nothing from threads and
+lose a lot to contention on a busy machine.
 """
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from dataclasses import dataclass, fields
 
 import numpy as np
 import pandas as pd
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import metrics, qp, riccati
 from ._validation import as_choice, as_finite_array, as_finite_float, as_instance, as_progress
@@ -249,6 +250,13 @@ def _window(horizon, dt: float) -> int:
     return window
 
 
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The BLAS libraries, found once: ``threadpool_limits`` looks them up again at every
+    call (milliseconds, once scipy and numba are loaded)."""
+    return ThreadpoolController()
+
+
 class _Setup:
     """The discrete problem data of the module docstring for one design, grid and bounds."""
 
@@ -371,13 +379,13 @@ def optimal(design: TrackingDesign, reference: Reference, dt=0.05, limits=None, 
     """
     dt, lower, upper, tol, z0 = _check(design, reference, dt, limits, tol, initial)
     ref = reference.resample(dt)
-    setup = _Setup(design, ref, dt, lower, upper)
     steps = ref.t.size - 1
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas().limit(limits=1, user_api="blas"):
+        setup = _Setup(design, ref, dt, lower, upper)
         sol = qp.solve(setup.problem(z0, 0, steps), tol=tol, condenser=setup.condenser,
                         warn=False)
-    result = setup.result("optimal", sol.z, sol.u, setup.costate(sol.lam), sol.iterations,
-                          [sol.solve_time], sol.converged, limits)
+        result = setup.result("optimal", sol.z, sol.u, setup.costate(sol.lam), sol.iterations,
+                              [sol.solve_time], sol.converged, limits)
     if not result.converged:
         warnings.warn(f"bounded.optimal did not converge: {sol.iterations} iterations, KKT "
                       f"residual {sol.residual:.2e}, pmp_residual {result.pmp_residual:.2e} rad "
@@ -461,7 +469,7 @@ def mpc(design: TrackingDesign, reference: Reference, dt=0.05, horizon=2.0, limi
     times = np.empty(steps)
     z[0] = z0
     sol, iterations, failed = None, 0, 0
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas().limit(limits=1, user_api="blas"):
         for k in range(steps):
             last = min(k + window, steps)
             start = time.perf_counter()

@@ -1050,10 +1050,12 @@ def _optimality(problem: BoxLQ, u, z, lam, wl, wu, compiled: bool):
     else:
         HN, hN = problem.terminal
     no_duals = np.zeros((1, m))
+    stages = (np.ascontiguousarray(M[None] if M.ndim == 2 else M, dtype=float)
+              for M in (problem.Phi, problem.Gamma, problem.Hz, problem.Hu))
     res = _kernels().residuals(
-        *(M[None] if M.ndim == 2 else M for M in (problem.Phi, problem.Gamma, problem.Hz, problem.Hu)),
-        problem.hz, HN, hN, np.zeros((1, n)) if problem.offset is None else problem.offset,
-        *(b[None] if b.ndim == 1 else b for b in (problem.lower, problem.upper)), u, z, lam,
+        *stages, problem.hz, HN, hN, np.zeros((1, n)) if problem.offset is None else problem.offset,
+        *(b[None] if b.ndim == 1 else b for b in (problem.lower, problem.upper)),
+        *(np.ascontiguousarray(a, dtype=float) for a in (u, z, lam)),
         no_duals if np.isscalar(wl) else wl, no_duals if np.isscalar(wu) else wu, *out)
     return out, float(res)
 
