@@ -265,14 +265,21 @@ def test_kernels_that_fail_to_compile_leave_the_reference_path(monkeypatch):
 
 
 @pytest.mark.parametrize("duals", [True, False])
-@pytest.mark.parametrize("kind", ["lti", "lti terminal", "lti some stacked", "ltv", "ltv no terminal"])
+@pytest.mark.parametrize("kind", ["lti", "lti terminal", "lti some stacked", "lti fortran-ordered",
+                                  "ltv", "ltv no terminal"])
 def test_the_compiled_residuals_agree_with_the_reference(kind, duals):
-    # One compiled pass gives the optimality residuals and the convergence measure of the
-    # numpy reference (qp._residuals, qp._kkt_residual), at any point and multipliers.
+    # The compiled residuals (one matrix product per term for shared stage matrices, a
+    # loop over the stages otherwise) and convergence measure are the numpy reference's
+    # (qp._residuals, qp._kkt_residual), at any point and multipliers.
     if kind == "lti some stacked":                  # stacked and shared arrays mixed
         lti = random_problem(20, n=6, m=3, N=41, terminal=True)
         problem = qp.BoxLQ(**{**lti.__dict__, "Phi": np.tile(lti.Phi, (41, 1, 1)),
                               "Hu": np.tile(lti.Hu, (41, 1, 1)), "lower": np.tile(lti.lower, (41, 1))})
+    elif kind == "lti fortran-ordered":             # BoxLQ keeps a column-major stage matrix
+        lti = random_problem(24, n=6, m=3, N=41, terminal=True)
+        problem = qp.BoxLQ(**{**lti.__dict__, **{k: np.asfortranarray(getattr(lti, k))
+                                                 for k in ("Phi", "Gamma", "Hz", "Hu")}})
+        assert not problem.Phi.flags.c_contiguous
     elif kind.startswith("lti"):
         problem = random_problem(21, n=6, m=3, N=41, terminal="terminal" in kind)
     else:
@@ -301,15 +308,18 @@ def test_the_compiled_residuals_agree_with_the_reference(kind, duals):
     assert np.isnan(qp._optimality(problem, u, z, bad, *w, True)[1])
 
 
-@pytest.mark.parametrize("kind", ["lti terminal", "ltv"])
+@pytest.mark.parametrize("kind", ["lti terminal", "lti pinned", "ltv"])
 def test_the_feedback_gains_formed_when_asked_agree_with_the_reference(kind):
     # The compiled path solves with F_UU and F_Us only; K = F_UU^-1 F_Us is formed for the
-    # cold start's tracking (qp._track), and equals the reference's.
-    if kind == "lti terminal":
+    # cold start's tracking (qp._track), and equals the reference's (zero rows, to
+    # rounding, for pinned inputs).
+    if kind.startswith("lti"):
         problem = random_problem(31, n=6, m=3, N=47, terminal=True)
     else:
         problem = random_ltv_problem(32, n=6, m=3, N=47)
     sigma, _ = _draws(problem, 33)
+    if kind == "lti pinned":
+        sigma[np.random.default_rng(34).uniform(size=sigma.shape) < 0.3] = qp._PINNED
     cond = qp.Condenser.for_problem(problem, 5)
     HN = None if problem.terminal is None else problem.terminal[0]
     fast, reference = (cond.factor(sigma, HN, compiled=c) for c in (True, False))
