@@ -26,8 +26,8 @@ inertial. Each study is :func:`r50lib.robustness.monte_carlo` in a process pool 
 3. Speed: the wall time of the first study of 2 (``samples`` x one 165 s flight,
    batched; target <= 12 s for the default 1,000 flights on 2 workers), the tracker's
    design excluded, with a peer measured in the same run: one flight of the same
-   tracker by ``flight.fly`` (the single-flight path) times ``samples``. On a shared machine the absolute time is
-   noisy; the ratio less so. The load average is printed.
+   tracker by ``flight.fly`` (the single-flight path) times ``samples``. On a shared
+   machine the absolute time is noisy; the ratio less so. The load average is printed.
    ``--speed-only`` runs this and nothing else (to compare two versions of the code
    side by side on a shared machine).
 4. The same study on a dask.distributed ``LocalCluster`` (``workers`` processes, one
