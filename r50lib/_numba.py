@@ -85,13 +85,16 @@ class Kernels:
     remedy : str
         How to get it, for that warning.
     load : callable
-        ``load()`` imports the kernel module and returns it. Its ``probe()`` runs every
-        kernel once on a tiny problem with a known answer (so compiles it, or loads it
-        from the cache) and raises if any fails.
+        ``load()`` imports the kernel module and returns it. Its function named ``probe``
+        runs every kernel of this use once on a tiny problem with a known answer (so
+        compiles it, or loads it from the cache) and raises if any fails.
+    probe : str
+        That function's name: ``"probe"``, or another where one kernel module serves
+        several uses, each compiled only when first needed.
     """
 
-    def __init__(self, what: str, remedy: str, load):
-        self.what, self.remedy, self._load = what, remedy, load
+    def __init__(self, what: str, remedy: str, load, probe: str = "probe"):
+        self.what, self.remedy, self._load, self._probe = what, remedy, load, probe
         #: Why the kernels do not run here; empty while they do or are not yet probed.
         self.reason = ""
         self._module = None
@@ -108,7 +111,7 @@ class Kernels:
             if not self.reason:
                 try:
                     module = self._load()
-                    module.probe()
+                    getattr(module, self._probe)()
                 except Exception as exc:
                     self.reason = f"its compiled kernels fail here ({type(exc).__name__}: {exc})"
                 else:

@@ -44,8 +44,8 @@ import numpy as np
 
 from . import _numba
 
-__all__ = ["probe", "derivative", "rk4_stages", "rk4_sample", "tracker_law", "fly_paper_law",
-           "fly_tracker", "fly_tracker_rows"]
+__all__ = ["probe", "probe_batch", "derivative", "rk4_stages", "rk4_sample", "tracker_law",
+           "fly_paper_law", "fly_tracker", "fly_tracker_rows"]
 
 _NSTATES, _NINPUTS = 17, 4
 _IU, _IV, _IP, _IQ, _IPHI, _ITHETA, _IW, _IR, _IPSI = 0, 1, 2, 3, 4, 5, 8, 9, 13
@@ -525,16 +525,23 @@ def fly_tracker_rows(coef, rows, cols, g, x, h, substeps, start, slope, threshol
         x[s] = X[:, s]
 
 
-def probe() -> None:
-    """Every kernel on one row of a model with one zero coefficient, calm and in a zero
-    wind: pitched nose up (theta = 90 deg) from rest, the helicopter falls along its body
-    x axis, ``D = g t^2 / 2`` (exact for RK4), with ``g = 1``; and the tracker's law on a
-    unit gain, where the error limit acts; and two samples of that fall flown by each
-    law with a zero gain, the tracker's also as a batch."""
+def _falling():
+    """The probes' model and start: one row of a model with one zero coefficient, ``g = 1``,
+    pitched nose up (theta = 90 deg) at rest, where the helicopter falls along its body x
+    axis, ``D = g t^2 / 2`` (exact for RK4); a step ``h`` = 0.5 s."""
     coef, rows, cols, g = np.zeros((1, 1)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1)
-    x, u, h = np.zeros((1, _NSTATES)), np.zeros((1, _NINPUTS)), 0.5
-    calm, wind = np.zeros((0, 3)), np.zeros((1, 3))
+    x = np.zeros((1, _NSTATES))
     x[0, _ITHETA] = 0.5 * math.pi
+    return (coef, rows, cols, g), x, 0.5
+
+
+def probe() -> None:
+    """Every kernel but the batch of flights (:func:`probe_batch`) on the fall of
+    :func:`_falling`, calm and in a zero wind; and the tracker's law on a unit gain, where
+    the error limit acts; and two samples of that fall flown by each law with a zero gain."""
+    (coef, rows, cols, g), x, h = _falling()
+    u = np.zeros((1, _NINPUTS))
+    calm, wind = np.zeros((0, 3)), np.zeros((1, 3))
     ends = [rk4_stages(coef, rows, cols, g, x, u, h, w, w, w) for w in (calm, wind)]
     ends += [rk4_sample(coef, rows, cols, g, x, u, h, 2, w, w) for w in (calm, wind)]
     slope = derivative(coef, rows, cols, g, x, u, calm)
@@ -575,15 +582,26 @@ def probe() -> None:
             and np.allclose(later[0][1:, 16], states[1:, 16], rtol=1e-12, atol=0.0)
             and abs(xi[0] - h * (6.0 - 0.5 * h * h)) < 1e-12):
         raise RuntimeError("the probe's flights are wrong")
-    # The tracker's flight again as a batch of two rows, the second NaN (lost at once).
+
+
+def probe_batch() -> None:
+    """The batch of tracker flights (:func:`fly_tracker_rows`) on the fall of
+    :func:`_falling` in a zero wind, two rows, the second NaN (lost at once): the first
+    flies two samples with a zero gain as :func:`probe`'s tracker flight does, 3 ft north
+    of its plan, and falls ``g t^2 / 2``."""
+    model, x, h = _falling()
+    wind = np.zeros((1, 1, 3))
+    plan_x = np.zeros((2, _NSTATES))
+    plan_x[:, 14] = -3.0
     fleet, integrals = np.tile(x[0], (2, 1)), np.zeros((2, 3))
     fleet[1] = np.nan
-    batch = np.full((3, 2, _NSTATES), np.nan), np.full((2, 2, _NINPUTS), np.nan)
-    fly_tracker_rows(coef, rows, cols, g, fleet, h, 1, wind[None], wind[None], 1e9, 0, plan_x,
-                     np.zeros((2, _NINPUTS)), np.zeros((2, _NSTATES + 3, _NINPUTS)), integrals,
-                     10.0, 0.5, -np.ones(_NINPUTS), np.ones(_NINPUTS), h, *batch)
-    if not (np.allclose(batch[0][:, 0], later[0], rtol=1e-12, atol=1e-15)
-            and np.allclose(integrals[0], xi, rtol=1e-12, atol=1e-15)
-            and np.isnan(batch[0][1:, 1]).all() and np.isnan(fleet[1]).all()):
+    states, inputs = np.full((3, 2, _NSTATES), np.nan), np.full((2, 2, _NINPUTS), np.nan)
+    fly_tracker_rows(*model, fleet, h, 1, wind, wind, 1e9, 0, plan_x, np.zeros((2, _NINPUTS)),
+                     np.zeros((2, _NSTATES + 3, _NINPUTS)), integrals, 10.0, 0.5,
+                     -np.ones(_NINPUTS), np.ones(_NINPUTS), h, states, inputs)
+    if not (np.all(states[0, 0] == x[0]) and np.all(inputs[:, 0] == 0.0)
+            and np.allclose(states[1:, 0, 16], [0.5 * h * h, 2.0 * h * h], rtol=1e-12, atol=0.0)
+            and abs(integrals[0, 0] - h * (6.0 - 0.5 * h * h)) < 1e-12
+            and np.isnan(states[1:, 1]).all() and np.isnan(fleet[1]).all()):
         raise RuntimeError("the probe's batch of flights is wrong")
 

@@ -113,6 +113,12 @@ def _load_kernel():
 #: the first batched sample that may run in it: ``import r50lib`` does not load numba.
 _KERNELS = _numba.Kernels("r50lib's batched tracker law", "install numba for the compiled law",
                           _load_kernel)
+#: A batch of tracker flights flown whole in the same module
+#: (:func:`r50lib._truth_kernel.fly_tracker_rows`), probed (so compiled) at the first batch
+#: flown there, not with the single flight's kernels.
+_BATCH_KERNELS = _numba.Kernels("r50lib's batch of tracker flights",
+                                "install numba for the compiled batch", _load_kernel,
+                                probe="probe_batch")
 
 
 def _heading_rotation(psi) -> np.ndarray:
@@ -377,6 +383,8 @@ class Tracker(Controller):
         law = (k0, np.ascontiguousarray(self.plan_x), np.ascontiguousarray(self.plan_u),
                self._gains_t, xi, *self._limits, self.lower, self.upper, self.dt)
         if batch:
+            if _BATCH_KERNELS.module() is None:
+                return None
             x = x0.copy()
             kernels.fly_tracker_rows(*model, x, h, substeps, start, slope, threshold, *law,
                                      states, inputs)

@@ -18,7 +18,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from r50lib import _truth_kernel, controller, flight, model, sampled, tracker, tracking
+from r50lib import _numba, _truth_kernel, controller, flight, model, sampled, tracker, tracking
 from r50lib import trajectories as tr
 from r50lib.nonlinear import NSTATES, R50
 
@@ -208,6 +208,47 @@ def test_a_batch_of_tracker_flights_is_each_row_flown_alone(hop_tracker):
         assert lost[3] == 1 and np.isfinite(u_got[0, 3]).all() and np.isnan(u_got[1:, 3]).all()
         assert (lost[4] == 300) is (kw.get("wind") is records)
         assert np.isfinite(got[:, :3]).all()
+
+
+_PROBES = textwrap.dedent("""
+    import json
+    from r50lib import _truth_kernel as kernel
+    kernel.probe()
+    single = len(kernel.fly_tracker_rows.signatures)
+    kernel.probe_batch()
+    print(json.dumps([single, len(kernel.fly_tracker_rows.signatures)]))
+""")
+
+
+@pytest.mark.slow
+def test_the_batch_of_flights_is_compiled_at_its_own_probe_not_with_the_single_flights():
+    """A user who never flies a batch never compiles (nor loads) its kernel."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out = subprocess.run([sys.executable, "-c", _PROBES], env=env, capture_output=True,
+                         text=True, timeout=600, check=True).stdout
+    assert json.loads(out) == [0, 1]
+
+
+def test_a_batch_whose_kernel_fails_its_probe_flies_sample_by_sample(hop_tracker, monkeypatch):
+    """The batch's own probe failing sends a batch to the per-sample path (the compiled law
+    of :meth:`r50lib.tracker.Tracker.__call__`), which flies it alike, saying so once."""
+    def failing():
+        raise TypeError("no such signature")
+    broken = _numba.Kernels("the test's batch", "install numba", lambda: _truth_kernel,
+                                    probe="probe_broken")
+    monkeypatch.setattr(_truth_kernel, "probe_broken", failing, raising=False)
+    monkeypatch.setattr(tracker, "_BATCH_KERNELS", broken)
+    monkeypatch.setattr(_numba, "_warned", set())
+    x0 = np.tile(controller.hover_start(HOP), (3, 1))
+    x0[:, 14] += [0.0, 1.0, -2.0]
+    with pytest.warns(RuntimeWarning, match=r"the test's batch runs on its slower NumPy reference "
+                                            r"path: its compiled kernels fail here \(TypeError"):
+        got, u_got = _fly(hop_tracker, HELI, x0, True)
+    assert broken.reason and not broken.usable()
+    monkeypatch.undo()
+    want, u_want = _fly(hop_tracker, HELI, x0, True)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(u_got, u_want, rtol=0, atol=1e-12)
 
 
 def test_the_saturated_paper_law_flies_alike():
