@@ -76,7 +76,18 @@ import control
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from r50lib import _engine, _numba, frames, model, riccati, simulation, sweep, tracking, trajectories
+from r50lib import (
+    _engine,
+    _engine_kernel,
+    _numba,
+    frames,
+    model,
+    riccati,
+    simulation,
+    sweep,
+    tracking,
+    trajectories,
+)
 
 DT = 0.01
 GOAL_WALL_S = 10.0
@@ -248,35 +259,13 @@ def time_floor(plant, loops: list, angles: np.ndarray, chunk_size: int, repeat: 
 
 @_numba.jit
 def _compiled_products(gain, Phi, Gamma, xyz, z, nxt, u):
-    """The two products of each step of the compiled engine, as its kernel writes them:
-    ``u = gain [z; r]`` for the chunk's designs, then ``z+ = Phi z + Gamma u``."""
-    nu, nzr, n_designs = gain.shape
-    nz = Phi.shape[0]
+    """The two products of each step of the compiled engine, its own inlined code:
+    ``u = gain [z; r]`` for the chunk's designs (:func:`r50lib._engine_kernel.law`), then
+    ``z+ = Phi z + Gamma u`` (:func:`r50lib._engine_kernel.step`)."""
     for k in range(xyz.shape[0] - 1):
-        for i in range(nu):
-            for d in range(n_designs):
-                u[i, d] = 0.0
-            for j in range(nz):
-                for d in range(n_designs):
-                    u[i, d] += gain[i, j, d] * z[j, d]
-            for j in range(nzr - nz):
-                r = xyz[k, j]
-                for d in range(n_designs):
-                    u[i, d] += gain[i, nz + j, d] * r
-        for i in range(nz):
-            for d in range(n_designs):
-                nxt[i, d] = 0.0
-            for j in range(nz):
-                c = Phi[i, j]
-                for d in range(n_designs):
-                    nxt[i, d] += c * z[j, d]
-            for j in range(nu):
-                c = Gamma[i, j]
-                for d in range(n_designs):
-                    nxt[i, d] += c * u[j, d]
-        for i in range(nz):
-            for d in range(n_designs):
-                z[i, d] = nxt[i, d]
+        _engine_kernel.law(gain, z, xyz, k, u)
+        _engine_kernel.step(Phi, Gamma, z, u, nxt)
+        z[:] = nxt
 
 
 @_numba.jit

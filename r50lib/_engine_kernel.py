@@ -15,7 +15,7 @@ for every design d (the last, contiguous axis of every array),
                      k + 1 and freezes the design at zero,
 
 and the metrics of z_N after the last step. The products are plain loops over the
-designs (which the compiler vectorizes), the rotation is that of
+designs (which the compiler vectorizes; :func:`law` and :func:`step`, inlined), the rotation is that of
 :func:`r50lib.frames.north_east_up` and the bound test that of
 :func:`r50lib.metrics.saturation_mask`. The NumPy engine stays the reference: the tests
 require the two to agree to 1e-12 relative. The module holds one concept, that batch
@@ -65,6 +65,43 @@ def _state_errors(z, d, k, vel, phi, theta, psi, position, velocity, sq):
         sq[3 * part + 2, d] += up * up
 
 
+@_jit(inline=True)
+def law(gain, z, xyz, k, u):
+    """``u = gain [z; r_k]`` for every design, before the clip: ``gain`` (nu, nz + nr, D),
+    ``z`` (nz, D), ``xyz`` (N + 1, nr) the reference, ``u`` (nu, D) written."""
+    nu, nzr, n_designs = gain.shape
+    nz = z.shape[0]
+    for i in range(nu):
+        for d in range(n_designs):
+            u[i, d] = 0.0
+        for j in range(nz):
+            for d in range(n_designs):
+                u[i, d] += gain[i, j, d] * z[j, d]
+        for j in range(nzr - nz):
+            r = xyz[k, j]
+            for d in range(n_designs):
+                u[i, d] += gain[i, nz + j, d] * r
+
+
+@_jit(inline=True)
+def step(Phi, Gamma, z, u, nxt):
+    """``nxt = Phi z + Gamma u`` for every design: ``Phi`` (nz, nz), ``Gamma`` (nz, nu),
+    ``z`` (nz, D), ``u`` (nu, D), ``nxt`` (nz, D) written."""
+    nz, nu = Gamma.shape
+    n_designs = z.shape[1]
+    for i in range(nz):
+        for d in range(n_designs):
+            nxt[i, d] = 0.0
+        for j in range(nz):
+            c = Phi[i, j]
+            for d in range(n_designs):
+                nxt[i, d] += c * z[j, d]
+        for j in range(nu):
+            c = Gamma[i, j]
+            for d in range(n_designs):
+                nxt[i, d] += c * u[j, d]
+
+
 @_jit
 def simulate(gain, Phi, Gamma, xyz, position, velocity, vel, angles, lower, upper, low_edge,
              high_edge, saturate, threshold, sq, energy, peak, n_saturated, diverged):
@@ -93,17 +130,9 @@ def simulate(gain, Phi, Gamma, xyz, position, velocity, vel, angles, lower, uppe
     for k in range(n_steps):
         for d in range(n_designs):
             _state_errors(z, d, k, vel, phi, theta, psi, position, velocity, sq)
-        for i in range(nu):
-            for d in range(n_designs):
-                u[i, d] = 0.0
-            for j in range(nz):
-                for d in range(n_designs):
-                    u[i, d] += gain[i, j, d] * z[j, d]
-            for j in range(nzr - nz):
-                r = xyz[k, j]
-                for d in range(n_designs):
-                    u[i, d] += gain[i, nz + j, d] * r
-            if saturate:
+        law(gain, z, xyz, k, u)
+        if saturate:
+            for i in range(nu):
                 lo, hi = lower[i], upper[i]
                 for d in range(n_designs):
                     u[i, d] = min(max(u[i, d], lo), hi)
@@ -119,17 +148,7 @@ def simulate(gain, Phi, Gamma, xyz, position, velocity, vel, angles, lower, uppe
             energy[d] += e
             if on:
                 n_saturated[d] += 1.0
-        for i in range(nz):
-            for d in range(n_designs):
-                nxt[i, d] = 0.0
-            for j in range(nz):
-                c = Phi[i, j]
-                for d in range(n_designs):
-                    nxt[i, d] += c * z[j, d]
-            for j in range(nu):
-                c = Gamma[i, j]
-                for d in range(n_designs):
-                    nxt[i, d] += c * u[j, d]
+        step(Phi, Gamma, z, u, nxt)
         for d in range(n_designs):
             ssq[d] = 0.0
         for i in range(nz):
