@@ -40,29 +40,37 @@ _jit = _numba.jit
 
 
 @_jit(inline=True)
-def _state_errors(z, d, k, vel, phi, theta, psi, position, velocity, sq):
-    """Add to ``sq[:, d]`` the squared local-frame errors of ``z[:, d]`` against sample k
-    of ``velocity`` and ``position``: ``sq[0:3]`` of the velocity rows ``vel``, ``sq[3:6]``
-    of the position rows 0..2, rotated at the Euler angles of rows phi, theta, psi."""
-    cf, sf = math.cos(z[phi, d]), math.sin(z[phi, d])
-    ct, st = math.cos(z[theta, d]), math.sin(z[theta, d])
-    cp, sp = math.cos(z[psi, d]), math.sin(z[psi, d])
+def _state_errors(z, k, vel, angles, position, velocity, trig, sq):
+    """Add to ``sq`` (6, D) the squared local-frame errors of every design's ``z`` (nz, D)
+    against sample k of ``velocity`` and ``position``: ``sq[0:3]`` of the velocity rows
+    ``vel``, ``sq[3:6]`` of the position rows 0..2, rotated at the Euler angles of the rows
+    ``angles`` (phi, theta, psi). ``trig`` (6, D) is scratch for their cosines and sines,
+    found first so that the rotation's arithmetic runs over the designs at once."""
+    n_designs = z.shape[1]
+    for a in range(3):
+        row = angles[a]
+        for d in range(n_designs):
+            trig[2 * a, d] = math.cos(z[row, d])
+            trig[2 * a + 1, d] = math.sin(z[row, d])
     for part in range(2):
         if part == 0:
-            x, y, w = z[vel[0], d], z[vel[1], d], z[vel[2], d]
-            target = velocity
+            r0, r1, r2, target = vel[0], vel[1], vel[2], velocity
         else:
-            x, y, w = z[0, d], z[1, d], z[2, d]
-            target = position
-        h = sf * y + cf * w
-        g = cf * y - sf * w
-        f = ct * x + st * h
-        north = cp * f - sp * g - target[k, 0]
-        east = sp * f + cp * g - target[k, 1]
-        up = st * x - ct * h - target[k, 2]
-        sq[3 * part, d] += north * north
-        sq[3 * part + 1, d] += east * east
-        sq[3 * part + 2, d] += up * up
+            r0, r1, r2, target = 0, 1, 2, position
+        tn, te, tu = target[k, 0], target[k, 1], target[k, 2]
+        for d in range(n_designs):
+            cf, sf, ct, st, cp, sp = (trig[0, d], trig[1, d], trig[2, d], trig[3, d],
+                                      trig[4, d], trig[5, d])
+            x, y, w = z[r0, d], z[r1, d], z[r2, d]
+            h = sf * y + cf * w
+            g = cf * y - sf * w
+            f = ct * x + st * h
+            north = cp * f - sp * g - tn
+            east = sp * f + cp * g - te
+            up = st * x - ct * h - tu
+            sq[3 * part, d] += north * north
+            sq[3 * part + 1, d] += east * east
+            sq[3 * part + 2, d] += up * up
 
 
 @_jit(inline=True)
@@ -122,14 +130,13 @@ def simulate(gain, Phi, Gamma, xyz, position, velocity, vel, angles, lower, uppe
     nz = Phi.shape[0]
     n_steps = xyz.shape[0] - 1
     quarter = 0.25 * threshold * threshold
-    phi, theta, psi = angles[0], angles[1], angles[2]
     z, nxt = np.zeros((nz, n_designs)), np.empty((nz, n_designs))
     u, ssq = np.empty((nu, n_designs)), np.empty(n_designs)
+    trig, e, on = np.empty((6, n_designs)), np.empty(n_designs), np.empty(n_designs, np.bool_)
     for d in range(n_designs):
         diverged[d] = -1
     for k in range(n_steps):
-        for d in range(n_designs):
-            _state_errors(z, d, k, vel, phi, theta, psi, position, velocity, sq)
+        _state_errors(z, k, vel, angles, position, velocity, trig, sq)
         law(gain, z, xyz, k, u)
         if saturate:
             for i in range(nu):
@@ -137,16 +144,19 @@ def simulate(gain, Phi, Gamma, xyz, position, velocity, vel, angles, lower, uppe
                 for d in range(n_designs):
                     u[i, d] = min(max(u[i, d], lo), hi)
         for d in range(n_designs):
-            e, on = 0.0, False
-            for i in range(nu):
+            e[d], on[d] = 0.0, False
+        for i in range(nu):
+            lo, hi = low_edge[i], high_edge[i]
+            for d in range(n_designs):
                 v = u[i, d]
-                e += v * v
+                e[d] += v * v
                 a = abs(v)
                 if a > peak[i, d]:
                     peak[i, d] = a
-                on = on or v <= low_edge[i] or v >= high_edge[i]
-            energy[d] += e
-            if on:
+                on[d] = on[d] or v <= lo or v >= hi
+        for d in range(n_designs):
+            energy[d] += e[d]
+            if on[d]:
                 n_saturated[d] += 1.0
         step(Phi, Gamma, z, u, nxt)
         for d in range(n_designs):
@@ -167,8 +177,7 @@ def simulate(gain, Phi, Gamma, xyz, position, velocity, vel, angles, lower, uppe
                     for i in range(nu):
                         for j in range(nzr):
                             gain[i, j, d] = 0.0
-    for d in range(n_designs):
-        _state_errors(z, d, n_steps, vel, phi, theta, psi, position, velocity, sq)
+    _state_errors(z, n_steps, vel, angles, position, velocity, trig, sq)
 
 
 def probe() -> None:
