@@ -14,10 +14,10 @@ for every design d (the last, contiguous axis of every array),
     divergence:      a state of z_k+1 beyond the threshold (or not finite) records
                      k + 1 and freezes the design at zero,
 
-and the metrics of z_N after the last step. The products are plain loops over the
-designs (which the compiler vectorizes; :func:`law` and :func:`step`, inlined), the rotation is that of
-:func:`r50lib.frames.north_east_up` and the bound test that of
-:func:`r50lib.metrics.saturation_mask`. The NumPy engine stays the reference: the tests
+and the metrics of z_N after the last step. The products (:func:`law`, :func:`step`,
+inlined) and the metrics are plain loops over the designs, which the compiler
+vectorizes; the rotation is that of :func:`r50lib.frames.north_east_up` and the bound
+test that of :func:`r50lib.metrics.saturation_mask`. The NumPy engine stays the reference: the tests
 require the two to agree to 1e-12 relative. The module holds one concept, that batch
 compiled, and the probe that says whether it runs here.
 
