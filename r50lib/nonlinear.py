@@ -235,9 +235,10 @@ class R50:
         self._scatter[np.arange(rows.size), rows] = 1.0
         self._g = np.asarray(values["g"], dtype=float)
         # The same sparse form for the compiled kernels (r50lib._truth_kernel): one row of
-        # coefficients and of g per model.
+        # coefficients and of g per model, C-ordered for every batch as for one model (a
+        # kernel is compiled once per memory layout of its arguments).
         models = int(np.prod(self.batch_shape))
-        self._sparse = (np.array(self._coef.reshape(models, rows.size), dtype=float),
+        self._sparse = (np.array(self._coef.reshape(models, rows.size), dtype=float, order="C"),
                         np.array(rows, dtype=np.int64), np.array(self._cols, dtype=np.int64),
                         np.array(np.broadcast_to(self._g, (models,)), dtype=float))
 

@@ -212,21 +212,29 @@ def test_a_batch_of_tracker_flights_is_each_row_flown_alone(hop_tracker):
 
 _PROBES = textwrap.dedent("""
     import json
-    from r50lib import _truth_kernel as kernel
+    import numpy as np
+    from r50lib import _truth_kernel as kernel, controller, flight, tracker, trajectories as tr
+    from r50lib.nonlinear import R50
     kernel.probe()
     single = len(kernel.fly_tracker_rows.signatures)
-    kernel.probe_batch()
-    print(json.dumps([single, len(kernel.fly_tracker_rows.signatures)]))
+    ref = tr.from_waypoints([(30.0, 20.0, 5.0)], 5.0, 0.1, hold=1.0, max_accel=1.0)
+    ctl = tracker.tracker(R50(), ref, 0.1)
+    fleet = R50().scaled({"X_u": [0.8, 1.2], "M_a": [1.1, 0.9]})
+    states, _ = flight.integrate(fleet, ctl, ref.t, np.tile(controller.hover_start(ref), (2, 1)),
+                                 compiled=True)
+    print(json.dumps([single, len(kernel.fly_tracker_rows.signatures),
+                      bool(np.isfinite(states).all())]))
 """)
 
 
 @pytest.mark.slow
-def test_the_batch_of_flights_is_compiled_at_its_own_probe_not_with_the_single_flights():
-    """A user who never flies a batch never compiles (nor loads) its kernel."""
+def test_the_batch_of_flights_is_compiled_once_at_its_own_probe_not_with_the_single_flights():
+    """A user who never flies a batch never compiles (nor loads) its kernel, and a batch of
+    scaled models (a Monte Carlo's) runs the one the batch's probe compiled."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     out = subprocess.run([sys.executable, "-c", _PROBES], env=env, capture_output=True,
                          text=True, timeout=600, check=True).stdout
-    assert json.loads(out) == [0, 1]
+    assert json.loads(out) == [0, 1, True]
 
 
 def test_a_batch_whose_kernel_fails_its_probe_flies_sample_by_sample(hop_tracker, monkeypatch):
