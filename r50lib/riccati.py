@@ -43,7 +43,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.integrate import solve_ivp
 
 from ._validation import (
     as_choice,
@@ -644,6 +643,8 @@ def riccati_ode(A, B, Q, R, H, t_f, t_eval=None, *, rtol: float = 1e-9,
         KA = K @ A
         dK = Q + KA + KA.T - K @ G @ K
         return (0.5 * (dK + dK.T)).ravel()
+
+    from scipy.integrate import solve_ivp  # at first use: it loads scipy.optimize too, ~1 s
 
     s_eval = (t_f - t_eval)[::-1]
     sol = solve_ivp(rhs, (0.0, t_f), H.ravel(), method="LSODA", t_eval=s_eval,

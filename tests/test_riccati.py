@@ -1,5 +1,9 @@
 """Tests of r50lib.riccati against closed forms and each other."""
 
+import os
+import subprocess
+import sys
+
 import control
 import numpy as np
 import pytest
@@ -334,3 +338,16 @@ def test_care_eig_bad_shapes(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         riccati.care_eig(**args)
+
+
+def test_the_ode_solver_is_loaded_at_the_first_riccati_ode_not_with_the_package():
+    # scipy.integrate brings scipy.optimize: about a second of every `import r50lib`
+    code = ("import sys, r50lib\n"
+            "heavy = ('scipy.integrate', 'scipy.optimize')\n"
+            "print(*(m in sys.modules for m in heavy))\n"
+            "r50lib.riccati.riccati_ode([[0.0]], [[1.0]], [[1.0]], [[1.0]], 0.0, 1.0)\n"
+            "print(*(m in sys.modules for m in heavy))\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout.splitlines()
+    assert out == ["False False", "True True"]
