@@ -36,7 +36,7 @@ import numpy as np
 from . import _numba
 
 __all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "forward_shared",
-           "residuals", "gains"]
+           "residuals", "gains", "active_set", "interior_step"]
 
 
 def _load():
@@ -111,6 +111,34 @@ def probe() -> None:
                     -np.ones((1, m)), np.ones((1, m)), du, dz, dlam, rz[:1, :m], rz[:1, :m], *out)
     if not np.isfinite(res):
         raise RuntimeError("the probe's residuals are not finite")
+    # Active-set steps on the same stages, condensed (T = [G_2, A_2], C0 from the states
+    # z_1 = G_1 U + s and z_2 = T [U; s]), with an offset that drives both inputs onto their
+    # lower bound: one step from that active set is the optimum, with positive multipliers.
+    Z1 = np.array([[1.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 1.0]])
+    Z2 = np.array([[1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 0.0, 1.0]])
+    C0 = (Z1.T @ Z1 + Z2.T @ Z2 + np.diag(np.array([1.0, 1.0, 0.0, 0.0])))[None]
+    group = (*stages[:3], stages[3], Z2[None], C0, False, 0, length, count)
+    low = np.ones((N, m), np.bool_)
+    lower, upper = np.full((1, m), -0.1), np.full((1, m), 10.0)
+    code, steps, res, u, _, _, w, _ = active_set(
+        Phi[None], Gamma[None], Hz[None], np.eye(m)[None], np.zeros((N, n)), Hz, np.zeros(n),
+        np.ones((1, n)), lower, upper, group, (*group[:-1], 0), np.eye(n), 1e100, low, ~low,
+        np.zeros((N, m)), np.zeros((N + 1, n)), np.zeros((N + 1, n)), 1e-9, 5, True)
+    if code != 1 or steps != 1 or (u != -0.1).any() or not (w > 0.0).all():
+        raise RuntimeError("the probe's active-set steps failed")
+    # An interior-point step from the middle of that box keeps the slacks and multipliers
+    # positive and moves the inputs down, towards that optimum.
+    u = np.full((N, m), 0.5)
+    sl, su, wl, wu = u + 0.1, 10.0 - u, np.ones((N, m)), np.ones((N, m))
+    z, lam = np.zeros((N + 1, n)), np.zeros((N + 1, n))
+    out = [np.empty((N, k)) for k in (m, n, n, m, n)]
+    residuals(Phi[None], Gamma[None], Hz[None], np.eye(m)[None], np.zeros((N, n)), Hz, np.zeros(n),
+              np.ones((1, n)), lower, upper, u, z, lam, wl, wu, *out)
+    if interior_step(group, (*group[:-1], 0), np.eye(n), *out[:3], u, sl, su, wl, wu, z, lam, 1e100,
+                     0.995, 0.1) != -1 or not (u < 0.5).all():
+        raise RuntimeError("the probe's interior-point step failed")
+    if not (min(sl.min(), su.min(), wl.min(), wu.min()) > 0.0 and np.isfinite(z).all()):
+        raise RuntimeError("the probe's interior-point step left the interior")
 
 
 _jit = _numba.jit
@@ -727,3 +755,325 @@ def gains(FU, Fs, free, K):
         for r in range(f):
             for a in range(n):
                 K[i, free[i, 1 + r], a] = X[r, a]
+
+
+@_jit
+def _newton_group(group, sigma, pinned, root, P, end, r_z, r_p, work):
+    """The factorization of one group for the barrier diagonal ``sigma`` (N, m) (:func:`factor`
+    from the root after it, writing ``P[end - count:end]``) and the block terms of
+    ``(r_z, r_p)`` (:func:`terms`): what :func:`_solve_groups` needs of it. ``group`` is
+    ``qp._Group.kernel_data()`` and ``(start, length, count)``; ``work`` its arrays
+    ``(W, FU, Fs, free, qU, qs, ends, Y)``. Returns :func:`factor`'s code."""
+    Phi, Gamma, Hz, tvs, T, C0, tvT, start, length, count = group
+    W, FU, Fs, free, qU, qs, ends, _ = work
+    if count == 0:
+        return -1
+    mu = qU.shape[1]
+    m = mu // length
+    sig = np.empty((count, mu))
+    for i in range(count):
+        for j in range(length):
+            for q in range(m):
+                sig[i, j * m + q] = sigma[start + i * length + j, q]
+    out = factor(T, C0, tvT, sig, pinned, root, count - 1, W, FU, Fs, free, P[end - count:end])
+    if out != -1:
+        return out
+    if tvs[0] or tvs[1] or tvs[2]:
+        terms(Phi, Gamma, Hz, tvs, start, length, r_z, r_p, qU, qs, ends)
+    else:
+        terms_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], start, length, r_z, r_p, qU, qs, ends)
+    return -1
+
+
+@_jit
+def _forward_group(group, r_z, r_p, P, p, b0, work, s, dz, du, dlam):
+    """:func:`forward` (or :func:`forward_shared`) of one group (:func:`_newton_group`)."""
+    Phi, Gamma, Hz, tvs, T, C0, tvT, start, length, _ = group
+    _, FU, Fs, free, _, _, ends, Y = work
+    if tvs[0] or tvs[1] or tvs[2] or tvT:
+        forward(Phi, Gamma, Hz, tvs, T, tvT, FU, Fs, free, start, length, r_z, r_p, P, p, b0, Y,
+                ends, s, dz, du, dlam)
+    else:
+        forward_shared(Phi[0, 0], Gamma[0, 0], Hz[0, 0], T, FU, Fs, free, start, length, r_z, r_p,
+                       P, p, b0, Y, ends, s, dz, du, dlam)
+
+
+@_jit
+def _group_work(group, n, m):
+    """The arrays of one group for :func:`_newton_group`."""
+    length, count = group[8], group[9]
+    mu = m * length
+    return (np.empty((mu + n, mu + n)), np.empty((count, mu * (mu + 1) // 2)),
+            np.empty((count, mu, n)), np.empty((count, mu + 1), np.int64), np.empty((count, mu)),
+            np.empty((count, n)), np.empty((count, n)), np.empty((count, mu)))
+
+
+@_jit
+def _factor_groups(first, second, sigma, pinned, root0, r_z, r_p, works, P):
+    """The factorization of :class:`r50lib.qp.Factorization` for the barrier diagonal
+    ``sigma`` (N, m) over the one or two groups of a problem (``second`` with no blocks
+    when there is one; :func:`_newton_group`), with the block terms of ``(r_z, r_p)``.
+    ``root0`` is the root of the terminal Hessian (zero for none). Writes ``P`` and the
+    groups' ``works``; returns :func:`factor`'s code (-1 when every block was factored)."""
+    n = root0.shape[0]
+    nb = P.shape[0] - 1
+    root = root0.copy()
+    for a in range(n):
+        for c in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += root0[b, a] * root0[b, c]
+            P[nb, a, c] = acc
+    out = _newton_group(second, sigma, pinned, root, P, nb, r_z, r_p, works[1])
+    if out != -1:
+        return out
+    return _newton_group(first, sigma, pinned, root, P, works[0][1].shape[0], r_z, r_p, works[0])
+
+
+@_jit
+def _solve_groups(first, second, r_z, r_u, r_p, works, P, dz, du, dlam):
+    """:meth:`r50lib.qp.Factorization.solve` after :func:`_factor_groups` (whose block terms
+    of ``(r_z, r_p)`` it uses) for the input part ``r_u``: writes ``dz, du, dlam``."""
+    n = dz.shape[1]
+    nb = P.shape[0] - 1
+    c1, c2 = works[0][1].shape[0], works[1][1].shape[0]
+    p = np.zeros((nb + 1, n))
+    if c2 > 0:
+        w = works[1]
+        backward(second[4], second[6], w[1], w[2], w[3], second[7], r_u, P, p, c1, w[4], w[5],
+                 w[6], w[7])
+    w = works[0]
+    backward(first[4], first[6], w[1], w[2], w[3], first[7], r_u, P, p, 0, w[4], w[5], w[6], w[7])
+    s = np.zeros((nb + 1, n))
+    for a in range(n):
+        dz[0, a] = 0.0
+    _forward_group(first, r_z, r_p, P, p, 0, works[0], s, dz, du, dlam)
+    if c2 > 0:
+        _forward_group(second, r_z, r_p, P, p, c1, works[1], s, dz, du, dlam)
+    for a in range(n):
+        dlam[0, a] = p[0, a]
+
+
+@_jit
+def active_set(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, first, second, root, pinned,
+               low, up, u, z, lam, tol, budget, cautious):
+    """The active-set steps of :func:`r50lib.qp._active_set_steps` (the reference) in one call.
+
+    Each step pins the inputs of the active set ``(low, up)`` (N, m) at their bounds and
+    solves the remaining equality-constrained LQ problem exactly (:func:`_factor_groups`
+    with the barrier diagonal ``pinned`` on the pinned inputs, zero elsewhere, and
+    :func:`_solve_groups`; :func:`residuals` for its right-hand side), then re-classifies
+    the inputs: ``cautious``, a pinned input stays pinned while its multiplier has the
+    right sign and a free one is pinned at a bound it violates; else by
+    ``clip(u - g_u / diag(H_u))``. The problem's arrays are those of :func:`residuals`,
+    ``first`` and ``second`` its groups (:func:`_factor_groups`), ``root`` the terminal
+    Hessian's root (zero for none); ``u, z, lam`` the starting point (not changed).
+
+    Returns
+    -------
+    (code, steps, residual, u, z, lam, w_lower, w_upper)
+        ``code`` 1 when the KKT residual reached ``tol`` (the point and its multipliers
+        follow, ``u`` inside the box), 0 when the steps ran out or an active set repeated,
+        -1 when a block's cost-to-go Hessian is only semi-definite and -2 when its input
+        part is not positive definite (the reference handles both), after ``steps`` steps.
+    """
+    N, m = u.shape
+    n = z.shape[1]
+    sL = 1 if lower.shape[0] > 1 else 0
+    sU = 1 if upper.shape[0] > 1 else 0
+    sHu = 1 if Hu.shape[0] > 1 else 0
+    sG = 1 if Gamma.shape[0] > 1 else 0
+    u, z, lam = u.copy(), z.copy(), lam.copy()
+    low, up = low.copy(), up.copy()
+    pin, inside, sigma, grad = np.empty((N, m)), np.empty((N, m)), np.empty((N, m)), np.empty((N, m))
+    r_u, r_z, r_p = np.empty((N, m)), np.empty((N, n)), np.empty((N, n))
+    g_u, g_z = np.empty((N, m)), np.empty((N, n))
+    no_duals = np.zeros((1, m))
+    works = (_group_work(first, n, m), _group_work(second, n, m))
+    P = np.empty((first[9] + second[9] + 1, n, n))
+    dz, du, dlam = np.empty((N + 1, n)), np.empty((N, m)), np.empty((N + 1, n))
+    wl, wu = np.zeros((N, m)), np.zeros((N, m))
+    seen = np.empty((budget, 2, N, m), np.bool_)
+    new_low, new_up = np.empty((N, m), np.bool_), np.empty((N, m), np.bool_)
+    res = np.inf
+    have = False                  # residuals hold those at inside (the last step's point)
+    for step in range(1, budget + 1):
+        same = have
+        for k in range(N):
+            for q in range(m):
+                x = lower[k * sL, q] if low[k, q] else upper[k * sU, q] if up[k, q] else u[k, q]
+                pin[k, q] = x
+                if x != inside[k, q]:
+                    same = False
+        if not same:
+            residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, pin, z, lam, no_duals,
+                      no_duals, r_u, r_z, r_p, g_u, g_z)
+        for k in range(N):
+            for q in range(m):
+                if low[k, q] or up[k, q]:
+                    r_u[k, q] = 0.0
+                    sigma[k, q] = pinned
+                else:
+                    sigma[k, q] = 0.0
+        code = _factor_groups(first, second, sigma, pinned, root, r_z, r_p, works, P)
+        if code != -1:
+            return -2 if code < -1 else -1, step, res, u, z, lam, wl, wu
+        _solve_groups(first, second, r_z, r_u, r_p, works, P, dz, du, dlam)
+        clipped = False
+        for k in range(N):
+            for q in range(m):
+                x = pin[k, q] if low[k, q] or up[k, q] else pin[k, q] + du[k, q]
+                u[k, q] = x
+                y = min(max(x, lower[k * sL, q]), upper[k * sU, q])
+                inside[k, q] = y
+                if y != x:
+                    clipped = True
+        for k in range(N + 1):
+            for a in range(n):
+                z[k, a] += dz[k, a]
+                lam[k, a] += dlam[k, a]
+        res = residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, inside, z, lam,
+                        no_duals, no_duals, r_u, r_z, r_p, g_u, g_z)
+        have = True
+        for k in range(N):
+            if not clipped:
+                for q in range(m):
+                    grad[k, q] = g_u[k, q]
+                continue
+            Huk, Gk = Hu[k * sHu], Gamma[k * sG]
+            for q in range(m):
+                acc = 0.0
+                for c in range(m):
+                    acc += Huk[q, c] * u[k, c]
+                for c in range(n):
+                    acc += Gk[c, q] * lam[k + 1, c]
+                grad[k, q] = acc
+        if res <= tol:
+            for k in range(N):
+                for q in range(m):
+                    wl[k, q] = max(grad[k, q], 0.0) if low[k, q] else 0.0
+                    wu[k, q] = max(-grad[k, q], 0.0) if up[k, q] else 0.0
+            return 1, step, res, inside, z, lam, wl, wu
+        unchanged = True
+        for k in range(N):
+            Huk = Hu[k * sHu]
+            for q in range(m):
+                fixed = low[k, q] or up[k, q]
+                lo, hi = lower[k * sL, q], upper[k * sU, q]
+                if cautious:
+                    a = grad[k, q] >= 0.0 if low[k, q] else not fixed and u[k, q] < lo
+                    b = grad[k, q] <= 0.0 if up[k, q] else not fixed and u[k, q] > hi
+                else:
+                    trial = u[k, q] - (grad[k, q] if fixed else 0.0) / Huk[q, q]
+                    a, b = trial < lo, trial > hi
+                new_low[k, q], new_up[k, q] = a, b
+                if a != low[k, q] or b != up[k, q]:
+                    unchanged = False
+        if unchanged:
+            return 0, step, res, u, z, lam, wl, wu
+        for e in range(step - 1):
+            repeated = True
+            for k in range(N):
+                for q in range(m):
+                    if seen[e, 0, k, q] != new_low[k, q] or seen[e, 1, k, q] != new_up[k, q]:
+                        repeated = False
+            if repeated:
+                return 0, step, res, u, z, lam, wl, wu
+        seen[step - 1, 0] = new_low
+        seen[step - 1, 1] = new_up
+        low[...] = new_low
+        up[...] = new_up
+    return 0, budget, res, u, z, lam, wl, wu
+
+
+@_jit
+def _direction(first, second, r_z, r_u, r_p, works, P, sl, su, wl, wu, c_l, c_u, ru, dz, du, dlam,
+               dwl, dwu):
+    """The Newton direction of :func:`r50lib.qp._direction` for the complementarity targets
+    ``c_l, c_u`` after :func:`_factor_groups`: ``ru = r_u + c_l / s_l - c_u / s_u``, the step
+    (:func:`_solve_groups`) and ``dw = -(c + w du) / s``. Returns the largest step ``<= 1``
+    that keeps the slacks and multipliers positive (:func:`r50lib.qp._step_length`)."""
+    N, m = ru.shape
+    for k in range(N):
+        for q in range(m):
+            ru[k, q] = r_u[k, q] + c_l[k, q] / sl[k, q] - c_u[k, q] / su[k, q]
+    _solve_groups(first, second, r_z, ru, r_p, works, P, dz, du, dlam)
+    worst = 0.0
+    for k in range(N):
+        for q in range(m):
+            d = du[k, q]
+            dwl[k, q] = -(c_l[k, q] + wl[k, q] * d) / sl[k, q]
+            dwu[k, q] = -(c_u[k, q] - wu[k, q] * d) / su[k, q]
+            worst = max(worst, -d / sl[k, q], d / su[k, q], -dwl[k, q] / wl[k, q],
+                        -dwu[k, q] / wu[k, q])
+    return 1.0 / max(1.0, worst)
+
+
+@_jit
+def interior_step(first, second, root, r_u, r_z, r_p, u, sl, su, wl, wu, z, lam, pinned, to_boundary,
+                  second_order_min):
+    """One iteration of the interior point of :func:`r50lib.qp.solve` (the reference): from
+    the residuals ``r_u, r_z, r_p`` at the point ``(u, z, lam)`` with slacks ``sl, su`` and
+    multipliers ``wl, wu`` (N, m), the factorization for the barrier diagonal
+    ``w_l / s_l + w_u / s_u`` (:func:`_factor_groups`; ``first``, ``second`` and ``root``
+    as in :func:`active_set`), Mehrotra's predictor and corrector (:func:`_direction`; the
+    second-order term only after a predictor step of at least ``second_order_min``) and the
+    step, ``to_boundary`` of the way to the boundary, taken in place.
+
+    Returns
+    -------
+    int
+        -1 when the step was taken, else :func:`factor`'s code (nothing changed).
+    """
+    N, m = u.shape
+    n = z.shape[1]
+    n_c = 2 * N * m
+    works = (_group_work(first, n, m), _group_work(second, n, m))
+    P = np.empty((first[9] + second[9] + 1, n, n))
+    sigma, c_l, c_u, ru = np.empty((N, m)), np.empty((N, m)), np.empty((N, m)), np.empty((N, m))
+    dz, du, dlam = np.empty((N + 1, n)), np.empty((N, m)), np.empty((N + 1, n))
+    dwl, dwu = np.empty((N, m)), np.empty((N, m))
+    mu = 0.0
+    for k in range(N):
+        for q in range(m):
+            sigma[k, q] = wl[k, q] / sl[k, q] + wu[k, q] / su[k, q]
+            c_l[k, q] = sl[k, q] * wl[k, q]
+            c_u[k, q] = su[k, q] * wu[k, q]
+            mu += c_l[k, q] + c_u[k, q]
+    mu /= n_c
+    code = _factor_groups(first, second, sigma, pinned, root, r_z, r_p, works, P)
+    if code != -1:
+        return code
+    # Predictor (affine scaling) ...
+    a = _direction(first, second, r_z, r_u, r_p, works, P, sl, su, wl, wu, c_l, c_u, ru, dz, du,
+                   dlam, dwl, dwu)
+    mu_aff = 0.0
+    for k in range(N):
+        for q in range(m):
+            d = du[k, q]
+            mu_aff += ((sl[k, q] + a * d) * (wl[k, q] + a * dwl[k, q])
+                       + (su[k, q] - a * d) * (wu[k, q] + a * dwu[k, q]))
+    mu_aff /= n_c
+    target = (mu_aff / mu) ** 3 * mu
+    # ... then the corrector, with centring and the second-order term.
+    second_order = 1.0 if a >= second_order_min else 0.0
+    for k in range(N):
+        for q in range(m):
+            d = second_order * du[k, q]
+            c_l[k, q] = sl[k, q] * wl[k, q] + d * dwl[k, q] - target
+            c_u[k, q] = su[k, q] * wu[k, q] - d * dwu[k, q] - target
+    a = min(1.0, to_boundary * _direction(first, second, r_z, r_u, r_p, works, P, sl, su, wl, wu,
+                                          c_l, c_u, ru, dz, du, dlam, dwl, dwu))
+    for k in range(N):
+        for q in range(m):
+            d = a * du[k, q]
+            u[k, q] += d
+            sl[k, q] += d
+            su[k, q] -= d
+            wl[k, q] += a * dwl[k, q]
+            wu[k, q] += a * dwu[k, q]
+    for k in range(N + 1):
+        for a_ in range(n):
+            z[k, a_] += a * dz[k, a_]
+            lam[k, a_] += a * dlam[k, a_]
+    return -1

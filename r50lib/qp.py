@@ -479,6 +479,11 @@ class _Group:
                             blocks(self.T), blocks(self.C0), self.T.ndim == 3)
         return self._kernel
 
+    def kernel_group(self):
+        """:meth:`kernel_data` and ``(start, length, count)``: the group as
+        :func:`r50lib._qp_kernel.active_set` takes it."""
+        return (*self.kernel_data(), self.start, self.length, self.count)
+
     def rows(self, x, width):
         """Stage rows of ``x`` (N, width) for this group, shaped (count, length, width)."""
         return x[self.start:self.stop].reshape(self.count, self.length, width)
@@ -1125,28 +1130,49 @@ def _residuals(problem: BoxLQ, u, z, lam, wl, wu):
     return r_u, r_z, r_p, g_u, g_z
 
 
-def _optimality(problem: BoxLQ, u, z, lam, wl, wu, compiled: bool):
+def _optimality(problem: BoxLQ, u, z, lam, wl, wu, compiled: bool, arrays=None):
     """``(residuals, res)``: :func:`_residuals` and :func:`_kkt_residual` at ``(u, z)``, the
     multipliers ``wl, wu`` (N, m) or 0.0; in one compiled call
-    (:func:`r50lib._qp_kernel.residuals`) or with numpy, the reference."""
+    (:func:`r50lib._qp_kernel.residuals`, with the problem's :func:`_kernel_problem`
+    ``arrays`` when they are given) or with numpy, the reference."""
     if not compiled:
         residuals = _residuals(problem, u, z, lam, wl, wu)
         return residuals, _kkt_residual(problem, u, z, residuals)
     N, (n, m) = problem.steps, problem.Gamma.shape[-2:]
     out = tuple(np.empty((N, k)) for k in (m, n, n, m, n))
+    no_duals = np.zeros((1, m))
+    res = _kernels().residuals(
+        *(_kernel_problem(problem) if arrays is None else arrays),
+        *(np.ascontiguousarray(a, dtype=float) for a in (u, z, lam)),
+        no_duals if np.isscalar(wl) else wl, no_duals if np.isscalar(wu) else wu, *out)
+    return out, float(res)
+
+
+def _kernel_setup(problem: BoxLQ, groups, root) -> tuple:
+    """``(arrays, first, second, root)``: the problem as the compiled solver takes it
+    (:func:`r50lib._qp_kernel.active_set`, :func:`r50lib._qp_kernel.interior_step`): its
+    :func:`_kernel_problem` arrays, its one or two groups of blocks (``second`` with no blocks
+    when there is one) and the terminal Hessian's root (zero for none)."""
+    first = groups[0].kernel_group()
+    second = groups[1].kernel_group() if len(groups) > 1 else (*first[:-1], 0)
+    n = problem.Gamma.shape[-2]
+    return (_kernel_problem(problem), first, second,
+            np.zeros((n, n)) if root is None else np.ascontiguousarray(root, dtype=float))
+
+
+def _kernel_problem(problem: BoxLQ) -> tuple:
+    """The problem's arrays as :func:`r50lib._qp_kernel.residuals` takes them: ``(Phi, Gamma,
+    Hz, Hu, hz, HN, hN, offset, lower, upper)``, every stage array with one entry per stage or
+    one shared (a first axis of length 1), zero for no terminal cost or offset."""
+    n, m = problem.Gamma.shape[-2:]
     if problem.terminal is None:
         HN, hN = np.zeros((n, n)), np.zeros(n)
     else:
         HN, hN = problem.terminal
-    no_duals = np.zeros((1, m))
     stages = (np.ascontiguousarray(M[None] if M.ndim == 2 else M, dtype=float)
               for M in (problem.Phi, problem.Gamma, problem.Hz, problem.Hu))
-    res = _kernels().residuals(
-        *stages, problem.hz, HN, hN, np.zeros((1, n)) if problem.offset is None else problem.offset,
-        *(b[None] if b.ndim == 1 else b for b in (problem.lower, problem.upper)),
-        *(np.ascontiguousarray(a, dtype=float) for a in (u, z, lam)),
-        no_duals if np.isscalar(wl) else wl, no_duals if np.isscalar(wu) else wu, *out)
-    return out, float(res)
+    return (*stages, problem.hz, HN, hN, np.zeros((1, n)) if problem.offset is None else problem.offset,
+            *(b[None] if b.ndim == 1 else b for b in (problem.lower, problem.upper)))
 
 
 def _kkt_residual(problem: BoxLQ, u, z, residuals) -> float:
@@ -1290,7 +1316,7 @@ def _classify(problem: BoxLQ, u, wl, wu):
 
 
 def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, budget: int,
-                      cautious: bool = False, compiled: bool = False, root=None):
+                      cautious: bool = False, compiled: bool = False, root=None, kernel=None):
     """Primal-dual active-set steps from the active set ``(low, up)``.
 
     Each step pins the active inputs at their bounds, solves the remaining
@@ -1299,8 +1325,21 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
     ones). Returns
     ``(point, steps)`` with ``point = (u, z, lam, w_lower, w_upper, residual)`` once the
     KKT residual is <= tol, or ``(None, steps)`` after ``budget`` steps or a repeated
-    active set.
+    active set. ``compiled``: all steps in one compiled call
+    (:func:`r50lib._qp_kernel.active_set`, with the problem's :func:`_kernel_setup`
+    ``kernel``), except where a block's cost-to-go Hessian is only semi-definite, which
+    this reference handles (with the compiled factorization).
     """
+    if compiled:
+        arrays, first, second, root0 = _kernel_setup(problem, groups, root) if kernel is None else kernel
+        code, steps, res, *point = _kernels().active_set(
+            *arrays, first, second, root0, _PINNED, low, up, np.ascontiguousarray(u, dtype=float),
+            np.ascontiguousarray(z, dtype=float), np.ascontiguousarray(lam, dtype=float),
+            float(tol), int(budget), bool(cautious))
+        if code == 1:
+            return (*point, float(res)), steps
+        if code == 0:
+            return None, steps
     lo, hi = problem.lower, problem.upper
     scale = np.diagonal(problem.Hu, axis1=-2, axis2=-1)
     HN = _terminal_hessian(problem)
@@ -1310,7 +1349,8 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         fixed = low | up
         pinned = np.where(low, lo, np.where(up, hi, u))
         if inside is None or not (pinned == inside).all():
-            residuals, _ = _optimality(problem, pinned, z, lam, 0.0, 0.0, compiled)
+            residuals, _ = _optimality(problem, pinned, z, lam, 0.0, 0.0, compiled,
+                                       None if kernel is None else kernel[0])
         # else the last step's residuals are those at the pinned inputs (the usual case: a
         # switch of bounds by the classical rule is the exception)
         r_u, r_z, r_p = residuals[:3]
@@ -1320,7 +1360,8 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
         u = np.where(fixed, pinned, pinned + du)
         z, lam = z + dz, lam + dlam
         inside = np.minimum(np.maximum(u, lo), hi)
-        residuals, res = _optimality(problem, inside, z, lam, 0.0, 0.0, compiled)
+        residuals, res = _optimality(problem, inside, z, lam, 0.0, 0.0, compiled,
+                                     None if kernel is None else kernel[0])
         grad = (residuals[3] if (u == inside).all()
                 else _mv(problem.Hu, u) + _mtv(problem.Gamma, lam[1:]))
         if res <= tol:
@@ -1407,6 +1448,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
     groups = condenser._groups(N)
     HN = _terminal_hessian(problem)
     root = None if HN is None else _terminal_root(HN)    # the terminal cost-to-go, once
+    kernel = _kernel_setup(problem, groups, root) if compiled else None
     lo, hi = problem.lower, problem.upper
     it, converged, found = 0, False, None
     if warm is not None:
@@ -1415,7 +1457,7 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         found, it = _active_set_steps(problem, groups, *_classify(problem, warm.u, warm.w_lower,
                                                                      warm.w_upper),
                                       warm.u, z, warm.lam, tol, min(_WARM_STEPS, max_iter),
-                                      cautious=True, compiled=compiled, root=root)
+                                      cautious=True, compiled=compiled, root=root, kernel=kernel)
         if found is None:
             u, z, lam, wl, wu = _warm_point(problem, warm)
     else:
@@ -1428,7 +1470,8 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         sl, su = u - lo, hi - u
         res, previous, tried = np.inf, None, np.zeros(0, bool)
         while True:
-            residuals, res = _optimality(problem, u, z, lam, wl, wu, compiled)
+            residuals, res = _optimality(problem, u, z, lam, wl, wu, compiled,
+                                         None if kernel is None else kernel[0])
             if res <= tol:
                 converged = True
                 break
@@ -1442,12 +1485,16 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
                 tried = key
                 found, used = _active_set_steps(problem, groups, low, up, u, z, lam, tol,
                                                 min(_ACTIVE_SET_STEPS, max_iter - it),
-                                                compiled=compiled, root=root)
+                                                compiled=compiled, root=root, kernel=kernel)
                 it += used
                 if found is not None or it >= max_iter:
                     break
             previous = key
             it += 1
+            if compiled and _kernels().interior_step(
+                    *kernel[1:], *residuals[:3], u, sl, su, wl, wu, z, lam, _PINNED, _TO_BOUNDARY,
+                    _SECOND_ORDER_MIN_STEP) == -1:
+                continue        # else a block's cost-to-go Hessian is semi-definite: below
             mu = (np.sum(sl * wl) + np.sum(su * wu)) / n_c
             fac = Factorization(groups, wl / sl + wu / su, HN, compiled=compiled, terminal_root=root)
             point = (sl, su, wl, wu)
