@@ -1386,6 +1386,44 @@ def _active_set_steps(problem: BoxLQ, groups, low, up, u, z, lam, tol: float, bu
     return None, budget
 
 
+def _interior_step(groups, HN, root, residuals, point, compiled: bool = False, kernel=None):
+    """One iteration of the interior point, in place: Mehrotra's predictor and corrector
+    from the ``residuals`` (:func:`_optimality`) at ``point = (u, s_l, s_u, w_l, w_u, z,
+    lam)``, each a Newton direction of the one factorization for the barrier diagonal
+    ``w_l / s_l + w_u / s_u``, and the step. ``compiled``: in one compiled call
+    (:func:`r50lib._qp_kernel.interior_step`, with the problem's :func:`_kernel_setup`
+    ``kernel``), except where a block's cost-to-go Hessian is only semi-definite, which
+    this reference handles (with the compiled factorization)."""
+    u, sl, su, wl, wu, z, lam = point
+    if compiled and _kernels().interior_step(*kernel[1:], *residuals[:3], *point, _PINNED,
+                                             _TO_BOUNDARY, _SECOND_ORDER_MIN_STEP) == -1:
+        return
+    n_c = 2 * u.size
+    mu = (np.sum(sl * wl) + np.sum(su * wu)) / n_c
+    fac = Factorization(groups, wl / sl + wu / su, HN, compiled=compiled, terminal_root=root)
+    slacks = (sl, su, wl, wu)
+    # Predictor (affine scaling) ...
+    _, du, _, dwl, dwu = _direction(fac, residuals, slacks, (sl * wl, su * wu))
+    a = _step_length(((sl, du), (su, -du), (wl, dwl), (wu, dwu)))
+    mu_aff = (np.sum((sl + a * du) * (wl + a * dwl)) + np.sum((su - a * du) * (wu + a * dwu))) / n_c
+    sigma = (mu_aff / mu) ** 3
+    # ... then the corrector, with centring and the second-order term. After a poor
+    # predictor (short affine step) the second-order term is unreliable and can make the
+    # iterates swing an input from bound to bound: drop it then.
+    second = 1.0 if a >= _SECOND_ORDER_MIN_STEP else 0.0
+    dz, du, dlam, dwl, dwu = _direction(fac, residuals, slacks,
+                                        (sl * wl + second * du * dwl - sigma * mu,
+                                         su * wu - second * du * dwu - sigma * mu), again=True)
+    a = min(1.0, _TO_BOUNDARY * _step_length(((sl, du), (su, -du), (wl, dwl), (wu, dwu))))
+    u += a * du
+    sl += a * du
+    su -= a * du
+    z += a * dz
+    lam += a * dlam
+    wl += a * dwl
+    wu += a * dwu
+
+
 def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int | None = None,
           warm: BoxLQSolution | None = None, condenser: Condenser | None = None,
           warn: bool = True, compiled: bool | None = None) -> BoxLQSolution:
@@ -1464,7 +1502,6 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
         u, z, lam, wl, wu = _starting_point(problem, Factorization(groups, np.zeros((N, m)), HN,
                                                                    compiled=compiled, terminal_root=root))
     if found is None:
-        n_c = 2 * u.size
         # The slacks are carried (not recomputed from u): near a bound u - lower loses
         # every digit, while the updates below keep them strictly positive.
         sl, su = u - lo, hi - u
@@ -1491,35 +1528,8 @@ def solve(problem: BoxLQ, tol: float = 1e-6, max_iter: int = 100, *, block: int 
                     break
             previous = key
             it += 1
-            if compiled and _kernels().interior_step(
-                    *kernel[1:], *residuals[:3], u, sl, su, wl, wu, z, lam, _PINNED, _TO_BOUNDARY,
-                    _SECOND_ORDER_MIN_STEP) == -1:
-                continue        # else a block's cost-to-go Hessian is semi-definite: below
-            mu = (np.sum(sl * wl) + np.sum(su * wu)) / n_c
-            fac = Factorization(groups, wl / sl + wu / su, HN, compiled=compiled, terminal_root=root)
-            point = (sl, su, wl, wu)
-            # Predictor (affine scaling) ...
-            _, du, _, dwl, dwu = _direction(fac, residuals, point, (sl * wl, su * wu))
-            a = _step_length(((sl, du), (su, -du), (wl, dwl), (wu, dwu)))
-            mu_aff = (np.sum((sl + a * du) * (wl + a * dwl))
-                      + np.sum((su - a * du) * (wu + a * dwu))) / n_c
-            sigma = (mu_aff / mu) ** 3
-            # ... then the corrector, with centring and the second-order term. After a
-            # poor predictor (short affine step) the second-order term is unreliable and
-            # can make the iterates swing an input from bound to bound: drop it then.
-            second = 1.0 if a >= _SECOND_ORDER_MIN_STEP else 0.0
-            dz, du, dlam, dwl, dwu = _direction(fac, residuals, point,
-                                                (sl * wl + second * du * dwl - sigma * mu,
-                                                 su * wu - second * du * dwu - sigma * mu),
-                                                again=True)
-            a = min(1.0, _TO_BOUNDARY * _step_length(((sl, du), (su, -du), (wl, dwl), (wu, dwu))))
-            u += a * du
-            sl += a * du
-            su -= a * du
-            z += a * dz
-            lam += a * dlam
-            wl += a * dwl
-            wu += a * dwu
+            _interior_step(groups, HN, root, residuals, (u, sl, su, wl, wu, z, lam), compiled,
+                           kernel)
         # The iterates stay strictly inside the box up to rounding (u and its slacks are
         # updated separately); remove any last-digit excursion.
         np.clip(u, lo, hi, out=u)
