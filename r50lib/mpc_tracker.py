@@ -99,6 +99,7 @@ same computation, so its outputs are identical.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
 import warnings
@@ -137,6 +138,30 @@ def _blas() -> ThreadpoolController:
     """The BLAS libraries, found once: ``threadpool_limits`` looks them up again at every
     call (milliseconds, as long as a window's solve, once scipy is loaded)."""
     return ThreadpoolController()
+
+
+@functools.cache
+def _blas_libraries() -> tuple:
+    """The BLAS libraries of :func:`_blas`, selected once."""
+    return tuple(_blas().select(user_api="blas").lib_controllers)
+
+
+@contextlib.contextmanager
+def _single_threaded():
+    """Single-threaded BLAS inside, the caller's setting restored after: ``limit(limits=1,
+    user_api="blas")`` of :func:`_blas` by its libraries' own calls, without the look-ups
+    of every library's state that ``limit`` makes on entry and exit (a sample's work)."""
+    libs = _blas_libraries()
+    before = [lib.num_threads for lib in libs]
+    try:
+        for lib, threads in zip(libs, before, strict=True):
+            if threads != 1:
+                lib.set_num_threads(1)
+        yield
+    finally:
+        for lib, threads in zip(libs, before, strict=True):
+            if threads != 1:
+                lib.set_num_threads(threads)
 
 
 class MPCTracker(Controller):
@@ -293,7 +318,7 @@ class MPCTracker(Controller):
             raise ValueError(f"x: {rows.shape[0]} rows, but this flight has {len(self._warm)}; "
                              f"call reset() to start another")
         du = np.full((rows.shape[0], NINPUTS), np.nan)
-        with _blas().limit(limits=1, user_api="blas"):
+        with _single_threaded():
             for i, row in enumerate(rows):
                 if np.isfinite(row).all():    # a diverged row (NaN, r50lib.flight.integrate) has none
                     self._warm[i] = sol = self._solve(float(t), k, row, self._warm[i])

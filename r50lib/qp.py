@@ -570,10 +570,11 @@ class Condenser:
         (condensed once, reused) and :data:`BLOCK_VARYING` when the stages vary (condensed
         for every problem, whose cost grows with the block length).
         """
+        varying = problem.time_varying
         if block is None:
-            block = BLOCK_VARYING if problem.time_varying else BLOCK_INVARIANT
+            block = BLOCK_VARYING if varying else BLOCK_INVARIANT
         condenser = cls(problem.Phi, problem.Gamma, problem.Hz, problem.Hu, block)
-        if problem.time_varying and id(problem) in _WINDOWS:
+        if varying and id(problem) in _WINDOWS:
             parent, offset = _WINDOWS[id(problem)]
             condenser._store = (parent, _BlockStore.of(parent, condenser.block), offset)
         return condenser
@@ -1572,14 +1573,9 @@ def shift(solution: BoxLQSolution, problem: BoxLQ) -> BoxLQSolution:
         last = problem.steps - 1
         Phi = problem.Phi if problem.Phi.ndim == 2 else problem.Phi[last]
         Gamma = problem.Gamma if problem.Gamma.ndim == 2 else problem.Gamma[last]
-        moved = []
-        for a in (u, z, lam, wl, wu):                    # each repeated at its end
-            b = np.empty((a.shape[0] + 1, a.shape[1]))
-            b[:-1] = a
-            b[-1] = a[-1]
-            moved.append(b)
-        u, z, lam, wl, wu = moved
-        z[-1] = Phi @ z[-2] + Gamma @ u[-1]             # the state propagated instead
+        # each repeated at its end, the state propagated instead
+        u, z, lam, wl, wu = (np.concatenate((a, a[-1:])) for a in (u, z, lam, wl, wu))
+        z[-1] = Phi @ z[-2] + Gamma @ u[-1]
         if problem.offset is not None:
             z[-1] += problem.offset[last]
     return BoxLQSolution(u=u, z=z, lam=lam, w_lower=wl, w_upper=wu, iterations=0,
