@@ -22,6 +22,10 @@ by forward substitution, the forward pass ``F_UU^-1`` by back substitution (the 
 :func:`terms` (the within-block part of the right-hand side that does not involve the
 inputs), :func:`backward` and :func:`forward`; a second right-hand side that differs only
 in its input part (the interior point's corrector) reuses the first one's terms.
+:func:`active_set` (the active-set steps of one attempt) and :func:`interior_step` (one
+interior-point iteration) run the solver's steps on those kernels in one call each, over
+a problem's one or two groups of blocks; a block whose cost-to-go Hessian is only
+semi-definite they leave to :mod:`r50lib.qp`.
 
 :mod:`r50lib.qp` imports this module at its first solve that may run compiled, when numba
 loads (:func:`r50lib._numba.load`), and uses it when :func:`probe` passes; otherwise the
