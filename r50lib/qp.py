@@ -42,15 +42,14 @@ kernels (:mod:`r50lib._qp_kernel`, numba, calling the same BLAS and LAPACK; impo
 the first solve, so importing the package does not load numba), which agree
 with it to rounding and leave no Python-level call per block; so do the solver's steps
 that use them, each one compiled call: the active-set steps of one attempt, and one
-interior-point iteration (its factorization, the predictor's and corrector's directions
-and the step) (``solve(..., compiled=False)`` asks
-for the reference, which also runs, with a warning once, where numba is missing). The
-receding-horizon windows of one time-varying problem
-(:meth:`BoxLQ.window`) condense each block of stages once and share it. The recursion is the
-numerically stable way to handle an open-loop unstable plant over a long horizon:
-states and costates are always propagated in closed loop, never by simulating an input
-sequence open loop (which grows the plant's unstable mode by ``exp(0.36 t)`` and loses
-every digit after a minute of flight).
+interior-point iteration with its factorization, the predictor's and corrector's
+directions and the step. ``solve(..., compiled=False)`` asks for the reference, which
+also runs, with a warning once, where numba is missing. The receding-horizon windows of
+one time-varying problem (:meth:`BoxLQ.window`) condense each block of stages once and
+share it. The recursion is the numerically stable way to handle an open-loop unstable
+plant over a long horizon: states and costates are always propagated in closed loop,
+never by simulating an input sequence open loop (which grows the plant's unstable mode
+by ``exp(0.36 t)`` and loses every digit after a minute of flight).
 
 Iterations
 ----------
