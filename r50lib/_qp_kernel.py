@@ -42,7 +42,7 @@ __all__ = ["probe", "factor", "terms", "terms_shared", "backward", "forward", "f
 def _load():
     numba, reason = _numba.load()
     if numba is None:
-        return None, None, None, reason
+        return None, None, None, None, reason
     try:
         from llvmlite import binding
         from numba.core import types
@@ -61,12 +61,17 @@ def _load():
                                                                        "dsyrk"))
         syrk = types.ExternalFunction("r50lib_dsyrk", types.void(char, char, int_, int_, real, real,
                                                                  int_, real, real, int_))
+        # The triangular matrix product likewise (half the products of a general one).
+        binding.add_symbol("r50lib_dtrmm", get_cython_function_address("scipy.linalg.cython_blas",
+                                                                       "dtrmm"))
+        trmm = types.ExternalFunction("r50lib_dtrmm", types.void(char, char, char, char, int_, int_,
+                                                                 real, real, int_, real, int_))
     except Exception as exc:            # a numba whose BLAS and LAPACK wrappers moved
-        return None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
-    return gemm, potrf, syrk, ""
+        return None, None, None, None, f"numba's BLAS and LAPACK cannot be loaded ({exc})"
+    return gemm, potrf, syrk, trmm, ""
 
 
-_gemm, _potrf, _syrk, _reason = _load()
+_gemm, _potrf, _syrk, _trmm, _reason = _load()
 _KIND = ord("d")
 _N, _T, _LOWER = ord("n"), ord("t"), ord("L")
 
@@ -172,11 +177,17 @@ def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
     one = np.ones(1)
     zero = np.zeros(1)
     idx = np.empty(M, np.int64)
-    # The by-pointer arguments of dsyrk: "L", "N" and the order, n.
-    flags = np.array([ord("L"), ord("N")], np.int8)
+    # The by-pointer arguments of dsyrk and dtrmm: "L", "N", "R" and the orders, n.
+    flags = np.array([ord("L"), ord("N"), ord("R")], np.int8)
     dims = np.array([M, n], np.int32)
-    lower, plain = flags[0:].ctypes, flags[1:].ctypes
+    lower, plain, right = flags[0:].ctypes, flags[1:].ctypes, flags[2:].ctypes
     rows, cols = dims[0:].ctypes, dims[1:].ctypes
+    # The entering root may be any square root; every root factored here is triangular.
+    triangular = True
+    for a in range(n):
+        for c in range(a):
+            if root[a, c] != 0.0:
+                triangular = False
     for i in range(first, -1, -1):
         ti = i if tv else 0
         f = 0
@@ -190,14 +201,12 @@ def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
             idx[f + a] = mu + a
         Mf = f + n
         dims[0] = Mf
-        # The upper triangle of C0 (free inputs and state), the part that dsyrk and dpotrf
-        # read and write, and the columns of T they need: C-ordered, leading dimension Mf
-        # (every input free, as in every interior-point step: the rows as they are).
+        # C0 (free inputs and state; dsyrk and dpotrf read and write its upper triangle)
+        # and the columns of T they need: C-ordered, leading dimension Mf (every input
+        # free, as in every interior-point step: the arrays as they are, one copy).
         if f == mu:
-            for r in range(M):
-                for c in range(r, M):
-                    Wf[r * M + c] = C0[ti, r, c]
-            Tp = T[ti].reshape(n * M).ctypes
+            Wf[:] = C0[ti].reshape(M * M)
+            Ts = T[ti].reshape(n * M)
         else:
             for r in range(Mf):
                 for c in range(r, Mf):
@@ -205,12 +214,20 @@ def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
             for a in range(n):
                 for c in range(Mf):
                     Tf[a * Mf + c] = T[ti, a, idx[c]]
-            Tp = Tf.ctypes
+            Ts = Tf
         # Y = R T, then W += Y' Y. In LAPACK's column-major view a C-ordered array is
         # its transpose: Y^T = T^T R^T and W^T += Y^T Y, in the lower triangle that dpotrf
-        # reads (a symmetric rank-n update, half the products of a general one).
-        _gemm(_KIND, _N, _N, Mf, n, n, one.ctypes, Tp, Mf, root.ctypes, n, zero.ctypes,
-              Y.ctypes, Mf)
+        # reads (a symmetric rank-n update, half the products of a general one). A
+        # triangular R is a lower-triangular R^T there: Y^T = T^T R^T in place on a copy
+        # of T^T (dtrmm, half the products of the general one).
+        if triangular:
+            Y[:n * Mf] = Ts[:n * Mf]
+            _trmm(right, lower, plain, plain, rows, cols, one.ctypes, root.ctypes, cols, Y.ctypes,
+                  rows)
+        else:
+            _gemm(_KIND, _N, _N, Mf, n, n, one.ctypes, Ts.ctypes, Mf, root.ctypes, n, zero.ctypes,
+                  Y.ctypes, Mf)
+            triangular = True
         _syrk(lower, plain, rows, cols, one.ctypes, Y.ctypes, rows, one.ctypes, Wf.ctypes, rows)
         for r in range(f):
             Wf[r * Mf + r] += sigma[i, idx[r]]
@@ -225,18 +242,18 @@ def factor(T, C0, tv, sigma, pinned, root, first, W, FU, Fs, free, P):
                 FU[i, at + c] = Wf[r * Mf + c]
             for a in range(n):
                 Fs[i, r, a] = Wf[r * Mf + f + a]
-        # P = F_ss' F_ss (both triangles, exactly symmetric), and F_ss is the next root.
-        for a in range(n):
-            for c in range(n):
-                P[i, a, c] = 0.0
-        for b in range(n):
-            for a in range(b, n):
-                x = Wf[(f + b) * Mf + f + a]
-                for c in range(b, n):
-                    P[i, a, c] += x * Wf[(f + b) * Mf + f + c]
+        # F_ss is the next root, and P = F_ss' F_ss (both triangles, exactly symmetric:
+        # whole rows of the triangular root, the zeros adding nothing).
         for a in range(n):
             for c in range(n):
                 root[a, c] = Wf[(f + a) * Mf + f + c] if c >= a else 0.0
+        Pi = P[i]
+        Pi[:, :] = 0.0
+        for b in range(n):
+            for a in range(b, n):
+                x = root[b, a]
+                for c in range(n):
+                    Pi[a, c] += x * root[b, c]
     return -1
 
 
@@ -515,7 +532,9 @@ def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall,
     cl = count * length
     ld = length * n
     one = np.ones(1)
-    Us = np.empty((count, mu))
+    # The inputs, states and costates are formed in place in their rows of du, dz, dlam.
+    U = du[start:start + cl]
+    Us = U.reshape((count, mu))
     nxt = np.empty((count, n))
     for i in range(count):
         b = b0 + i
@@ -532,9 +551,8 @@ def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall,
             for c in range(n):
                 acc += Pall[b + 1, a, c] * sall[b + 1, c]
             nxt[i, a] = acc
-    U = Us.reshape((cl, m))
-    du[start:start + cl] = U
-    Z = rp[start:start + cl].copy()
+    Z = dz[start + 1:start + 1 + cl]
+    Z[:] = rp[start:start + cl]
     _gemm(_KIND, _T, _N, n, cl, m, one.ctypes, Gamma.ctypes, m, U.ctypes, m, one.ctypes,
           Z.ctypes, n)
     _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, sall[b0:].ctypes, n,
@@ -542,8 +560,8 @@ def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall,
     for j in range(1, length):
         _gemm(_KIND, _T, _N, n, count, n, one.ctypes, Phi.ctypes, n, Z[j - 1:].ctypes, ld,
               one.ctypes, Z[j:].ctypes, ld)
-    dz[start + 1:start + 1 + cl] = Z
-    lam = rz[start:start + cl].copy()
+    lam = dlam[start + 1:start + 1 + cl]
+    lam[:] = rz[start:start + cl]
     _gemm(_KIND, _T, _N, n, cl, n, one.ctypes, Hz.ctypes, n, Z.ctypes, n, one.ctypes,
           lam.ctypes, n)
     for i in range(count):
@@ -552,7 +570,6 @@ def forward_shared(Phi, Gamma, Hz, T, FU, Fs, free, start, length, rz, rp, Pall,
     for j in range(length - 2, -1, -1):
         _gemm(_KIND, _N, _N, n, count, n, one.ctypes, Phi.ctypes, n, lam[j + 1:].ctypes, ld,
               one.ctypes, lam[j:].ctypes, ld)
-    dlam[start + 1:start + 1 + cl] = lam
 
 
 @_jit
