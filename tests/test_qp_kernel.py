@@ -331,3 +331,38 @@ def test_the_feedback_gains_formed_when_asked_agree_with_the_reference(kind):
     for a, b in zip(fast.K, reference.K, strict=True):
         assert a.shape == b.shape
         assert _relative(a, b) <= 1e-12
+
+
+@pytest.mark.parametrize("root", ["definite", "nearly singular", "zero rows"])
+@pytest.mark.parametrize("kind", ["lti", "ltv"])
+def test_a_triangular_root_and_any_other_root_of_the_cost_to_go_agree(kind, root):
+    # The compiled factorization takes a triangular root's product by a triangular product
+    # (dtrmm) and any other root's by a general one: a cost-to-go after the last block
+    # given by its triangular root R or by Q R (Q orthogonal, the same R' R) must give the
+    # same step as each other and as the reference, also when R is nearly singular or has
+    # zero rows (a singular cost-to-go).
+    n, m, N = 6, 3, 47
+    if kind == "lti":
+        problem = random_problem(41, n=n, m=m, N=N)
+    else:
+        problem = random_ltv_problem(42, n=n, m=m, N=N, terminal=False)
+    rng = np.random.default_rng(43)
+    R = np.triu(rng.normal(size=(n, n)))
+    R[range(n), range(n)] = np.abs(R[range(n), range(n)]) + 0.5
+    if root == "nearly singular":
+        R[range(2, 5), range(2, 5)] = [1e-7, 1e-9, 1e-8]
+    elif root == "zero rows":
+        R[[1, 4]] = 0.0
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    general = Q @ R
+    assert np.any(np.tril(general, -1) != 0.0)
+    sigma, rhs = _draws(problem, 44)
+    cond = qp.Condenser.for_problem(problem, 5)
+    steps = [qp.Factorization(cond._groups(N), sigma, compiled=compiled, terminal_root=r)
+             for r, compiled in ((R, True), (general, True), (R, False))]
+    triangular, other, reference = (f.solve(*rhs) for f in steps)
+    for a, b, c in zip(triangular, other, reference, strict=True):
+        assert _relative(a, c) <= 1e-12
+        assert _relative(b, c) <= 1e-12
+    for f in steps[:2]:
+        assert _relative(f.P, steps[2].P) <= 1e-12
