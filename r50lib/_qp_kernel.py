@@ -689,6 +689,20 @@ def residuals(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, u, z, lam, w
     return max(pmax / (1.0 + zmax), dmax / (1.0 + gmax), proj)
 
 
+@_jit(inline=True)
+def _input_gradient(Hu_k, Gamma_k, u_k, lam_next, out):
+    """``out = H_u,k u_k + Gamma_k' lam_k+1``: the gradient of a stage's Hamiltonian in its
+    inputs (m,)."""
+    m, n = u_k.shape[0], lam_next.shape[0]
+    for q in range(m):
+        acc = 0.0
+        for c in range(m):
+            acc += Hu_k[q, c] * u_k[c]
+        for c in range(n):
+            acc += Gamma_k[c, q] * lam_next[c]
+        out[q] = acc
+
+
 @_jit
 def _products(Phi, Gamma, Hz, Hu, hz, offset, u, z, lam, r_z, r_p, g_u, g_z):
     """The stage products of :func:`residuals` stage by stage: ``g_u = H_u u + Gamma' lam``,
@@ -703,13 +717,7 @@ def _products(Phi, Gamma, Hz, Hu, hz, offset, u, z, lam, r_z, r_p, g_u, g_z):
     sE = 1 if offset.shape[0] > 1 else 0
     for k in range(N):
         Pk, Gk, Hzk, Huk = Phi[k * sP], Gamma[k * sG], Hz[k * sHz], Hu[k * sHu]
-        for q in range(m):
-            acc = 0.0
-            for c in range(m):
-                acc += Huk[q, c] * u[k, c]
-            for c in range(n):
-                acc += Gk[c, q] * lam[k + 1, c]
-            g_u[k, q] = acc
+        _input_gradient(Huk, Gk, u[k], lam[k + 1], g_u[k])
         for a in range(n):
             acc = offset[k * sE, a] - z[k + 1, a]
             for c in range(n):
@@ -974,14 +982,7 @@ def active_set(Phi, Gamma, Hz, Hu, hz, HN, hN, offset, lower, upper, first, seco
                 for q in range(m):
                     grad[k, q] = g_u[k, q]
                 continue
-            Huk, Gk = Hu[k * sHu], Gamma[k * sG]
-            for q in range(m):
-                acc = 0.0
-                for c in range(m):
-                    acc += Huk[q, c] * u[k, c]
-                for c in range(n):
-                    acc += Gk[c, q] * lam[k + 1, c]
-                grad[k, q] = acc
+            _input_gradient(Hu[k * sHu], Gamma[k * sG], u[k], lam[k + 1], grad[k])
         if res <= tol:
             for k in range(N):
                 for q in range(m):
